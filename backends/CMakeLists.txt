@@ -1,0 +1,8 @@
+# glider_backends: code generators behind one interface (backend.h). Depends on
+# glider_ir and the embedded runtime sources.
+add_library(glider_backends STATIC
+  backend.cpp
+  x86/x86_backend.cpp
+)
+target_link_libraries(glider_backends PUBLIC glider_ir PRIVATE glider_runtime_embedded)
+target_compile_definitions(glider_backends PRIVATE GLIDER_VERSION="${PROJECT_VERSION}")

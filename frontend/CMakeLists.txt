@@ -1,0 +1,10 @@
+# glider_frontend: readers and writers of model files (native JSON + safetensors), image
+# files, and the randomly initialised reference architectures. Depends on glider_ir.
+add_library(glider_frontend STATIC
+  architectures.cpp
+  image_io.cpp
+  load.cpp
+  native/model_io.cpp
+  native/safetensors.cpp
+)
+target_link_libraries(glider_frontend PUBLIC glider_ir PRIVATE nlohmann_json::nlohmann_json PNG::PNG)

@@ -1,0 +1,13 @@
+// One entry point for every model file a command accepts, chosen by extension.
+#pragma once
+
+#include <string>
+
+#include "ir/graph.h"
+
+namespace glider::frontend {
+
+// `.json`: the native format (docs/model-format.md). UserError for anything else.
+ir::Graph load_model(const std::string& path);
+
+}  // namespace glider::frontend

@@ -1,0 +1,397 @@
+#include "ir/ops.h"
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "ir/support.h"
+
+namespace glider::ir {
+
+namespace {
+
+using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using ConstRowMap = Eigen::Map<const RowMatrix>;
+using RowMap = Eigen::Map<RowMatrix>;
+using ConstVecMap = Eigen::Map<const Eigen::VectorXf>;
+using VecMap = Eigen::Map<Eigen::VectorXf>;
+
+[[noreturn]] void fail(const Node& node, const std::string& what) {
+  user_error("node " + quote(node.name) + " (" + op_name(node.op) + "): " + what);
+}
+
+std::string type_str(const ValueType& t) { return std::string(dtype_name(t.dtype)) + shape_str(t.shape); }
+
+void expect(const Node& node, const std::vector<ValueType>& in, size_t i, DType dtype, size_t rank,
+            const char* role) {
+  if (in[i].dtype != dtype || in[i].shape.size() != rank) {
+    fail(node, std::string("input ") + std::to_string(i) + " (" + role + ", " + quote(node.inputs[i]) +
+                   ") must be " + dtype_name(dtype) + " of rank " + std::to_string(rank) + ", got " +
+                   type_str(in[i]));
+  }
+}
+
+void expect_dim(const Node& node, int64_t got, int64_t want, const std::string& what) {
+  if (got != want) {
+    fail(node, what + " is " + std::to_string(got) + " but must be " + std::to_string(want));
+  }
+}
+
+// Output spatial size of a window op; fails when the window does not fit.
+int64_t window_out(const Node& node, int64_t in, int64_t pad_lo, int64_t pad_hi, int64_t k, int64_t s,
+                   const char* axis) {
+  if (k < 1 || s < 1) fail(node, std::string("kernel and stride must be >= 1 along ") + axis);
+  if (pad_lo < 0 || pad_hi < 0 || pad_lo >= k || pad_hi >= k) {
+    fail(node, std::string("padding along ") + axis + " must be in [0, kernel)");
+  }
+  const int64_t span = in + pad_lo + pad_hi - k;
+  if (span < 0) {
+    fail(node, std::string("the ") + std::to_string(k) + "-wide window does not fit the padded " +
+                   std::to_string(in + pad_lo + pad_hi) + "-wide input along " + axis +
+                   " (use a smaller kernel or a larger image)");
+  }
+  return span / s + 1;
+}
+
+// ---- embedding: tokens i32[T], weight [V, E] -> [T, E] ----
+
+ValueType infer_embedding(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::I32, 1, "tokens");
+  expect(node, in, 1, DType::F32, 2, "weight [V, E]");
+  return {DType::F32, {in[0].shape[0], in[1].shape[1]}};
+}
+
+void eval_embedding(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  const Tensor& tokens = *in[0];
+  const Tensor& w = *in[1];
+  const int64_t vocab = w.shape[0], dim = w.shape[1];
+  out = Tensor::zeros(DType::F32, {tokens.size(), dim});
+  for (int64_t t = 0; t < tokens.size(); ++t) {
+    const int32_t id = tokens.i32[static_cast<size_t>(t)];
+    if (id < 0 || id >= vocab) {
+      fail(node, "token id " + std::to_string(id) + " is outside the vocabulary of " + std::to_string(vocab));
+    }
+    std::copy_n(w.f32.begin() + id * dim, dim, out.f32.begin() + t * dim);
+  }
+}
+
+// ---- gru: x [T, E], w_ih [3H, E], w_hh [3H, H], b_ih [3H], b_hh [3H] -> h_T [H] ----
+
+ValueType infer_gru(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::F32, 2, "sequence [T, E]");
+  expect(node, in, 1, DType::F32, 2, "w_ih [3H, E]");
+  expect(node, in, 2, DType::F32, 2, "w_hh [3H, H]");
+  expect(node, in, 3, DType::F32, 1, "b_ih [3H]");
+  expect(node, in, 4, DType::F32, 1, "b_hh [3H]");
+  const int64_t h3 = in[1].shape[0];
+  if (h3 % 3 != 0 || h3 == 0) fail(node, "w_ih has " + std::to_string(h3) + " rows, not a positive multiple of 3");
+  const int64_t h = h3 / 3;
+  expect_dim(node, in[1].shape[1], in[0].shape[1], "w_ih's column count (the input width E)");
+  expect_dim(node, in[2].shape[0], h3, "w_hh's row count");
+  expect_dim(node, in[2].shape[1], h, "w_hh's column count (the hidden width H)");
+  expect_dim(node, in[3].shape[0], h3, "b_ih's length");
+  expect_dim(node, in[4].shape[0], h3, "b_hh's length");
+  return {DType::F32, {h}};
+}
+
+float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+
+// PyTorch nn.GRU, one layer, h0 = 0, gates ordered r, z, n.
+void eval_gru(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+  const Tensor& x = *in[0];
+  const int64_t steps = x.shape[0], e = x.shape[1];
+  const int64_t h = in[2]->shape[1];
+  ConstRowMap w_ih(in[1]->f32.data(), 3 * h, e);
+  ConstRowMap w_hh(in[2]->f32.data(), 3 * h, h);
+  ConstVecMap b_ih(in[3]->f32.data(), 3 * h);
+  ConstVecMap b_hh(in[4]->f32.data(), 3 * h);
+  Eigen::VectorXf state = Eigen::VectorXf::Zero(h);
+  for (int64_t t = 0; t < steps; ++t) {
+    ConstVecMap xt(x.f32.data() + t * e, e);
+    const Eigen::VectorXf gi = w_ih * xt + b_ih;
+    const Eigen::VectorXf gh = w_hh * state + b_hh;
+    Eigen::VectorXf next(h);
+    for (int64_t j = 0; j < h; ++j) {
+      const float r = sigmoid(gi[j] + gh[j]);
+      const float z = sigmoid(gi[h + j] + gh[h + j]);
+      const float n = std::tanh(gi[2 * h + j] + r * gh[2 * h + j]);
+      next[j] = (1.0f - z) * n + z * state[j];
+    }
+    state = next;
+  }
+  out = Tensor::from_f32({h}, std::vector<float>(state.data(), state.data() + h));
+}
+
+int64_t macs_gru(const Node&, const std::vector<ValueType>& in, const ValueType& out, int64_t seq_len) {
+  const int64_t steps = in[0].shape[0] == kDynamic ? seq_len : in[0].shape[0];
+  const int64_t h = out.shape[0], e = in[0].shape[1];
+  return steps * (3 * h * e + 3 * h * h);
+}
+
+// ---- conv2d: x [H, W, Cin], weight [Cout, Kh, Kw, Cin], bias [Cout] -> [Ho, Wo, Cout] ----
+
+struct Window {
+  int64_t kh, kw, sh, sw, pt, pl, pb, pr;
+};
+
+Window conv_window(const Node& node, const Shape& weight) {
+  const auto stride = attr_or(node, "stride", {1, 1});
+  const auto pad = attr_or(node, "pad", {0, 0, 0, 0});
+  return {weight[1], weight[2], stride[0], stride[1], pad[0], pad[1], pad[2], pad[3]};
+}
+
+ValueType infer_conv2d(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::F32, 3, "input [H, W, Cin]");
+  expect(node, in, 1, DType::F32, 4, "weight [Cout, Kh, Kw, Cin]");
+  expect(node, in, 2, DType::F32, 1, "bias [Cout]");
+  const Shape& x = in[0].shape;
+  const Shape& w = in[1].shape;
+  expect_dim(node, w[3], x[2], "the weight's Cin (last dimension)");
+  expect_dim(node, in[2].shape[0], w[0], "the bias length");
+  const Window win = conv_window(node, w);
+  const int64_t ho = window_out(node, x[0], win.pt, win.pb, win.kh, win.sh, "height");
+  const int64_t wo = window_out(node, x[1], win.pl, win.pr, win.kw, win.sw, "width");
+  return {DType::F32, {ho, wo, w[0]}};
+}
+
+// im2col + one GEMM: clear, and fast enough to be the oracle for the paper's models.
+void eval_conv2d(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  const Tensor& x = *in[0];
+  const Tensor& w = *in[1];
+  const Window win = conv_window(node, w.shape);
+  const int64_t h = x.shape[0], wd = x.shape[1], cin = x.shape[2], cout = w.shape[0];
+  const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
+  const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
+  const int64_t k = win.kh * win.kw * cin;
+  RowMatrix cols = RowMatrix::Zero(ho * wo, k);
+  for (int64_t oy = 0; oy < ho; ++oy) {
+    for (int64_t ox = 0; ox < wo; ++ox) {
+      float* col = cols.data() + (oy * wo + ox) * k;
+      for (int64_t ky = 0; ky < win.kh; ++ky) {
+        const int64_t iy = oy * win.sh + ky - win.pt;
+        if (iy < 0 || iy >= h) continue;
+        for (int64_t kx = 0; kx < win.kw; ++kx) {
+          const int64_t ix = ox * win.sw + kx - win.pl;
+          if (ix < 0 || ix >= wd) continue;
+          std::copy_n(x.f32.data() + (iy * wd + ix) * cin, cin, col + (ky * win.kw + kx) * cin);
+        }
+      }
+    }
+  }
+  out = Tensor::zeros(DType::F32, {ho, wo, cout});
+  RowMap y(out.f32.data(), ho * wo, cout);
+  y.noalias() = cols * ConstRowMap(w.f32.data(), cout, k).transpose();
+  y.rowwise() += ConstVecMap(in[2]->f32.data(), cout).transpose();
+}
+
+int64_t macs_conv2d(const Node&, const std::vector<ValueType>& in, const ValueType& out, int64_t) {
+  const Shape& w = in[1].shape;
+  return out.shape[0] * out.shape[1] * w[0] * w[1] * w[2] * w[3];
+}
+
+// ---- relu ----
+
+ValueType infer_relu(const Node& node, const std::vector<ValueType>& in) {
+  if (in[0].dtype != DType::F32) fail(node, "input must be f32, got " + type_str(in[0]));
+  return in[0];
+}
+
+void eval_relu(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+  out = *in[0];
+  for (float& v : out.f32) v = std::max(v, 0.0f);
+}
+
+// ---- maxpool2d: x [H, W, C] -> [Ho, Wo, C] ----
+
+Window pool_window(const Node& node) {
+  const auto kernel = attr_or(node, "kernel", {});
+  const auto stride = attr_or(node, "stride", kernel);
+  const auto pad = attr_or(node, "pad", {0, 0, 0, 0});
+  return {kernel[0], kernel[1], stride[0], stride[1], pad[0], pad[1], pad[2], pad[3]};
+}
+
+ValueType infer_maxpool2d(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::F32, 3, "input [H, W, C]");
+  if (node.attrs.count("kernel") == 0) fail(node, "missing attribute 'kernel' ([kh, kw])");
+  const Window win = pool_window(node);
+  const Shape& x = in[0].shape;
+  const int64_t ho = window_out(node, x[0], win.pt, win.pb, win.kh, win.sh, "height");
+  const int64_t wo = window_out(node, x[1], win.pl, win.pr, win.kw, win.sw, "width");
+  return {DType::F32, {ho, wo, x[2]}};
+}
+
+void eval_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  const Tensor& x = *in[0];
+  const Window win = pool_window(node);
+  const int64_t h = x.shape[0], wd = x.shape[1], c = x.shape[2];
+  const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
+  const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
+  out = Tensor::zeros(DType::F32, {ho, wo, c});
+  for (int64_t oy = 0; oy < ho; ++oy) {
+    for (int64_t ox = 0; ox < wo; ++ox) {
+      for (int64_t ch = 0; ch < c; ++ch) {
+        float best = -std::numeric_limits<float>::infinity();
+        for (int64_t ky = 0; ky < win.kh; ++ky) {
+          const int64_t iy = oy * win.sh + ky - win.pt;
+          if (iy < 0 || iy >= h) continue;
+          for (int64_t kx = 0; kx < win.kw; ++kx) {
+            const int64_t ix = ox * win.sw + kx - win.pl;
+            if (ix < 0 || ix >= wd) continue;
+            best = std::max(best, x.f32[static_cast<size_t>((iy * wd + ix) * c + ch)]);
+          }
+        }
+        out.f32[static_cast<size_t>((oy * wo + ox) * c + ch)] = best;
+      }
+    }
+  }
+}
+
+// ---- flatten: any static shape -> [N], row-major (HWC order for images) ----
+
+ValueType infer_flatten(const Node& node, const std::vector<ValueType>& in) {
+  if (in[0].dtype != DType::F32 || !is_static(in[0].shape)) {
+    fail(node, "input must be a static f32 tensor, got " + type_str(in[0]));
+  }
+  return {DType::F32, {num_elements(in[0].shape)}};
+}
+
+void eval_flatten(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+  out = *in[0];
+  out.shape = {in[0]->size()};
+}
+
+// ---- concat of 1-D vectors ----
+
+ValueType infer_concat(const Node& node, const std::vector<ValueType>& in) {
+  int64_t total = 0;
+  for (size_t i = 0; i < in.size(); ++i) {
+    expect(node, in, i, DType::F32, 1, "vector");
+    total += in[i].shape[0];
+  }
+  return {DType::F32, {total}};
+}
+
+void eval_concat(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+  std::vector<float> data;
+  for (const Tensor* t : in) data.insert(data.end(), t->f32.begin(), t->f32.end());
+  const int64_t n = static_cast<int64_t>(data.size());
+  out = Tensor::from_f32({n}, std::move(data));
+}
+
+// ---- dense: x [K], weight [N, K], bias [N] -> [N] ----
+
+ValueType infer_dense(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::F32, 1, "input [K]");
+  expect(node, in, 1, DType::F32, 2, "weight [N, K]");
+  expect(node, in, 2, DType::F32, 1, "bias [N]");
+  expect_dim(node, in[1].shape[1], in[0].shape[0], "the weight's K (column count)");
+  expect_dim(node, in[2].shape[0], in[1].shape[0], "the bias length");
+  return {DType::F32, {in[1].shape[0]}};
+}
+
+void eval_dense(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+  const int64_t n = in[1]->shape[0], k = in[1]->shape[1];
+  out = Tensor::zeros(DType::F32, {n});
+  VecMap(out.f32.data(), n).noalias() =
+      ConstRowMap(in[1]->f32.data(), n, k) * ConstVecMap(in[0]->f32.data(), k) + ConstVecMap(in[2]->f32.data(), n);
+}
+
+int64_t macs_dense(const Node&, const std::vector<ValueType>& in, const ValueType&, int64_t) {
+  return in[1].shape[0] * in[1].shape[1];
+}
+
+// ---- vector_map: instruction_id i32[1], table [I, H] -> [H] ----
+
+ValueType infer_vector_map(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::I32, 1, "instruction id");
+  expect(node, in, 1, DType::F32, 2, "table [I, H]");
+  return {DType::F32, {in[1].shape[1]}};
+}
+
+int32_t checked_instruction(const Node& node, const Tensor& id, int64_t rows) {
+  const int32_t k = id.i32.at(0);
+  if (k < 0 || k >= rows) {
+    fail(node, "instruction id " + std::to_string(k) + " is outside [0, " + std::to_string(rows) + ")");
+  }
+  return k;
+}
+
+void eval_vector_map(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  const Tensor& table = *in[1];
+  const int32_t k = checked_instruction(node, *in[0], table.shape[0]);
+  const int64_t h = table.shape[1];
+  out = Tensor::from_f32({h}, std::vector<float>(table.f32.begin() + k * h, table.f32.begin() + (k + 1) * h));
+}
+
+// ---- dense_bias_table: x [K], weight [N, K], table [I, N], instruction_id -> [N] ----
+
+ValueType infer_dense_bias_table(const Node& node, const std::vector<ValueType>& in) {
+  expect(node, in, 0, DType::F32, 1, "input [K]");
+  expect(node, in, 1, DType::F32, 2, "weight [N, K]");
+  expect(node, in, 2, DType::F32, 2, "bias table [I, N]");
+  expect(node, in, 3, DType::I32, 1, "instruction id");
+  expect_dim(node, in[1].shape[1], in[0].shape[0], "the weight's K (column count)");
+  expect_dim(node, in[2].shape[1], in[1].shape[0], "the bias table's width");
+  return {DType::F32, {in[1].shape[0]}};
+}
+
+void eval_dense_bias_table(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  const int64_t n = in[1]->shape[0], k = in[1]->shape[1];
+  const int32_t row = checked_instruction(node, *in[3], in[2]->shape[0]);
+  out = Tensor::zeros(DType::F32, {n});
+  VecMap(out.f32.data(), n).noalias() = ConstRowMap(in[1]->f32.data(), n, k) * ConstVecMap(in[0]->f32.data(), k) +
+                                        ConstVecMap(in[2]->f32.data() + row * n, n);
+}
+
+int64_t no_macs(const Node&, const std::vector<ValueType>&, const ValueType&, int64_t) { return 0; }
+
+constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
+constexpr OpInfo::AttrSpec kConvAttrs[] = {{"pad", 4}, {"stride", 2}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"pad", 4}, {"stride", 2}, {nullptr, 0}};
+
+// Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.
+constexpr OpInfo kOps[] = {
+    {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, no_macs},
+    {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, macs_gru},
+    {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, macs_conv2d},
+    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, no_macs},
+    {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, no_macs},
+    {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, no_macs},
+    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, no_macs},
+    {OpKind::Dense, "dense", 3, 3, kNoAttrs, infer_dense, eval_dense, macs_dense},
+    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, no_macs},
+    {OpKind::DenseBiasTable, "dense_bias_table", 4, 4, kNoAttrs, infer_dense_bias_table, eval_dense_bias_table,
+     macs_dense},
+};
+static_assert(sizeof(kOps) / sizeof(kOps[0]) == static_cast<size_t>(OpKind::kCount),
+              "every OpKind needs a row in kOps");
+
+constexpr bool table_in_kind_order() {
+  for (int i = 0; i < kNumOps; ++i) {
+    if (static_cast<int>(kOps[i].kind) != i) return false;
+  }
+  return true;
+}
+static_assert(table_in_kind_order(), "kOps rows must be in OpKind order");
+
+}  // namespace
+
+const OpInfo& op_info(OpKind kind) {
+  GLIDER_INTERNAL_CHECK(static_cast<int>(kind) < kNumOps, "op_info: bad OpKind");
+  return kOps[static_cast<int>(kind)];
+}
+
+std::optional<OpKind> parse_op(std::string_view name) {
+  for (const OpInfo& info : kOps) {
+    if (name == info.name) return info.kind;
+  }
+  return std::nullopt;
+}
+
+std::vector<int64_t> attr_or(const Node& node, const char* name, std::vector<int64_t> fallback) {
+  auto it = node.attrs.find(name);
+  return it == node.attrs.end() ? fallback : it->second;
+}
+
+}  // namespace glider::ir

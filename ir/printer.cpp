@@ -1,0 +1,80 @@
+#include "ir/printer.h"
+
+#include <charconv>
+#include <sstream>
+
+#include "ir/ops.h"
+#include "ir/support.h"
+
+namespace glider::ir {
+
+std::string format_float(float value) {
+  char buf[32];
+  const auto res = std::to_chars(buf, buf + sizeof buf, value);
+  return std::string(buf, res.ptr);
+}
+
+namespace {
+
+std::string type_text(DType dtype, const Shape& shape) { return std::string(dtype_name(dtype)) + shape_str(shape); }
+
+std::string constant_data(const Tensor& t, const PrintOptions& options) {
+  if (t.elided || t.size() > options.inline_limit) {
+    return "elided " + quote("fnv1a64:" + hex64(t.elided ? 0 : fnv1a64(t.raw(), t.byte_size())));
+  }
+  std::string s = "[";
+  for (int64_t i = 0; i < t.size(); ++i) {
+    if (i) s += ", ";
+    const auto k = static_cast<size_t>(i);
+    switch (t.dtype) {
+      case DType::F32: s += format_float(t.f32[k]); break;
+      case DType::I32: s += std::to_string(t.i32[k]); break;
+      case DType::I8: s += std::to_string(t.i8[k]); break;
+      case DType::U8: s += std::to_string(t.u8[k]); break;
+    }
+  }
+  return s + "]";
+}
+
+}  // namespace
+
+std::string print_graph(const Graph& graph, const PrintOptions& options) {
+  std::ostringstream os;
+  os << "graph " << quote(graph.name) << "\n";
+  for (const Input& in : graph.inputs) {
+    os << "input " << in.name << " : " << type_text(in.dtype, in.shape) << " " << input_kind_name(in.kind);
+    if (in.kind == InputKind::Image) os << " scale=" << format_float(in.scale);
+    os << "\n";
+  }
+  if (!graph.vocabulary.empty()) {
+    os << "vocabulary";
+    for (const std::string& w : graph.vocabulary) os << " " << quote(w);
+    os << "\n";
+  }
+  for (const std::string& text : graph.instructions) os << "instruction " << quote(text) << "\n";
+  for (const std::string& a : graph.actions) os << "action " << quote(a) << "\n";
+  for (const auto& [name, t] : graph.constants) {
+    os << "const " << name << " : " << type_text(t.dtype, t.shape) << " = " << constant_data(t, options) << "\n";
+  }
+  for (const Node& node : graph.nodes) {
+    os << node.name << " = " << op_name(node.op) << "(";
+    for (size_t i = 0; i < node.inputs.size(); ++i) os << (i ? ", " : "") << node.inputs[i];
+    os << ")";
+    if (!node.attrs.empty()) {
+      os << " {";
+      bool first = true;
+      for (const auto& [key, values] : node.attrs) {
+        os << (first ? "" : ", ") << key << "=[";
+        for (size_t i = 0; i < values.size(); ++i) os << (i ? "," : "") << values[i];
+        os << "]";
+        first = false;
+      }
+      os << "}";
+    }
+    os << " : " << type_text(node.dtype, node.shape) << "\n";
+  }
+  for (const Output& out : graph.outputs) os << "output " << out.name << " " << out.role << "\n";
+  return os.str();
+}
+
+}  // namespace glider::ir

@@ -1,0 +1,225 @@
+#include "ir/verifier.h"
+
+#include <cmath>
+#include <set>
+
+#include "ir/ops.h"
+#include "ir/support.h"
+
+namespace glider::ir {
+
+namespace {
+
+// Caps that keep a hostile model from asking for absurd work (docs/model-format.md).
+constexpr int64_t kMaxElements = int64_t{1} << 31;
+constexpr size_t kMaxNodes = 10000;
+constexpr size_t kMaxInstructions = 4096;
+
+void check_shape(const std::string& what, const Shape& shape, bool allow_dynamic_first) {
+  if (shape.size() > 8) user_error(what + ": rank " + std::to_string(shape.size()) + " is above the limit of 8");
+  int64_t n = 1;
+  for (size_t i = 0; i < shape.size(); ++i) {
+    const int64_t d = shape[i];
+    if (d == kDynamic && allow_dynamic_first && i == 0) continue;
+    if (d < 0) user_error(what + ": dimension " + std::to_string(i) + " is negative (" + std::to_string(d) + ")");
+    if (d != 0 && n > kMaxElements / d) {
+      user_error(what + ": shape " + shape_str(shape) + " has more than 2^31 elements");
+    }
+    n *= d;
+  }
+}
+
+void check_input(const Input& in) {
+  const std::string what = "input " + quote(in.name);
+  switch (in.kind) {
+    case InputKind::Image:
+      if (in.dtype != DType::U8 || in.shape.size() != 3) {
+        user_error(what + ": an image input must be u8 [H, W, C], got " + dtype_name(in.dtype) + shape_str(in.shape));
+      }
+      check_shape(what, in.shape, false);
+      for (int64_t d : in.shape) {
+        if (d < 1) user_error(what + ": image dimensions must be >= 1, got " + shape_str(in.shape));
+      }
+      if (!std::isfinite(in.scale) || in.scale <= 0.0f) {
+        user_error(what + ": scale must be a positive finite number (1/255 for 8-bit pixels)");
+      }
+      break;
+    case InputKind::Tokens:
+      if (in.dtype != DType::I32 || in.shape != Shape{kDynamic}) {
+        user_error(what + ": a tokens input must be i32 [?] (shape [-1] in JSON), got " + dtype_name(in.dtype) +
+                   shape_str(in.shape));
+      }
+      break;
+    case InputKind::InstructionId:
+      if (in.dtype != DType::I32 || in.shape != Shape{1}) {
+        user_error(what + ": an instruction_id input must be i32 [1], got " + dtype_name(in.dtype) +
+                   shape_str(in.shape));
+      }
+      break;
+  }
+}
+
+void check_constant(const std::string& name, const Tensor& t) {
+  const std::string what = "constant " + quote(name);
+  check_shape(what, t.shape, false);
+  if (t.elided) return;
+  const size_t n = static_cast<size_t>(num_elements(t.shape));
+  size_t have = 0;
+  switch (t.dtype) {
+    case DType::F32: have = t.f32.size(); break;
+    case DType::I32: have = t.i32.size(); break;
+    case DType::I8: have = t.i8.size(); break;
+    case DType::U8: have = t.u8.size(); break;
+  }
+  GLIDER_INTERNAL_CHECK(have == n, what + ": data size does not match its shape");
+  for (size_t i = 0; i < t.f32.size(); ++i) {
+    if (!std::isfinite(t.f32[i])) {
+      user_error(what + ": element " + std::to_string(i) + " is " + (std::isnan(t.f32[i]) ? "NaN" : "infinite") +
+                 "; the weights are corrupt or training diverged (retrain or re-export the model)");
+    }
+  }
+}
+
+void check_attrs(const Node& node) {
+  const OpInfo& info = op_info(node.op);
+  for (const auto& [key, values] : node.attrs) {
+    const OpInfo::AttrSpec* spec = info.attrs;
+    while (spec->name && key != spec->name) ++spec;
+    if (!spec->name) {
+      std::string allowed;
+      for (const OpInfo::AttrSpec* s = info.attrs; s->name; ++s) allowed += std::string(allowed.empty() ? "" : ", ") + s->name;
+      user_error("node " + quote(node.name) + " (" + info.name + "): unknown attribute " + quote(key) +
+                 (allowed.empty() ? std::string("; this op takes none") : "; it takes " + allowed));
+    }
+    if (static_cast<int>(values.size()) != spec->length) {
+      user_error("node " + quote(node.name) + " (" + info.name + "): attribute " + quote(key) + " needs " +
+                 std::to_string(spec->length) + " values, got " + std::to_string(values.size()));
+    }
+    for (int64_t v : values) {
+      if (v < 0 || v > (1 << 20)) {
+        user_error("node " + quote(node.name) + ": attribute " + quote(key) + " value " + std::to_string(v) +
+                   " is out of range [0, 2^20]");
+      }
+    }
+  }
+}
+
+// Shared walk of infer_types and verify: `update` decides whether types are written or
+// compared.
+void walk(Graph& graph, bool update) {
+  if (graph.inputs.empty()) user_error("the graph has no inputs");
+  if (graph.nodes.empty()) user_error("the graph has no nodes");
+  if (graph.outputs.empty()) user_error("the graph has no outputs");
+  if (graph.nodes.size() > kMaxNodes) {
+    user_error("the graph has " + std::to_string(graph.nodes.size()) + " nodes, above the limit of " +
+               std::to_string(kMaxNodes));
+  }
+  if (graph.instructions.size() > kMaxInstructions) {
+    user_error("the model declares " + std::to_string(graph.instructions.size()) + " instructions, above the limit of " +
+               std::to_string(kMaxInstructions));
+  }
+
+  std::set<std::string> defined;  // names usable by later nodes
+  std::set<std::string> all_names;
+  auto claim = [&](const std::string& name, const char* what) {
+    if (!is_valid_name(name)) {
+      user_error(std::string(what) + " name " + quote(name) +
+                 " is not a valid IR name (letters, digits, '_', '.', '-'; not starting with a digit)");
+    }
+    if (!all_names.insert(name).second) user_error(std::string(what) + " name " + quote(name) + " is defined twice");
+  };
+  for (const Input& in : graph.inputs) {
+    claim(in.name, "input");
+    check_input(in);
+    defined.insert(in.name);
+  }
+  for (const auto& [name, t] : graph.constants) {
+    claim(name, "constant");
+    check_constant(name, t);
+    defined.insert(name);
+  }
+  for (const Node& node : graph.nodes) claim(node.name, "node");
+
+  std::set<std::string> seen_words;
+  for (const std::string& w : graph.vocabulary) {
+    if (w.empty() || normalize_instruction(w) != w || w.find(' ') != std::string::npos) {
+      user_error("vocabulary word " + quote(w) + " must be a single lower-case word without white space");
+    }
+    if (!seen_words.insert(w).second) user_error("vocabulary word " + quote(w) + " appears twice");
+  }
+  for (const std::string& text : graph.instructions) tokenize(graph, text);
+  std::set<std::string> seen_instr;
+  for (const std::string& text : graph.instructions) {
+    if (!seen_instr.insert(normalize_instruction(text)).second) {
+      user_error("instruction " + quote(text) + " is declared twice");
+    }
+  }
+
+  for (Node& node : graph.nodes) {
+    const OpInfo& info = op_info(node.op);
+    const int n = static_cast<int>(node.inputs.size());
+    if (n < info.min_inputs || (info.max_inputs >= 0 && n > info.max_inputs)) {
+      user_error("node " + quote(node.name) + " (" + info.name + ") has " + std::to_string(n) + " inputs; it takes " +
+                 std::to_string(info.min_inputs) +
+                 (info.max_inputs == info.min_inputs ? std::string()
+                                                     : " to " + (info.max_inputs < 0 ? std::string("any number")
+                                                                                     : std::to_string(info.max_inputs))));
+    }
+    check_attrs(node);
+    std::vector<ValueType> types;
+    for (const std::string& in : node.inputs) {
+      if (!defined.count(in)) {
+        if (all_names.count(in)) {
+          user_error("node " + quote(node.name) + " reads " + quote(in) +
+                     " before it is computed: the graph has a cycle or its nodes are out of order (list nodes in "
+                     "topological order)");
+        }
+        user_error("node " + quote(node.name) + " reads " + quote(in) +
+                   ", which is not a graph input, a weight tensor or a node (dangling edge: fix the name or add the "
+                   "tensor to the weights file)");
+      }
+      types.push_back(*value_type(graph, in));
+    }
+    const ValueType out = info.infer(node, types);
+    check_shape("node " + quote(node.name) + " output", out.shape, true);
+    if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
+      const Shape& table = types[node.op == OpKind::VectorMap ? 1 : 2].shape;
+      if (table[0] != static_cast<int64_t>(graph.instructions.size())) {
+        user_error("node " + quote(node.name) + ": its table has " + std::to_string(table[0]) +
+                   " rows but the model declares " + std::to_string(graph.instructions.size()) + " instructions");
+      }
+    }
+    if (update) {
+      node.dtype = out.dtype;
+      node.shape = out.shape;
+    } else if (node.dtype != out.dtype || node.shape != out.shape) {
+      user_error("node " + quote(node.name) + ": recorded type " + dtype_name(node.dtype) + shape_str(node.shape) +
+                 " differs from the inferred " + dtype_name(out.dtype) + shape_str(out.shape));
+    }
+    defined.insert(node.name);
+  }
+
+  std::set<std::string> out_names;
+  for (const Output& out : graph.outputs) {
+    if (!graph.find_node(out.name) && !graph.find_input(out.name)) {
+      user_error("output " + quote(out.name) + " names no node of the graph");
+    }
+    if (!out_names.insert(out.name).second) user_error("output " + quote(out.name) + " is listed twice");
+    if (out.role.empty() || !is_valid_name(out.role)) user_error("output " + quote(out.name) + " needs a role");
+    if (out.role == "action_logits" && !graph.actions.empty()) {
+      const Shape shape = value_type(graph, out.name)->shape;
+      if (shape.size() != 1 || shape[0] != static_cast<int64_t>(graph.actions.size())) {
+        user_error("output " + quote(out.name) + " has shape " + shape_str(shape) + " but the model names " +
+                   std::to_string(graph.actions.size()) + " actions");
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void infer_types(Graph& graph) { walk(graph, true); }
+
+void verify(const Graph& graph) { walk(const_cast<Graph&>(graph), false); }
+
+}  // namespace glider::ir

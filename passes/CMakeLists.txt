@@ -1,0 +1,10 @@
+# glider_passes: graph-to-graph transforms, one file pair each, and the pipeline that
+# runs them in order. Depends on glider_ir.
+add_library(glider_passes STATIC
+  fold_vector_map_into_fc.cpp
+  graph_rewrite.cpp
+  gru_to_vector_map.cpp
+  pipeline.cpp
+  prune_outputs.cpp
+)
+target_link_libraries(glider_passes PUBLIC glider_ir)

@@ -1,0 +1,134 @@
+#include "passes/fold_vector_map_into_fc.h"
+
+#include "ir/support.h"
+#include "passes/graph_rewrite.h"
+
+namespace glider::passes {
+
+namespace {
+
+struct Match {
+  const ir::Node* concat = nullptr;
+  const ir::Node* dense = nullptr;
+  size_t image_input = 0;        // index in concat.inputs of the one non-table input
+  std::vector<size_t> tables;    // indices in concat.inputs that are vector maps
+};
+
+// concat(x, vector_map...) read only by a dense node as its input x.
+std::optional<Match> find_match(const ir::Graph& g, std::string* reason) {
+  for (const ir::Node& concat : g.nodes) {
+    if (concat.op != ir::OpKind::Concat) continue;
+    Match m;
+    m.concat = &concat;
+    std::vector<size_t> others;
+    for (size_t i = 0; i < concat.inputs.size(); ++i) {
+      const ir::Node* src = g.find_node(concat.inputs[i]);
+      (src && src->op == ir::OpKind::VectorMap ? m.tables : others).push_back(i);
+    }
+    if (m.tables.empty()) continue;
+    if (others.size() != 1) {
+      *reason = "concat " + quote(concat.name) + " has " + std::to_string(others.size()) +
+                " non-table inputs; the fold needs exactly one";
+      continue;
+    }
+    m.image_input = others[0];
+    const std::vector<const ir::Node*> users = g.users(concat.name);
+    if (users.size() != 1 || users[0]->op != ir::OpKind::Dense || users[0]->inputs[0] != concat.name) {
+      *reason = "concat " + quote(concat.name) + " is not read by exactly one dense layer";
+      continue;
+    }
+    bool is_output = false;
+    for (const ir::Output& o : g.outputs) is_output = is_output || o.name == concat.name;
+    if (is_output) {
+      *reason = "concat " + quote(concat.name) + " is itself an output";
+      continue;
+    }
+    m.dense = users[0];
+    return m;
+  }
+  if (reason->empty()) *reason = "no concat of a vector map feeds a dense layer";
+  return std::nullopt;
+}
+
+int64_t width(const ir::Graph& g, const std::string& value) { return ir::num_elements(ir::value_type(g, value)->shape); }
+
+}  // namespace
+
+ir::Graph fold_vector_map_into_fc(const ir::Graph& g, const FoldVectorMapOptions& options, std::string* why_not) {
+  std::string reason;
+  if (options.policy == FoldPolicy::Never) reason = "disabled (--fold never)";
+  const std::optional<Match> m = reason.empty() ? find_match(g, &reason) : std::nullopt;
+  if (!m) {
+    if (why_not) *why_not = reason;
+    return g;
+  }
+  const ir::Tensor& w = *g.find_constant(m->dense->inputs[1]);
+  const ir::Tensor& b = *g.find_constant(m->dense->inputs[2]);
+  const int64_t n = w.shape[0], k = w.shape[1];
+  const int64_t rows = static_cast<int64_t>(g.instructions.size());
+
+  // Column offset of each concat input within FC1's K.
+  std::vector<int64_t> offset(m->concat->inputs.size() + 1, 0);
+  for (size_t i = 0; i < m->concat->inputs.size(); ++i) offset[i + 1] = offset[i] + width(g, m->concat->inputs[i]);
+  int64_t text_width = 0;
+  for (size_t t : m->tables) text_width += offset[t + 1] - offset[t];
+
+  if (options.policy == FoldPolicy::Cost) {
+    // Both forms read one row per inference; the folded one saves N*H MACs. Fold unless
+    // the [I, N] table needs more memory than W_txt [N, H] plus the [I, H] maps.
+    const int64_t before = n * text_width + rows * text_width;
+    const int64_t after = rows * n;
+    if (after > before) {
+      if (why_not) {
+        *why_not = "the bias table (" + std::to_string(rows) + "x" + std::to_string(n) + " floats) would be larger than " +
+                   "the text weights and maps it replaces (" + std::to_string(before) +
+                   " floats); pass --fold always to fold anyway";
+      }
+      return g;
+    }
+  }
+
+  // B[r] = b + sum over table inputs t of W[:, cols(t)] . table_t[r]
+  std::vector<float> bias_table(static_cast<size_t>(rows * n));
+  for (int64_t r = 0; r < rows; ++r) {
+    for (int64_t o = 0; o < n; ++o) {
+      double acc = b.f32[static_cast<size_t>(o)];
+      for (size_t t : m->tables) {
+        const ir::Node* vm = g.find_node(m->concat->inputs[t]);
+        const ir::Tensor& table = *g.find_constant(vm->inputs[1]);
+        const int64_t h = table.shape[1];
+        for (int64_t j = 0; j < h; ++j) {
+          acc += static_cast<double>(w.f32[static_cast<size_t>(o * k + offset[t] + j)]) *
+                 table.f32[static_cast<size_t>(r * h + j)];
+        }
+      }
+      bias_table[static_cast<size_t>(r * n + o)] = static_cast<float>(acc);
+    }
+  }
+  // W_img = the columns of the one image input.
+  const int64_t lo = offset[m->image_input], kimg = offset[m->image_input + 1] - lo;
+  std::vector<float> w_img(static_cast<size_t>(n * kimg));
+  for (int64_t o = 0; o < n; ++o) {
+    for (int64_t j = 0; j < kimg; ++j) {
+      w_img[static_cast<size_t>(o * kimg + j)] = w.f32[static_cast<size_t>(o * k + lo + j)];
+    }
+  }
+
+  ir::Graph out = g;
+  const std::string dense = m->dense->name;
+  const std::string image_value = m->concat->inputs[m->image_input];
+  const std::string w_name = fresh_name(out, dense + ".weight_image");
+  out.constants[w_name] = ir::Tensor::from_f32({n, kimg}, std::move(w_img));
+  const std::string t_name = fresh_name(out, dense + ".bias_table");
+  out.constants[t_name] = ir::Tensor::from_f32({rows, n}, std::move(bias_table));
+  const std::string id = ensure_instruction_id_input(out);
+  for (ir::Node& node : out.nodes) {
+    if (node.name != dense) continue;
+    node.op = ir::OpKind::DenseBiasTable;
+    node.inputs = {image_value, w_name, t_name, id};
+  }
+  ir::remove_unused(out);
+  return out;
+}
+
+}  // namespace glider::passes

@@ -1,0 +1,45 @@
+// The pass pipeline (DESIGN.md section 3), in one place: each pass runs in order, the
+// verifier checks its result, and the IR is logged after each pass that changed it
+// when asked (--print-after-all, --print-after=NAME). Later issues append quantize,
+// sparsify, tile, plan_memory and lower here.
+#pragma once
+
+#include <iosfwd>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "ir/graph.h"
+#include "ir/printer.h"
+#include "passes/fold_vector_map_into_fc.h"
+#include "passes/gru_to_vector_map.h"
+#include "passes/prune_outputs.h"
+
+namespace glider::passes {
+
+struct PipelineOptions {
+  PruneOutputsOptions prune;
+  GruToVectorMapOptions vector_map;
+  FoldVectorMapOptions fold;
+  bool print_after_all = false;
+  std::set<std::string> print_after;  // pass names
+  bool time_passes = false;
+  ir::PrintOptions print;
+  std::ostream* log = nullptr;  // where IR dumps, timings and skip reasons go; null: nowhere
+};
+
+struct PassRecord {
+  std::string name;
+  bool changed = false;
+  std::string why_not;  // when unchanged
+  double milliseconds = 0;
+};
+
+// The names of the passes, in pipeline order.
+const std::vector<std::string>& pass_names();
+
+// Runs the float pipeline. Throws UserError for bad input, InternalError if a pass
+// produced a graph the verifier rejects.
+ir::Graph run_pipeline(const ir::Graph& graph, const PipelineOptions& options, std::vector<PassRecord>* records = nullptr);
+
+}  // namespace glider::passes

@@ -1,0 +1,13 @@
+# The command-line driver. glider_driver holds the commands (so tests can call them);
+# the executable only parses arguments. Depends on every compiler layer.
+add_library(glider_driver STATIC
+  glider/commands.cpp
+  glider/golden.cpp
+  glider/process.cpp
+)
+target_include_directories(glider_driver PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_frontend glider_ir)
+
+add_executable(glider glider/main.cpp)
+target_link_libraries(glider PRIVATE glider_driver CLI11::CLI11)
+target_compile_definitions(glider PRIVATE GLIDER_VERSION="${PROJECT_VERSION}")

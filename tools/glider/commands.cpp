@@ -1,0 +1,188 @@
+#include "tools/glider/commands.h"
+
+#include <charconv>
+#include <cstdio>
+#include <filesystem>
+#include <ostream>
+
+#include "backends/backend.h"
+#include "frontend/image_io.h"
+#include "frontend/load.h"
+#include "frontend/native/model_io.h"
+#include "ir/analysis.h"
+#include "ir/interpreter.h"
+#include "ir/printer.h"
+#include "ir/support.h"
+
+namespace glider::tools {
+
+namespace {
+
+void apply_fold(CommonOptions& c) {
+  if (c.fold == "cost") c.pipeline.fold.policy = passes::FoldPolicy::Cost;
+  else if (c.fold == "always") c.pipeline.fold.policy = passes::FoldPolicy::Always;
+  else if (c.fold == "never") c.pipeline.fold.policy = passes::FoldPolicy::Never;
+  else user_error("--fold must be cost, always or never, not " + quote(c.fold));
+}
+
+void check_quant(const std::string& quant) {
+  if (quant != "float") {
+    user_error("--quant " + quote(quant) + " is not available in this glider yet; use --quant float");
+  }
+}
+
+void print_logits(std::ostream& out, const ir::Graph& g, const std::vector<float>& logits) {
+  for (size_t a = 0; a < logits.size(); ++a) {
+    char line[96];
+    const std::string name = a < g.actions.size() ? g.actions[a] : "action" + std::to_string(a);
+    std::snprintf(line, sizeof line, "  %2zu %-12s %12.6f\n", a, name.c_str(), static_cast<double>(logits[a]));
+    out << line;
+  }
+}
+
+}  // namespace
+
+void parse_image_size(const std::string& text, int64_t* width, int64_t* height) {
+  const size_t x = text.find('x');
+  auto parse = [&](std::string_view s, int64_t* v) {
+    const auto res = std::from_chars(s.data(), s.data() + s.size(), *v);
+    return res.ec == std::errc() && res.ptr == s.data() + s.size() && *v > 0;
+  };
+  if (x == std::string::npos || !parse(std::string_view(text).substr(0, x), width) ||
+      !parse(std::string_view(text).substr(x + 1), height)) {
+    user_error("--image " + quote(text) + ": expected WIDTHxHEIGHT, e.g. 259x195");
+  }
+}
+
+std::string graph_hash(const ir::Graph& g) {
+  ir::PrintOptions p;
+  p.inline_limit = 0;  // every constant prints as its content hash
+  const std::string text = ir::print_graph(g, p);
+  return "fnv1a64:" + hex64(fnv1a64(text.data(), text.size()));
+}
+
+int cmd_init_model(const frontend::ArchOptions& arch_in, const std::string& image, const std::string& instructions_file,
+                   const std::string& out_dir, std::ostream& out) {
+  frontend::ArchOptions arch = arch_in;
+  parse_image_size(image, &arch.image_width, &arch.image_height);
+  if (!instructions_file.empty()) arch.instructions = frontend::read_instruction_file(instructions_file);
+  const ir::Graph g = frontend::make_model(arch);
+  frontend::write_model(g, out_dir);
+  const ir::GraphStats st = ir::analyze(g);
+  out << "wrote " << (std::filesystem::path(out_dir) / "model.json").string() << " and model.safetensors: " << g.name
+      << ", " << st.params << " parameters, " << g.instructions.size() << " instructions, " << g.actions.size()
+      << " actions (seed " << arch.seed << ", randomly initialised)\n";
+  return 0;
+}
+
+int cmd_inspect(CommonOptions c, std::ostream& out) {
+  apply_fold(c);
+  const ir::Graph g = frontend::load_model(c.model);
+  const ir::GraphStats before = ir::analyze(g);
+  out << "model " << quote(g.name) << " (" << c.model << ")\n";
+  for (const ir::Input& in : g.inputs) {
+    out << "  input " << in.name << ": " << ir::input_kind_name(in.kind) << " " << ir::dtype_name(in.dtype)
+        << ir::shape_str(in.shape) << "\n";
+  }
+  out << "  " << g.instructions.size() << " declared instructions, vocabulary of " << g.vocabulary.size()
+      << " words, " << g.actions.size() << " actions\n\n";
+  out << "== as trained (GRU layers counted for the longest declared instruction, " << before.seq_len << " words) ==\n"
+      << ir::format_stats(before) << "\n";
+  c.pipeline.log = &out;
+  std::vector<passes::PassRecord> records;
+  const ir::Graph deployed = passes::run_pipeline(g, c.pipeline, &records);
+  out << "== passes ==\n";
+  for (const passes::PassRecord& r : records) {
+    out << "  " << r.name << ": " << (r.changed ? "applied" : "not applied (" + r.why_not + ")") << "\n";
+  }
+  const ir::GraphStats after = ir::analyze(deployed);
+  out << "\n== deployed (after the passes) ==\n" << ir::format_stats(after) << "\n";
+  out << "text-branch MACs per inference: " << before.text_macs << " as trained, " << after.text_macs
+      << " deployed; total MACs " << before.macs << " -> " << after.macs << "\n";
+  return 0;
+}
+
+int cmd_run(CommonOptions c, const std::string& instruction, const std::string& image_file, bool any_instruction,
+            std::ostream& out) {
+  apply_fold(c);
+  const ir::Graph g = frontend::load_model(c.model);
+  const ir::Input* image_in = g.find_input_of_kind(ir::InputKind::Image);
+  if (!image_in) user_error(c.model + ": the model has no image input");
+  const std::vector<uint8_t> image =
+      frontend::to_model_input(frontend::read_png(image_file), *image_in, image_file);
+
+  const ir::Output* logits_out = nullptr;
+  for (const ir::Output& o : g.outputs) {
+    if (o.role == "action_logits") logits_out = &o;
+  }
+  if (!logits_out) user_error(c.model + ": no output has role action_logits");
+
+  std::vector<float> logits;
+  std::string how;
+  bool declared = false;
+  for (const std::string& text : g.instructions) declared = declared || ir::normalize_instruction(text) == ir::normalize_instruction(instruction);
+  if (declared || !any_instruction) {
+    const int id = ir::instruction_index(g, instruction);  // lists the declared ones if not declared
+    const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
+    logits = ir::evaluate(deployed, ir::make_feeds(deployed, image, id), {logits_out->name}).at(logits_out->name).f32;
+    how = "declared instruction " + std::to_string(id) + ", deployed graph";
+  } else {
+    // Free text runs through the GRU of the graph as trained.
+    logits = ir::evaluate(g, ir::make_feeds_text(g, image, instruction), {logits_out->name}).at(logits_out->name).f32;
+    how = "free text through the GRU";
+  }
+  const int action = ir::argmax(logits);
+  const std::string name = static_cast<size_t>(action) < g.actions.size() ? g.actions[static_cast<size_t>(action)]
+                                                                           : "action" + std::to_string(action);
+  out << "action " << action << " (" << name << ") for " << quote(instruction) << " [" << how << "]\nlogits:\n";
+  print_logits(out, g, logits);
+  return 0;
+}
+
+int cmd_compile(CommonOptions c, const std::string& target, const std::string& quant, const std::string& out_dir,
+                backends::EmitOptions emit, std::ostream& out) {
+  apply_fold(c);
+  check_quant(quant);
+  const backends::Backend& backend = backends::find_backend(target);
+  const ir::Graph g = frontend::load_model(c.model);
+  c.pipeline.log = (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) ? &out : nullptr;
+  const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
+  emit.command_line = c.command_line;
+  emit.model_hash = graph_hash(g);
+  const std::vector<backends::EmittedFile> files = backend.emit(deployed, emit);
+  backends::write_emitted(files, out_dir);
+  uint64_t bytes = 0;
+  for (const backends::EmittedFile& f : files) bytes += f.contents.size();
+  out << "compiled " << quote(g.name) << " for " << target << " (" << quant << ") into " << out_dir << ": ";
+  for (size_t i = 0; i < files.size(); ++i) out << (i ? ", " : "") << files[i].name;
+  out << " (" << bytes << " bytes)\n";
+  return 0;
+}
+
+int cmd_golden(CommonOptions c, const std::string& quant, GoldenOptions golden, std::ostream& out) {
+  apply_fold(c);
+  check_quant(quant);
+  const ir::Graph g = frontend::load_model(c.model);
+  golden.pipeline = c.pipeline;
+  golden.emit.command_line = c.command_line;
+  golden.emit.model_hash = graph_hash(g);
+  const GoldenResult r = run_golden(g, golden, out);
+  return r.failures == 0 ? 0 : 1;
+}
+
+int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, std::ostream& out) {
+  const ir::Graph g = frontend::load_model(model);
+  const ir::Input* in = g.find_input_of_kind(ir::InputKind::Image);
+  if (!in) user_error(model + ": the model has no image input");
+  frontend::Image img;
+  img.height = in->shape[0];
+  img.width = in->shape[1];
+  img.channels = in->shape[2];
+  if (img.channels != 1 && img.channels != 3) user_error("make-image: PNG output needs a 1- or 3-channel input");
+  img.pixels = frontend::random_image(*in, seed);
+  frontend::write_png(out_file, img);
+  out << "wrote " << out_file << " (" << img.width << "x" << img.height << ", random, seed " << seed << ")\n";
+  return 0;
+}
+
+}  // namespace glider::tools

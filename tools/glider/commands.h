@@ -1,0 +1,39 @@
+// The glider commands, callable without the argument parser (main.cpp is only that).
+// Each returns the process exit code: 0 success, 1 a check failed (golden), and throws
+// UserError / InternalError for the driver to report (exit 2 / 3).
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "frontend/architectures.h"
+#include "tools/glider/golden.h"
+
+namespace glider::tools {
+
+struct CommonOptions {
+  std::string model;                 // model file
+  std::string command_line;          // recorded in emitted headers
+  passes::PipelineOptions pipeline;  // --print-after-all, --fold, ...
+  std::string fold = "cost";
+};
+
+int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, const std::string& instructions_file,
+                   const std::string& out_dir, std::ostream& out);
+int cmd_inspect(CommonOptions common, std::ostream& out);
+int cmd_run(CommonOptions common, const std::string& instruction, const std::string& image_file, bool any_instruction,
+            std::ostream& out);
+int cmd_compile(CommonOptions common, const std::string& target, const std::string& quant, const std::string& out_dir,
+                backends::EmitOptions emit, std::ostream& out);
+int cmd_golden(CommonOptions common, const std::string& quant, GoldenOptions golden, std::ostream& out);
+int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, std::ostream& out);
+
+// "259x195" -> width 259, height 195; UserError naming the option otherwise.
+void parse_image_size(const std::string& text, int64_t* width, int64_t* height);
+
+// Content hash of a graph (structure + every constant's data), for emitted headers.
+std::string graph_hash(const ir::Graph& graph);
+
+}  // namespace glider::tools

@@ -1,0 +1,159 @@
+#include "tools/glider/golden.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <ostream>
+
+#include "frontend/image_io.h"
+#include "ir/interpreter.h"
+#include "ir/support.h"
+#include "tools/glider/process.h"
+
+namespace glider::tools {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// Reads images from argv[1] (raw HWC frames back to back), writes for each image and each
+// instruction the action (int32) and the logits (float32) to argv[2].
+std::string harness_source(const std::string& prefix, bool external) {
+  std::string P = prefix, PU = prefix;
+  for (char& c : PU) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  std::string s =
+      "/* glider golden harness -- generated; do not edit. */\n"
+      "#include <stdint.h>\n#include <stdio.h>\n\n#include \"" + P + ".h\"\n\n"
+      "int main(int argc, char **argv) {\n"
+      "  static uint8_t image[" + PU + "_IMAGE_BYTES];\n"
+      "  float logits[" + PU + "_NUM_ACTIONS];\n"
+      "  FILE *in, *out;\n  int k;\n"
+      "  if (argc < 3) return 2;\n";
+  s += external ? "  if (argc < 4 || " + P + "_init_from_file(argv[3]) != 0) {\n    fprintf(stderr, \"cannot load weights\\n\");\n    return 3;\n  }\n"
+                : "  if (" + P + "_init() != 0) return 3;\n";
+  s += "  in = fopen(argv[1], \"rb\");\n  out = fopen(argv[2], \"wb\");\n"
+       "  if (in == NULL || out == NULL) return 4;\n"
+       "  while (fread(image, 1, sizeof image, in) == sizeof image) {\n"
+       "    for (k = 0; k < " + PU + "_NUM_INSTRUCTIONS; ++k) {\n"
+       "      int32_t action = " + P + "_run(image, k, logits);\n"
+       "      fwrite(&action, sizeof action, 1, out);\n"
+       "      fwrite(logits, sizeof logits[0], " + PU + "_NUM_ACTIONS, out);\n"
+       "    }\n  }\n"
+       "  fclose(in);\n  return fclose(out) == 0 ? 0 : 5;\n}\n";
+  return s;
+}
+
+}  // namespace
+
+GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::ostream& out) {
+  if (opt.inputs < 1 || opt.inputs > 100000) user_error("--inputs must be in 1..100000");
+  if (opt.target != "x86") user_error("golden: target " + quote(opt.target) + " is not available yet (use x86)");
+  if (opt.no_emit && opt.dir.empty()) user_error("golden: --no-emit needs --dir DIR holding emitted code");
+  const ir::Input* image_in = source.find_input_of_kind(ir::InputKind::Image);
+  if (!image_in) user_error("golden: the model has no image input");
+  if (source.instructions.empty()) user_error("golden: the model declares no instructions to test");
+
+  GoldenResult result;
+  result.dir = opt.dir.empty() ? make_temp_dir("glider-golden") : opt.dir;
+  const fs::path dir(result.dir);
+  const ir::Graph deployed = passes::run_pipeline(source, opt.pipeline);
+  if (!opt.no_emit) {
+    const backends::Backend& backend = backends::find_backend(opt.target);
+    backends::write_emitted(backend.emit(deployed, opt.emit), result.dir);
+  }
+  const std::string P = opt.emit.prefix;
+  const bool external = fs::exists(dir / (P + "_weights.bin"));
+  if (!fs::exists(dir / (P + ".h"))) user_error("golden: " + (dir / (P + ".h")).string() + " does not exist");
+
+  // Build: every .c in the directory plus the harness, as strictly as DESIGN.md promises.
+  const fs::path work = dir / ".golden";
+  write_file_atomic((work / "golden_main.c").string(), harness_source(P, external));
+  std::vector<std::string> sources;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() == ".c") sources.push_back(entry.path().string());
+  }
+  std::sort(sources.begin(), sources.end());
+  std::string cc = opt.cc;
+  if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
+  std::vector<std::string> build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", dir.string()};
+  build.insert(build.end(), sources.begin(), sources.end());
+  build.insert(build.end(), {(work / "golden_main.c").string(), "-o", (work / "golden").string(), "-lm"});
+  if (run_process(build) != 0) user_error("golden: building the emitted code failed: " + join_command(build));
+
+  // Inputs: `inputs` seeded random frames.
+  std::vector<std::vector<uint8_t>> images;
+  std::string raw;
+  for (int i = 0; i < opt.inputs; ++i) {
+    images.push_back(frontend::random_image(*image_in, opt.seed * 1000003ULL + static_cast<uint64_t>(i)));
+    raw.append(reinterpret_cast<const char*>(images.back().data()), images.back().size());
+  }
+  write_file_atomic((work / "inputs.bin").string(), raw);
+  std::vector<std::string> run = {(work / "golden").string(), (work / "inputs.bin").string(),
+                                  (work / "outputs.bin").string()};
+  if (external) run.push_back((dir / (P + "_weights.bin")).string());
+  const int status = run_process(run);
+  if (status != 0) user_error("golden: the emitted program failed (exit status " + std::to_string(status) + "): " + join_command(run));
+
+  const size_t num_instr = source.instructions.size();
+  const ir::Output* logits_out = nullptr;
+  for (const ir::Output& o : source.outputs) {
+    if (o.role == "action_logits") logits_out = &o;
+  }
+  if (!logits_out) user_error("golden: the model has no action_logits output");
+  const size_t actions = static_cast<size_t>(ir::num_elements(ir::value_type(source, logits_out->name)->shape));
+  const size_t record = 4 * (1 + actions);
+  const std::vector<uint8_t> got = read_file((work / "outputs.bin").string(), uint64_t{1} << 32);
+  if (got.size() != record * num_instr * images.size()) {
+    user_error("golden: the emitted program wrote " + std::to_string(got.size()) + " bytes, expected " +
+               std::to_string(record * num_instr * images.size()) + " (instruction or action count mismatch)");
+  }
+
+  for (size_t i = 0; i < images.size(); ++i) {
+    for (size_t k = 0; k < num_instr; ++k) {
+      const ir::Values ref_values =
+          ir::evaluate(source, ir::make_feeds(source, images[i], static_cast<int>(k)), {logits_out->name});
+      const std::vector<float>& ref = ref_values.at(logits_out->name).f32;
+      const uint8_t* rec = got.data() + (i * num_instr + k) * record;
+      int32_t action = 0;
+      std::memcpy(&action, rec, 4);
+      std::vector<float> logits(actions);
+      std::memcpy(logits.data(), rec + 4, 4 * actions);
+
+      double diff = 0, scale = 1;
+      for (size_t a = 0; a < actions; ++a) {
+        diff = std::max(diff, std::fabs(static_cast<double>(logits[a]) - ref[a]));
+        scale = std::max(scale, std::fabs(static_cast<double>(ref[a])));
+      }
+      const double tol = opt.tolerance * scale;
+      // The action must match unless the reference's top two logits are within tolerance.
+      const int ref_action = ir::argmax(ref);
+      std::vector<float> sorted = ref;
+      std::sort(sorted.begin(), sorted.end(), std::greater<float>());
+      const bool near_tie = sorted.size() > 1 && sorted[0] - sorted[1] <= tol;
+      const bool pass = diff <= tol && (action == ref_action || near_tie) && !std::isnan(diff);
+      result.cases++;
+      result.failures += !pass;
+      result.max_diff = std::max(result.max_diff, std::isnan(diff) ? INFINITY : diff);
+      if (opt.verbose || !pass) {
+        char line[160];
+        std::snprintf(line, sizeof line, "%s image %zu instruction %zu: action %d (reference %d) max|diff| %.3g (tolerance %.3g) ",
+                      pass ? "PASS" : "FAIL", i, k, action, ref_action, diff, tol);
+        out << line << quote(source.instructions[k]) << "\n";
+      }
+    }
+  }
+  out << "golden: " << (result.cases - result.failures) << "/" << result.cases << " cases pass (target " << opt.target
+      << ", quant float, " << opt.inputs << " images x " << num_instr << " instructions, max|diff| " << result.max_diff
+      << ")" << (result.failures ? " -- FAILED" : "") << "\n";
+  if (opt.dir.empty() && !opt.keep) {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  } else {
+    out << "golden: code and harness in " << result.dir << "\n";
+  }
+  return result;
+}
+
+}  // namespace glider::tools

@@ -1,0 +1,133 @@
+// glider: compile a trained language-guided policy to C. This file only parses the
+// command line; the commands live in commands.cpp.
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "ir/support.h"
+#include "tools/glider/commands.h"
+#include "tools/glider/process.h"
+
+namespace {
+
+using namespace glider;
+
+// The options every command that reads a model shares.
+void add_common(CLI::App* cmd, tools::CommonOptions& c) {
+  cmd->add_option("model", c.model, "Model file (.json with its .safetensors)")->required();
+  cmd->add_flag("--print-after-all", c.pipeline.print_after_all, "Print the IR after each pass that changed it");
+  cmd->add_option("--print-after", c.pipeline.print_after, "Print the IR after the named pass")->delimiter(',');
+  cmd->add_flag("--time-passes", c.pipeline.time_passes, "Report each pass's time");
+  cmd->add_option("--fold", c.fold, "Fold the vector map into FC1: cost (default), always, never")
+      ->check(CLI::IsMember({"cost", "always", "never"}));
+  cmd->add_option("--print-limit", c.pipeline.print.inline_limit,
+                  "Constants with more elements print as a hash (default 16)");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"glider: compile language-guided RL policies to tiled C for nano-drones"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("glider ") + GLIDER_VERSION);
+
+  tools::CommonOptions common;
+  std::vector<std::string> args(argv, argv + argc);
+  args[0] = "glider";
+  common.command_line = tools::join_command(args);
+
+  // init-model
+  frontend::ArchOptions arch;
+  std::string image_size = "64x48", instructions_file, out_dir;
+  auto* init = app.add_subcommand("init-model", "Write a randomly initialised model of a reference architecture");
+  init->add_option("--arch", arch.arch, "paper or minigrid")->check(CLI::IsMember({"paper", "minigrid"}));
+  init->add_option("--image", image_size, "Image size WIDTHxHEIGHT (default 64x48)");
+  init->add_option("--text-dim", arch.text_dim, "Instruction-embedding (GRU hidden) width (default 128)");
+  init->add_option("--word-dim", arch.word_dim, "Word-embedding width (default 32)");
+  init->add_option("--channels", arch.channels, "Image channels (default 3)");
+  init->add_option("--instructions", instructions_file, "File of declared instructions, one per line");
+  init->add_option("--actions", arch.actions, "Number of actions (default: the architecture's action set)");
+  init->add_option("--seed", arch.seed, "Seed of the random weights (default 0)");
+  init->add_option("-o,--output", out_dir, "Output directory (model.json + model.safetensors)")->required();
+
+  // inspect
+  auto* inspect = app.add_subcommand("inspect", "Per-layer table before and after the passes");
+  add_common(inspect, common);
+
+  // run
+  std::string instruction, image_file;
+  bool any_instruction = false;
+  auto* run = app.add_subcommand("run", "Run the reference interpreter on one image and instruction");
+  add_common(run, common);
+  run->add_option("--instruction", instruction, "Instruction text (a declared one)")->required();
+  run->add_option("--image", image_file, "PNG image of the model's input size")->required();
+  run->add_flag("--any-instruction", any_instruction, "Allow undeclared text: evaluate it through the GRU");
+
+  // compile
+  std::string target = "x86", quant = "float";
+  backends::EmitOptions emit;
+  uint64_t embed_limit_mb = 16;
+  auto* compile = app.add_subcommand("compile", "Compile a model to C for a target");
+  add_common(compile, common);
+  compile->add_option("--target", target, "x86");
+  compile->add_option("--quant", quant, "float");
+  compile->add_option("--prefix", emit.prefix, "File and symbol prefix (default policy)");
+  compile->add_option("--embed-limit-mb", embed_limit_mb,
+                      "Weights above this size go to an external blob instead of const arrays (default 16)");
+  compile->add_option("-o,--output", out_dir, "Output directory")->required();
+
+  // golden
+  tools::GoldenOptions golden;
+  auto* gold = app.add_subcommand("golden", "Build the emitted code, run it, compare with the interpreter");
+  add_common(gold, common);
+  gold->add_option("--target", golden.target, "x86");
+  gold->add_option("--quant", quant, "float");
+  gold->add_option("--inputs", golden.inputs, "Random images, each run for every declared instruction (default 10)");
+  gold->add_option("--seed", golden.seed, "Seed of the random images (default 1)");
+  gold->add_option("--dir", golden.dir, "Emit and build here (kept); default a temporary directory");
+  gold->add_flag("--no-emit", golden.no_emit, "Test the code already in --dir instead of emitting it");
+  gold->add_flag("--keep", golden.keep, "Keep the temporary directory");
+  gold->add_option("--cc", golden.cc, "Host C compiler (default $CC or cc)");
+  gold->add_option("--tolerance", golden.tolerance, "Relative tolerance for float logits (default 1e-4)");
+  gold->add_flag("--quiet", [&](std::int64_t) { golden.verbose = false; }, "Print failures and the summary only");
+  gold->add_option("--embed-limit-mb", embed_limit_mb, "As for compile");
+
+  // make-image
+  std::string model_for_image, png_out;
+  uint64_t image_seed = 1;
+  auto* mk = app.add_subcommand("make-image", "Write a random PNG of a model's input size (for `run`)");
+  mk->add_option("model", model_for_image, "Model file")->required();
+  mk->add_option("--seed", image_seed, "Seed (default 1)");
+  mk->add_option("-o,--output", png_out, "PNG file")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+
+  try {
+    if (*init) return tools::cmd_init_model(arch, image_size, instructions_file, out_dir, std::cout);
+    if (*inspect) return tools::cmd_inspect(common, std::cout);
+    if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout);
+    if (*compile) {
+      emit.embed_limit_bytes = embed_limit_mb << 20;
+      return tools::cmd_compile(common, target, quant, out_dir, emit, std::cout);
+    }
+    if (*gold) {
+      golden.emit.embed_limit_bytes = embed_limit_mb << 20;
+      return tools::cmd_golden(common, quant, golden, std::cout);
+    }
+    if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, std::cout);
+  } catch (const UserError& e) {
+    std::cerr << "glider: error: " << e.what() << "\n";
+    return 2;
+  } catch (const InternalError& e) {
+    std::cerr << "glider: " << e.what() << "\n";
+    return 3;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "glider: error: out of memory\n";
+    return 3;
+  }
+  return 2;
+}
