@@ -1,1 +1,37 @@
-# tests added below
+# The test suite, all through CTest. Labels:
+#   unit     fast C++ tests (GoogleTest)
+#   cli      the glider command line end to end (emits, builds and runs C)
+#   torch    regenerates the PyTorch fixtures; needs Debian's python3-torch (not in the
+#            default run: `ctest -L torch`)
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(glider_unit_tests
+  unit/backend_test.cpp
+  unit/bad_input_test.cpp
+  unit/interpreter_torch_test.cpp
+  unit/ir_test.cpp
+  unit/passes_test.cpp
+  unit/test_util.cpp
+)
+target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime GTest::gtest_main)
+target_compile_definitions(glider_unit_tests PRIVATE
+  GLIDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  GLIDER_BINARY="$<TARGET_FILE:glider>")
+add_dependencies(glider_unit_tests glider)
+gtest_discover_tests(glider_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# CLI tests: each script gets the glider binary and a scratch directory.
+foreach(script IN ITEMS
+    acceptance_paper_259x195
+    compile_deterministic
+    golden_detects_corruption
+    run_and_errors)
+  add_test(NAME cli.${script}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})
+  set_tests_properties(cli.${script} PROPERTIES LABELS cli TIMEOUT 600)
+endforeach()
+
+add_test(NAME torch.regenerate_fixture
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)
+set_tests_properties(torch.regenerate_fixture PROPERTIES LABELS torch TIMEOUT 600)
