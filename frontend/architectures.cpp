@@ -47,28 +47,28 @@ class Builder {
     const int64_t fan = cin * kh * kw;
     g_.constants[name + ".weight"] = init_.fan_in({cout, kh, kw, cin}, fan);
     g_.constants[name + ".bias"] = init_.fan_in({cout}, fan);
-    Node n{name, OpKind::Conv2d, {x, name + ".weight", name + ".bias"}, {{"stride", {sh, sw}}, {"pad", {0, 0, 0, 0}}}, {}, {}};
-    g_.nodes.push_back(n);
+    g_.nodes.push_back(ir::make_node(name, OpKind::Conv2d, {x, name + ".weight", name + ".bias"},
+                                     {{"stride", {sh, sw}}, {"pad", {0, 0, 0, 0}}}));
     return name;
   }
   std::string dense(const std::string& name, const std::string& x, int64_t k, int64_t n) {
     g_.constants[name + ".weight"] = init_.fan_in({n, k}, k);
     g_.constants[name + ".bias"] = init_.fan_in({n}, k);
-    g_.nodes.push_back({name, OpKind::Dense, {x, name + ".weight", name + ".bias"}, {}, {}, {}});
+    g_.nodes.push_back(ir::make_node(name, OpKind::Dense, {x, name + ".weight", name + ".bias"}));
     return name;
   }
   std::string unary(const std::string& name, OpKind op, const std::string& x, ir::Attrs attrs = {}) {
-    g_.nodes.push_back({name, op, {x}, std::move(attrs), {}, {}});
+    g_.nodes.push_back(ir::make_node(name, op, {x}, std::move(attrs)));
     return name;
   }
   std::string text_encoder(int64_t vocab, int64_t word_dim, int64_t hidden) {
     g_.constants["embed.weight"] = init_.uniform({vocab, word_dim}, 1.0);  // nn.Embedding: N(0,1); uniform here
-    g_.nodes.push_back({"embed", OpKind::Embedding, {"tokens", "embed.weight"}, {}, {}, {}});
+    g_.nodes.push_back(ir::make_node("embed", OpKind::Embedding, {"tokens", "embed.weight"}));
     g_.constants["gru.w_ih"] = init_.fan_in({3 * hidden, word_dim}, hidden);
     g_.constants["gru.w_hh"] = init_.fan_in({3 * hidden, hidden}, hidden);
     g_.constants["gru.b_ih"] = init_.fan_in({3 * hidden}, hidden);
     g_.constants["gru.b_hh"] = init_.fan_in({3 * hidden}, hidden);
-    g_.nodes.push_back({"gru", OpKind::Gru, {"embed", "gru.w_ih", "gru.w_hh", "gru.b_ih", "gru.b_hh"}, {}, {}, {}});
+    g_.nodes.push_back(ir::make_node("gru", OpKind::Gru, {"embed", "gru.w_ih", "gru.w_hh", "gru.b_ih", "gru.b_hh"}));
     return "gru";
   }
   // Output width of the last node (types are inferred as we go).
@@ -157,8 +157,8 @@ ir::Graph make_model(const ArchOptions& o) {
     g.actions.clear();
     for (int64_t i = 0; i < o.actions; ++i) g.actions.push_back("action" + std::to_string(i));
   }
-  g.inputs.push_back({"image", ir::InputKind::Image, ir::DType::U8, {o.image_height, o.image_width, o.channels}, 1.0f / 255.0f});
-  g.inputs.push_back({"tokens", ir::InputKind::Tokens, ir::DType::I32, {ir::kDynamic}, 1.0f});
+  g.inputs.push_back(ir::make_input("image", ir::InputKind::Image, {o.image_height, o.image_width, o.channels}));
+  g.inputs.push_back(ir::make_input("tokens", ir::InputKind::Tokens, {ir::kDynamic}));
 
   Builder b(g, o.seed);
   const std::string text = b.text_encoder(static_cast<int64_t>(g.vocabulary.size()), o.word_dim, o.text_dim);
@@ -190,7 +190,7 @@ ir::Graph make_model(const ArchOptions& o) {
   }
   x = b.unary("flatten", OpKind::Flatten, x);
   const int64_t features = b.width_of(x);
-  g.nodes.push_back({"concat", OpKind::Concat, {x, text}, {}, {}, {}});
+  g.nodes.push_back(ir::make_node("concat", OpKind::Concat, {x, text}));
   x = b.unary("fc1_relu", OpKind::Relu, b.dense("fc1", "concat", features + o.text_dim, hidden));
   b.dense("logits", x, hidden, static_cast<int64_t>(g.actions.size()));
   b.dense("value", x, hidden, 1);

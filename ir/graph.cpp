@@ -162,12 +162,44 @@ std::vector<const Node*> Graph::users(std::string_view value) const {
 
 std::optional<ValueType> value_type(const Graph& graph, std::string_view name) {
   if (const Input* in = graph.find_input(name)) {
-    // The float graph computes on pixel * scale: an image input denotes an f32 value.
-    return ValueType{in->kind == InputKind::Image ? DType::F32 : in->dtype, in->shape};
+    // The float graph computes on pixel * scale: an image input denotes an f32 value,
+    // unless the graph is quantised and computes on the pixels themselves.
+    const bool as_float = in->kind == InputKind::Image && !in->quant;
+    return ValueType{as_float ? DType::F32 : in->dtype, in->shape};
   }
   if (const Tensor* t = graph.find_constant(name)) return ValueType{t->dtype, t->shape};
   if (const Node* n = graph.find_node(name)) return ValueType{n->dtype, n->shape};
   return std::nullopt;
+}
+
+const QuantInfo* value_quant(const Graph& graph, std::string_view name) {
+  if (const Input* in = graph.find_input(name)) return in->quant ? &*in->quant : nullptr;
+  if (const Node* n = graph.find_node(name)) return n->quant ? &*n->quant : nullptr;
+  return nullptr;
+}
+
+bool is_quantized(const Graph& graph) {
+  const Input* image = graph.find_input_of_kind(InputKind::Image);
+  return image && image->quant.has_value();
+}
+
+Node make_node(std::string name, OpKind op, std::vector<std::string> inputs, Attrs attrs) {
+  Node n;
+  n.name = std::move(name);
+  n.op = op;
+  n.inputs = std::move(inputs);
+  n.attrs = std::move(attrs);
+  return n;
+}
+
+Input make_input(std::string name, InputKind kind, Shape shape, float scale) {
+  Input in;
+  in.name = std::move(name);
+  in.kind = kind;
+  in.dtype = kind == InputKind::Image ? DType::U8 : DType::I32;
+  in.shape = std::move(shape);
+  in.scale = scale;
+  return in;
 }
 
 bool is_valid_name(std::string_view name) {

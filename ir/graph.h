@@ -30,6 +30,25 @@ bool is_static(const Shape& shape);
 int64_t num_elements(const Shape& shape);
 std::string shape_str(const Shape& shape);  // "[195,259,3]", dynamic dims as "?"
 
+// Affine quantisation of a value (docs/quantisation.md): real = scale * (q - zero_point).
+// 8-bit activations are stored as u8 (zero point 0..255); the action logits as i32
+// (zero point 0). Nodes that requantise an int32 accumulator (conv2d, dense,
+// dense_bias_table) carry one (multiplier, shift) per output channel:
+//   q = saturate(zero_point + ((acc * multiplier + 2^(shift-1)) >> shift))
+// with a 64-bit product and one rounding step (ties toward +infinity; shift 0: no
+// rounding). `scale` is informational for integer code: nothing on the target reads it.
+struct QuantInfo {
+  DType dtype = DType::U8;  // the stored type: u8 or i32
+  float scale = 1.0f;
+  int32_t zero_point = 0;
+  std::vector<int32_t> multiplier;  // per output channel (requantising ops only)
+  std::vector<int32_t> shift;       // per output channel, 0..63
+
+  bool operator==(const QuantInfo& o) const {
+    return dtype == o.dtype && scale == o.scale && zero_point == o.zero_point;
+  }
+};
+
 // A tensor: constants in the graph and values in the interpreter. Exactly one data
 // vector, the one matching dtype, is filled. `elided` marks a constant read from IR text
 // whose data was not printed; it may be inspected but not evaluated.
@@ -41,6 +60,8 @@ struct Tensor {
   std::vector<int8_t> i8;
   std::vector<uint8_t> u8;
   bool elided = false;
+  // Quantised weights (i8): the per-output-channel scale, real = scales[c] * q.
+  std::vector<float> scales;
 
   static Tensor zeros(DType dtype, const Shape& shape);
   static Tensor from_f32(const Shape& shape, std::vector<float> data);
@@ -64,6 +85,9 @@ struct Input {
   DType dtype = DType::U8;
   Shape shape;
   float scale = 1.0f / 255.0f;  // images only
+  // Set by the quantize pass on the image: the graph then computes on the raw pixels
+  // (u8, zero point 0, this scale) instead of on pixel * scale in float.
+  std::optional<QuantInfo> quant;
 };
 
 enum class OpKind : uint8_t {
@@ -86,9 +110,10 @@ struct Node {
   std::string name;                 // also the name of its output value
   OpKind op = OpKind::Relu;
   std::vector<std::string> inputs;  // graph inputs, constants or earlier nodes
-  Attrs attrs;                      // integer-list attributes (stride, pad, kernel)
+  Attrs attrs;                      // integer-list attributes (stride, pad, kernel, relu)
   DType dtype = DType::F32;         // output type, set by infer_types()
   Shape shape;                      // output shape, set by infer_types()
+  std::optional<QuantInfo> quant;   // set on every node of a quantised graph
 };
 
 struct Output {
@@ -121,6 +146,16 @@ struct ValueType {
   Shape shape;
 };
 std::optional<ValueType> value_type(const Graph& graph, std::string_view name);
+
+// Quantisation of a value: a quantised image input or node; nullptr for float values.
+const QuantInfo* value_quant(const Graph& graph, std::string_view name);
+// True once the quantize pass has run (the image input carries quantisation).
+bool is_quantized(const Graph& graph);
+
+// Constructors for passes and builders; types are filled in by infer_types().
+Node make_node(std::string name, OpKind op, std::vector<std::string> inputs, Attrs attrs = {});
+// The dtype follows the kind: u8 images, i32 tokens and instruction ids.
+Input make_input(std::string name, InputKind kind, Shape shape, float scale = 1.0f / 255.0f);
 
 // Names in the IR: [A-Za-z_][A-Za-z0-9_.-]*, so the text form needs no quoting.
 bool is_valid_name(std::string_view name);

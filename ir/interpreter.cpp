@@ -70,7 +70,10 @@ Values evaluate(const Graph& graph, const Values& feeds, const std::vector<std::
     auto it = feeds.find(in.name);
     if (it == feeds.end()) user_error("no value given for graph input " + quote(in.name));
     const Tensor& given = it->second;
-    if (in.kind == InputKind::Image) {
+    if (in.kind == InputKind::Image && in.quant) {
+      GLIDER_INTERNAL_CHECK(given.dtype == DType::U8 && given.shape == in.shape, "image feed type");
+      env[in.name] = given;  // the quantised graph computes on the pixels themselves
+    } else if (in.kind == InputKind::Image) {
       GLIDER_INTERNAL_CHECK(given.dtype == DType::U8 && given.shape == in.shape, "image feed type");
       std::vector<float> pixels(given.u8.size());
       for (size_t i = 0; i < pixels.size(); ++i) pixels[i] = static_cast<float>(given.u8[i]) * in.scale;
@@ -99,7 +102,15 @@ Values evaluate(const Graph& graph, const Values& feeds, const std::vector<std::
       args.push_back(c);
     }
     Tensor out;
-    op_info(node.op).eval(node, args, out);
+    const OpInfo& info = op_info(node.op);
+    if (node.quant) {
+      GLIDER_INTERNAL_CHECK(info.eval_q != nullptr, std::string("op ") + info.name + " has no integer semantics");
+      std::vector<const QuantInfo*> quant;
+      for (const std::string& name : node.inputs) quant.push_back(value_quant(graph, name));
+      info.eval_q(node, args, quant, out);
+    } else {
+      info.eval(node, args, out);
+    }
     env[node.name] = std::move(out);
   }
 

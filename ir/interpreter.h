@@ -1,6 +1,7 @@
-// The float reference interpreter: the oracle every backend is tested against
-// (STYLE.md item 8). Written for clarity; it evaluates each node with the registry's
-// reference evaluator (ir/ops.h), in graph order.
+// The reference interpreter: the oracle every backend is tested against (STYLE.md
+// item 8). Written for clarity; it evaluates each node with the registry's reference
+// evaluator (ir/ops.h), in graph order: the float one for float nodes, the integer one
+// (bit-exact int8 semantics, docs/quantisation.md) for quantised nodes.
 #pragma once
 
 #include <cstdint>
@@ -23,7 +24,8 @@ Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int ins
 Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, const std::string& text);
 
 // Evaluates the graph on `feeds` and returns the values named in `wanted` (the graph's
-// outputs when empty). Image inputs become pixel * scale before any node reads them.
+// outputs when empty). In a float graph image inputs become pixel * scale before any node
+// reads them; a quantised graph reads the pixels as they are.
 Values evaluate(const Graph& graph, const Values& feeds, const std::vector<std::string>& wanted = {});
 
 // Index of the largest element (the first one on ties): the action the policy picks.

@@ -38,6 +38,43 @@ void expect_dim(const Node& node, int64_t got, int64_t want, const std::string& 
   }
 }
 
+bool quantized(const Node& node) { return node.quant.has_value(); }
+
+// Quantised ops compute on u8 activations, i8 weights and i32 biases.
+DType act(const Node& node) { return quantized(node) ? DType::U8 : DType::F32; }
+DType wgt(const Node& node) { return quantized(node) ? DType::I8 : DType::F32; }
+DType acc(const Node& node) { return quantized(node) ? DType::I32 : DType::F32; }
+
+// The output type of a requantising op, after checking its per-channel parameters.
+DType requant_out(const Node& node, int64_t channels, bool allow_i32) {
+  if (!quantized(node)) return DType::F32;
+  const QuantInfo& q = *node.quant;
+  if (q.dtype != DType::U8 && !(allow_i32 && q.dtype == DType::I32)) {
+    fail(node, std::string("a quantised output must be u8") + (allow_i32 ? " or i32" : "") + ", not " + dtype_name(q.dtype));
+  }
+  if (static_cast<int64_t>(q.multiplier.size()) != channels || static_cast<int64_t>(q.shift.size()) != channels) {
+    fail(node, "needs one requantisation multiplier and shift per output channel (" + std::to_string(channels) +
+                   "), has " + std::to_string(q.multiplier.size()) + " and " + std::to_string(q.shift.size()));
+  }
+  for (size_t c = 0; c < q.multiplier.size(); ++c) {
+    if (q.multiplier[c] < 0 || q.shift[c] < 0 || q.shift[c] > 62) {
+      fail(node, "channel " + std::to_string(c) + ": multiplier must be >= 0 and shift in 0..62 (got " +
+                     std::to_string(q.multiplier[c]) + ", " + std::to_string(q.shift[c]) + ")");
+    }
+  }
+  if (q.dtype == DType::U8 && (q.zero_point < 0 || q.zero_point > 255)) fail(node, "a u8 zero point must be in 0..255");
+  return q.dtype;
+}
+
+// Ops that pass values through (relu, maxpool, flatten) keep the input's type; a
+// quantised input needs a quantised node.
+DType passthrough(const Node& node, const ValueType& in) {
+  if (in.dtype == DType::U8 && !quantized(node)) fail(node, "reads a quantised u8 value but carries no quantisation");
+  if (in.dtype != DType::U8 && in.dtype != DType::F32) fail(node, std::string("input must be f32 or u8, got ") + dtype_name(in.dtype));
+  if (in.dtype == DType::F32 && quantized(node)) fail(node, "is quantised but reads an f32 value");
+  return in.dtype;
+}
+
 // Output spatial size of a window op; fails when the window does not fit.
 int64_t window_out(const Node& node, int64_t in, int64_t pad_lo, int64_t pad_hi, int64_t k, int64_t s,
                    const char* axis) {
@@ -142,9 +179,9 @@ Window conv_window(const Node& node, const Shape& weight) {
 }
 
 ValueType infer_conv2d(const Node& node, const std::vector<ValueType>& in) {
-  expect(node, in, 0, DType::F32, 3, "input [H, W, Cin]");
-  expect(node, in, 1, DType::F32, 4, "weight [Cout, Kh, Kw, Cin]");
-  expect(node, in, 2, DType::F32, 1, "bias [Cout]");
+  expect(node, in, 0, act(node), 3, "input [H, W, Cin]");
+  expect(node, in, 1, wgt(node), 4, "weight [Cout, Kh, Kw, Cin]");
+  expect(node, in, 2, acc(node), 1, "bias [Cout]");
   const Shape& x = in[0].shape;
   const Shape& w = in[1].shape;
   expect_dim(node, w[3], x[2], "the weight's Cin (last dimension)");
@@ -152,7 +189,7 @@ ValueType infer_conv2d(const Node& node, const std::vector<ValueType>& in) {
   const Window win = conv_window(node, w);
   const int64_t ho = window_out(node, x[0], win.pt, win.pb, win.kh, win.sh, "height");
   const int64_t wo = window_out(node, x[1], win.pl, win.pr, win.kw, win.sw, "width");
-  return {DType::F32, {ho, wo, w[0]}};
+  return {requant_out(node, w[0], false), {ho, wo, w[0]}};
 }
 
 // im2col + one GEMM: clear, and fast enough to be the oracle for the paper's models.
@@ -183,6 +220,7 @@ void eval_conv2d(const Node& node, const std::vector<const Tensor*>& in, Tensor&
   RowMap y(out.f32.data(), ho * wo, cout);
   y.noalias() = cols * ConstRowMap(w.f32.data(), cout, k).transpose();
   y.rowwise() += ConstVecMap(in[2]->f32.data(), cout).transpose();
+  if (has_relu(node)) y = y.cwiseMax(0.0f);
 }
 
 int64_t macs_conv2d(const Node&, const std::vector<ValueType>& in, const ValueType& out, int64_t) {
@@ -193,8 +231,7 @@ int64_t macs_conv2d(const Node&, const std::vector<ValueType>& in, const ValueTy
 // ---- relu ----
 
 ValueType infer_relu(const Node& node, const std::vector<ValueType>& in) {
-  if (in[0].dtype != DType::F32) fail(node, "input must be f32, got " + type_str(in[0]));
-  return in[0];
+  return {passthrough(node, in[0]), in[0].shape};
 }
 
 void eval_relu(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
@@ -212,13 +249,14 @@ Window pool_window(const Node& node) {
 }
 
 ValueType infer_maxpool2d(const Node& node, const std::vector<ValueType>& in) {
-  expect(node, in, 0, DType::F32, 3, "input [H, W, C]");
+  if (in[0].shape.size() != 3) fail(node, "input must be [H, W, C], got " + type_str(in[0]));
+  const DType dtype = passthrough(node, in[0]);
   if (node.attrs.count("kernel") == 0) fail(node, "missing attribute 'kernel' ([kh, kw])");
   const Window win = pool_window(node);
   const Shape& x = in[0].shape;
   const int64_t ho = window_out(node, x[0], win.pt, win.pb, win.kh, win.sh, "height");
   const int64_t wo = window_out(node, x[1], win.pl, win.pr, win.kw, win.sw, "width");
-  return {DType::F32, {ho, wo, x[2]}};
+  return {dtype, {ho, wo, x[2]}};
 }
 
 void eval_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
@@ -250,10 +288,8 @@ void eval_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, Tens
 // ---- flatten: any static shape -> [N], row-major (HWC order for images) ----
 
 ValueType infer_flatten(const Node& node, const std::vector<ValueType>& in) {
-  if (in[0].dtype != DType::F32 || !is_static(in[0].shape)) {
-    fail(node, "input must be a static f32 tensor, got " + type_str(in[0]));
-  }
-  return {DType::F32, {num_elements(in[0].shape)}};
+  if (!is_static(in[0].shape)) fail(node, "input must have a static shape, got " + type_str(in[0]));
+  return {passthrough(node, in[0]), {num_elements(in[0].shape)}};
 }
 
 void eval_flatten(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
@@ -282,19 +318,20 @@ void eval_concat(const Node&, const std::vector<const Tensor*>& in, Tensor& out)
 // ---- dense: x [K], weight [N, K], bias [N] -> [N] ----
 
 ValueType infer_dense(const Node& node, const std::vector<ValueType>& in) {
-  expect(node, in, 0, DType::F32, 1, "input [K]");
-  expect(node, in, 1, DType::F32, 2, "weight [N, K]");
-  expect(node, in, 2, DType::F32, 1, "bias [N]");
+  expect(node, in, 0, act(node), 1, "input [K]");
+  expect(node, in, 1, wgt(node), 2, "weight [N, K]");
+  expect(node, in, 2, acc(node), 1, "bias [N]");
   expect_dim(node, in[1].shape[1], in[0].shape[0], "the weight's K (column count)");
   expect_dim(node, in[2].shape[0], in[1].shape[0], "the bias length");
-  return {DType::F32, {in[1].shape[0]}};
+  return {requant_out(node, in[1].shape[0], true), {in[1].shape[0]}};
 }
 
-void eval_dense(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
+void eval_dense(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
   const int64_t n = in[1]->shape[0], k = in[1]->shape[1];
   out = Tensor::zeros(DType::F32, {n});
   VecMap(out.f32.data(), n).noalias() =
       ConstRowMap(in[1]->f32.data(), n, k) * ConstVecMap(in[0]->f32.data(), k) + ConstVecMap(in[2]->f32.data(), n);
+  if (has_relu(node)) for (float& v : out.f32) v = std::max(v, 0.0f);
 }
 
 int64_t macs_dense(const Node&, const std::vector<ValueType>& in, const ValueType&, int64_t) {
@@ -327,13 +364,13 @@ void eval_vector_map(const Node& node, const std::vector<const Tensor*>& in, Ten
 // ---- dense_bias_table: x [K], weight [N, K], table [I, N], instruction_id -> [N] ----
 
 ValueType infer_dense_bias_table(const Node& node, const std::vector<ValueType>& in) {
-  expect(node, in, 0, DType::F32, 1, "input [K]");
-  expect(node, in, 1, DType::F32, 2, "weight [N, K]");
-  expect(node, in, 2, DType::F32, 2, "bias table [I, N]");
+  expect(node, in, 0, act(node), 1, "input [K]");
+  expect(node, in, 1, wgt(node), 2, "weight [N, K]");
+  expect(node, in, 2, acc(node), 2, "bias table [I, N]");
   expect(node, in, 3, DType::I32, 1, "instruction id");
   expect_dim(node, in[1].shape[1], in[0].shape[0], "the weight's K (column count)");
   expect_dim(node, in[2].shape[1], in[1].shape[0], "the bias table's width");
-  return {DType::F32, {in[1].shape[0]}};
+  return {requant_out(node, in[1].shape[0], true), {in[1].shape[0]}};
 }
 
 void eval_dense_bias_table(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
@@ -342,27 +379,159 @@ void eval_dense_bias_table(const Node& node, const std::vector<const Tensor*>& i
   out = Tensor::zeros(DType::F32, {n});
   VecMap(out.f32.data(), n).noalias() = ConstRowMap(in[1]->f32.data(), n, k) * ConstVecMap(in[0]->f32.data(), k) +
                                         ConstVecMap(in[2]->f32.data() + row * n, n);
+  if (has_relu(node)) for (float& v : out.f32) v = std::max(v, 0.0f);
+}
+
+// ---- integer semantics (docs/quantisation.md) ----
+
+// zero_point + requantize(acc), saturated to the output type; a fused ReLU clamps at the
+// zero point (real 0).
+int32_t finish(const Node& node, size_t channel, int64_t accumulator) {
+  const QuantInfo& q = *node.quant;
+  int64_t lo = q.dtype == DType::U8 ? 0 : INT32_MIN;
+  const int64_t hi = q.dtype == DType::U8 ? 255 : INT32_MAX;
+  if (has_relu(node)) lo = std::max<int64_t>(lo, q.zero_point);
+  const int64_t v = q.zero_point + requantize(accumulator, q.multiplier[channel], q.shift[channel]);
+  return static_cast<int32_t>(std::clamp(v, lo, hi));
+}
+
+void check_accumulator(const Node& node, int64_t accumulator) {
+  GLIDER_INTERNAL_CHECK(accumulator >= INT32_MIN && accumulator <= INT32_MAX,
+                        "node " + node.name + ": int32 accumulator overflow (quantize must bound it)");
+}
+
+Tensor quantized_output(const Node& node, const Shape& shape) {
+  return Tensor::zeros(node.quant->dtype, shape);
+}
+
+void store(Tensor& out, size_t i, int32_t v) {
+  if (out.dtype == DType::U8) {
+    out.u8[i] = static_cast<uint8_t>(v);
+  } else {
+    out.i32[i] = v;
+  }
+}
+
+void evalq_conv2d(const Node& node, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>& quant,
+                  Tensor& out) {
+  const Tensor& x = *in[0];
+  const Tensor& w = *in[1];
+  const Tensor& b = *in[2];
+  const int32_t zin = quant[0]->zero_point;
+  const Window win = conv_window(node, w.shape);
+  const int64_t h = x.shape[0], wd = x.shape[1], cin = x.shape[2], cout = w.shape[0];
+  const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
+  const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
+  out = quantized_output(node, {ho, wo, cout});
+  for (int64_t oy = 0; oy < ho; ++oy) {
+    for (int64_t ox = 0; ox < wo; ++ox) {
+      for (int64_t co = 0; co < cout; ++co) {
+        int64_t sum = b.i32[static_cast<size_t>(co)];
+        for (int64_t ky = 0; ky < win.kh; ++ky) {
+          const int64_t iy = oy * win.sh + ky - win.pt;
+          if (iy < 0 || iy >= h) continue;  // padding is real 0, i.e. q == zin: adds nothing
+          for (int64_t kx = 0; kx < win.kw; ++kx) {
+            const int64_t ix = ox * win.sw + kx - win.pl;
+            if (ix < 0 || ix >= wd) continue;
+            for (int64_t ci = 0; ci < cin; ++ci) {
+              const int32_t xv = x.u8[static_cast<size_t>((iy * wd + ix) * cin + ci)] - zin;
+              const int32_t wv = w.i8[static_cast<size_t>(((co * win.kh + ky) * win.kw + kx) * cin + ci)];
+              sum += xv * wv;
+            }
+          }
+        }
+        check_accumulator(node, sum);
+        store(out, static_cast<size_t>((oy * wo + ox) * cout + co), finish(node, static_cast<size_t>(co), sum));
+      }
+    }
+  }
+}
+
+void evalq_relu(const Node&, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>& quant,
+                Tensor& out) {
+  out = *in[0];
+  const auto zero = static_cast<uint8_t>(quant[0]->zero_point);
+  for (uint8_t& v : out.u8) v = std::max(v, zero);
+}
+
+void evalq_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&,
+                     Tensor& out) {
+  // Affine quantisation with a positive scale is monotonic: max commutes with it.
+  const Tensor& x = *in[0];
+  const Window win = pool_window(node);
+  const int64_t h = x.shape[0], wd = x.shape[1], c = x.shape[2];
+  const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
+  const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
+  out = Tensor::zeros(DType::U8, {ho, wo, c});
+  for (int64_t oy = 0; oy < ho; ++oy) {
+    for (int64_t ox = 0; ox < wo; ++ox) {
+      for (int64_t ch = 0; ch < c; ++ch) {
+        int best = -1;
+        for (int64_t ky = 0; ky < win.kh; ++ky) {
+          const int64_t iy = oy * win.sh + ky - win.pt;
+          if (iy < 0 || iy >= h) continue;
+          for (int64_t kx = 0; kx < win.kw; ++kx) {
+            const int64_t ix = ox * win.sw + kx - win.pl;
+            if (ix < 0 || ix >= wd) continue;
+            best = std::max<int>(best, x.u8[static_cast<size_t>((iy * wd + ix) * c + ch)]);
+          }
+        }
+        out.u8[static_cast<size_t>((oy * wo + ox) * c + ch)] = static_cast<uint8_t>(best);
+      }
+    }
+  }
+}
+
+void evalq_flatten(const Node&, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&, Tensor& out) {
+  out = *in[0];
+  out.shape = {in[0]->size()};
+}
+
+// dense and dense_bias_table: `bias` points at the row of int32 biases to add.
+void dense_q(const Node& node, const Tensor& x, int32_t zin, const Tensor& w, const int32_t* bias, Tensor& out) {
+  const int64_t n = w.shape[0], k = w.shape[1];
+  out = quantized_output(node, {n});
+  for (int64_t o = 0; o < n; ++o) {
+    int64_t sum = bias[o];
+    for (int64_t j = 0; j < k; ++j) {
+      sum += (static_cast<int32_t>(x.u8[static_cast<size_t>(j)]) - zin) * w.i8[static_cast<size_t>(o * k + j)];
+    }
+    check_accumulator(node, sum);
+    store(out, static_cast<size_t>(o), finish(node, static_cast<size_t>(o), sum));
+  }
+}
+
+void evalq_dense(const Node& node, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>& quant,
+                 Tensor& out) {
+  dense_q(node, *in[0], quant[0]->zero_point, *in[1], in[2]->i32.data(), out);
+}
+
+void evalq_dense_bias_table(const Node& node, const std::vector<const Tensor*>& in,
+                            const std::vector<const QuantInfo*>& quant, Tensor& out) {
+  const int32_t row = checked_instruction(node, *in[3], in[2]->shape[0]);
+  dense_q(node, *in[0], quant[0]->zero_point, *in[1], in[2]->i32.data() + row * in[1]->shape[0], out);
 }
 
 int64_t no_macs(const Node&, const std::vector<ValueType>&, const ValueType&, int64_t) { return 0; }
 
 constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
-constexpr OpInfo::AttrSpec kConvAttrs[] = {{"pad", 4}, {"stride", 2}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kConvAttrs[] = {{"pad", 4}, {"relu", 1}, {"stride", 2}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"relu", 1}, {nullptr, 0}};
 constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"pad", 4}, {"stride", 2}, {nullptr, 0}};
 
 // Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.
 constexpr OpInfo kOps[] = {
-    {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, no_macs},
-    {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, macs_gru},
-    {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, macs_conv2d},
-    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, no_macs},
-    {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, no_macs},
-    {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, no_macs},
-    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, no_macs},
-    {OpKind::Dense, "dense", 3, 3, kNoAttrs, infer_dense, eval_dense, macs_dense},
-    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, no_macs},
-    {OpKind::DenseBiasTable, "dense_bias_table", 4, 4, kNoAttrs, infer_dense_bias_table, eval_dense_bias_table,
-     macs_dense},
+    {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, nullptr, no_macs},
+    {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, nullptr, macs_gru},
+    {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, evalq_conv2d, macs_conv2d},
+    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs},
+    {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, evalq_maxpool2d, no_macs},
+    {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, evalq_flatten, no_macs},
+    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, nullptr, no_macs},
+    {OpKind::Dense, "dense", 3, 3, kDenseAttrs, infer_dense, eval_dense, evalq_dense, macs_dense},
+    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, nullptr, no_macs},
+    {OpKind::DenseBiasTable, "dense_bias_table", 4, 4, kDenseAttrs, infer_dense_bias_table, eval_dense_bias_table,
+     evalq_dense_bias_table, macs_dense},
 };
 static_assert(sizeof(kOps) / sizeof(kOps[0]) == static_cast<size_t>(OpKind::kCount),
               "every OpKind needs a row in kOps");
@@ -387,6 +556,17 @@ std::optional<OpKind> parse_op(std::string_view name) {
     if (name == info.name) return info.kind;
   }
   return std::nullopt;
+}
+
+bool has_relu(const Node& node) {
+  auto it = node.attrs.find("relu");
+  return it != node.attrs.end() && !it->second.empty() && it->second[0] != 0;
+}
+
+int64_t requantize(int64_t acc, int32_t multiplier, int32_t shift) {
+  const int64_t product = acc * multiplier;  // |acc| < 2^31, multiplier < 2^31: fits
+  if (shift == 0) return product;
+  return (product + (int64_t{1} << (shift - 1))) >> shift;
 }
 
 std::vector<int64_t> attr_or(const Node& node, const char* name, std::vector<int64_t> fallback) {

@@ -27,6 +27,11 @@ struct OpInfo {
   ValueType (*infer)(const Node& node, const std::vector<ValueType>& inputs);
   // Float reference semantics (the oracle). Inputs are already type-checked.
   void (*eval)(const Node& node, const std::vector<const Tensor*>& inputs, Tensor& out);
+  // Integer reference semantics of the quantised op (docs/quantisation.md), or nullptr if
+  // the op has none and must be removed before quantize. `quant[i]` is input i's
+  // quantisation (nullptr for constants).
+  void (*eval_q)(const Node& node, const std::vector<const Tensor*>& inputs,
+                 const std::vector<const QuantInfo*>& quant, Tensor& out);
   // Multiply-accumulates per inference; `seq_len` stands in for a dynamic token count.
   int64_t (*macs)(const Node& node, const std::vector<ValueType>& inputs, const ValueType& out,
                   int64_t seq_len);
@@ -40,5 +45,11 @@ inline const char* op_name(OpKind kind) { return op_info(kind).name; }
 
 // Attribute value with a default, for ops whose attributes are optional.
 std::vector<int64_t> attr_or(const Node& node, const char* name, std::vector<int64_t> fallback);
+// True if the node carries a fused ReLU (attribute relu=[1], set by the fuse pass).
+bool has_relu(const Node& node);
+
+// The one requantisation step: (acc * multiplier + 2^(shift-1)) >> shift, 64-bit product,
+// arithmetic shift, shift in 0..62 (0: no rounding). Saturation is the caller's.
+int64_t requantize(int64_t acc, int32_t multiplier, int32_t shift);
 
 }  // namespace glider::ir

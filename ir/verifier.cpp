@@ -33,6 +33,9 @@ void check_input(const Input& in) {
   const std::string what = "input " + quote(in.name);
   switch (in.kind) {
     case InputKind::Image:
+      if (in.quant && (in.quant->dtype != DType::U8 || in.quant->zero_point != 0 || in.quant->scale != in.scale)) {
+        user_error(what + ": a quantised image is u8 with zero point 0 and the input's scale");
+      }
       if (in.dtype != DType::U8 || in.shape.size() != 3) {
         user_error(what + ": an image input must be u8 [H, W, C], got " + dtype_name(in.dtype) + shape_str(in.shape));
       }
@@ -188,6 +191,16 @@ void walk(Graph& graph, bool update) {
         user_error("node " + quote(node.name) + ": its table has " + std::to_string(table[0]) +
                    " rows but the model declares " + std::to_string(graph.instructions.size()) + " instructions");
       }
+    }
+    if (node.op == OpKind::Relu || node.op == OpKind::MaxPool2d || node.op == OpKind::Flatten) {
+      const QuantInfo* src = value_quant(graph, node.inputs[0]);
+      if (src && !(*src == *node.quant)) {
+        user_error("node " + quote(node.name) + " (" + info.name +
+                   ") must keep its input's quantisation (same scale and zero point)");
+      }
+    }
+    if (is_quantized(graph) && !node.quant) {
+      user_error("node " + quote(node.name) + " has no quantisation in a quantised graph");
     }
     if (update) {
       node.dtype = out.dtype;

@@ -29,7 +29,7 @@ std::set<std::string> input_dependencies(const ir::Graph& graph, const std::stri
 std::string ensure_instruction_id_input(ir::Graph& graph) {
   if (const ir::Input* in = graph.find_input_of_kind(ir::InputKind::InstructionId)) return in->name;
   const std::string name = fresh_name(graph, "instruction_id");
-  graph.inputs.push_back({name, ir::InputKind::InstructionId, ir::DType::I32, {1}, 1.0f});
+  graph.inputs.push_back(ir::make_input(name, ir::InputKind::InstructionId, {1}));
   return name;
 }
 
