@@ -144,6 +144,7 @@ ir::Graph make_model(const ArchOptions& o) {
   }
   if (o.channels < 1 || o.channels > 16) user_error("channels must be in 1..16");
   if (o.text_dim < 1 || o.text_dim > 4096) user_error("--text-dim must be in 1..4096");
+  if (o.word_dim < 1 || o.word_dim > 4096) user_error("--word-dim must be in 1..4096");
   if (o.actions < 0 || o.actions > 1024) user_error("--actions must be in 1..1024");
 
   Graph g;
@@ -190,6 +191,13 @@ ir::Graph make_model(const ArchOptions& o) {
   }
   x = b.unary("flatten", OpKind::Flatten, x);
   const int64_t features = b.width_of(x);
+  // FC1 dominates the model; refuse before allocating it rather than after.
+  constexpr int64_t kMaxFc1Elements = int64_t{1} << 28;
+  if ((features + o.text_dim) * hidden > kMaxFc1Elements) {
+    user_error("image " + std::to_string(o.image_width) + "x" + std::to_string(o.image_height) + " gives fc1 a [" +
+               std::to_string(hidden) + ", " + std::to_string(features + o.text_dim) +
+               "] weight, above init-model's limit of 2^28 elements (1 GiB in float); use a smaller image");
+  }
   g.nodes.push_back(ir::make_node("concat", OpKind::Concat, {x, text}));
   x = b.unary("fc1_relu", OpKind::Relu, b.dense("fc1", "concat", features + o.text_dim, hidden));
   b.dense("logits", x, hidden, static_cast<int64_t>(g.actions.size()));

@@ -160,6 +160,51 @@ class LineParser {
     return {*dtype, shape};
   }
 
+  // quant(scale=F, zp=I[, multiplier=[...], shift=[...]]); the dtype is the value's.
+  bool maybe_quant(DType dtype, std::optional<QuantInfo>* out) {
+    if (!(tok_.kind == Tok::Name && tok_.text == "quant")) return false;
+    advance();
+    QuantInfo q;
+    q.dtype = dtype;
+    punct('(');
+    expect_key("scale");
+    q.scale = real();
+    punct(',');
+    expect_key("zp");
+    q.zero_point = int32();
+    if (maybe_punct(',')) {
+      expect_key("multiplier");
+      q.multiplier = int32_list();
+      punct(',');
+      expect_key("shift");
+      q.shift = int32_list();
+    }
+    punct(')');
+    *out = q;
+    return true;
+  }
+  void expect_key(const char* key) {
+    const std::string k = take(Tok::Name, key);
+    if (k != key) user_error(where_ + ": expected " + key + "=, found " + quote(k));
+    punct('=');
+  }
+  int32_t int32() {
+    const int64_t v = integer();
+    if (v < INT32_MIN || v > INT32_MAX) user_error(where_ + ": " + std::to_string(v) + " does not fit int32");
+    return static_cast<int32_t>(v);
+  }
+  std::vector<int32_t> int32_list() {
+    std::vector<int32_t> out;
+    punct('[');
+    if (maybe_punct(']')) return out;
+    do {
+      if (out.size() >= (size_t{1} << 20)) user_error(where_ + ": list longer than 2^20 values");
+      out.push_back(int32());
+    } while (maybe_punct(','));
+    punct(']');
+    return out;
+  }
+
   const std::string& where() const { return where_; }
 
  private:
@@ -174,6 +219,17 @@ void parse_constant(LineParser& p, Graph& graph) {
   const std::string name = p.take(Tok::Name, "a constant name");
   p.punct(':');
   auto [dtype, shape] = p.type();
+  std::vector<float> scales;
+  if (p.peek().kind == Tok::Name && p.peek().text == "scales") {
+    p.take(Tok::Name, "scales");
+    p.punct('=');
+    p.punct('[');
+    do {
+      if (scales.size() >= (size_t{1} << 20)) user_error(p.where() + ": scales list longer than 2^20 values");
+      scales.push_back(p.real());
+    } while (p.maybe_punct(','));
+    p.punct(']');
+  }
   p.punct('=');
   for (int64_t d : shape) {
     if (d < 0 || d > (int64_t{1} << 31)) user_error(p.where() + ": constant " + quote(name) + " needs a static shape");
@@ -181,6 +237,7 @@ void parse_constant(LineParser& p, Graph& graph) {
   Tensor t;
   t.dtype = dtype;
   t.shape = shape;
+  t.scales = std::move(scales);
   if (p.peek().kind == Tok::Name && p.peek().text == "elided") {
     p.take(Tok::Name, "elided");
     p.take(Tok::String, "the content hash string");
@@ -253,6 +310,7 @@ void parse_node(LineParser& p, Graph& graph, std::string name, std::vector<std::
   }
   p.punct(':');
   declared.push_back(p.type());
+  p.maybe_quant(declared.back().first, &node.quant);
   p.end();
   graph.nodes.push_back(std::move(node));
 }
@@ -296,6 +354,7 @@ Graph parse_graph(std::string_view text, const std::string& source) {
         p.punct('=');
         in.scale = p.real();
       }
+      p.maybe_quant(in.dtype, &in.quant);
       p.end();
       graph.inputs.push_back(std::move(in));
     } else if (head == "vocabulary" && p.peek().kind != Tok::Punct) {

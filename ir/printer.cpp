@@ -36,6 +36,18 @@ std::string constant_data(const Tensor& t, const PrintOptions& options) {
   return s + "]";
 }
 
+std::string int_list(const std::vector<int32_t>& v) {
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + std::to_string(v[i]);
+  return s + "]";
+}
+
+std::string quant_text(const QuantInfo& q) {
+  std::string s = " quant(scale=" + format_float(q.scale) + ", zp=" + std::to_string(q.zero_point);
+  if (!q.multiplier.empty()) s += ", multiplier=" + int_list(q.multiplier) + ", shift=" + int_list(q.shift);
+  return s + ")";
+}
+
 }  // namespace
 
 std::string print_graph(const Graph& graph, const PrintOptions& options) {
@@ -44,6 +56,7 @@ std::string print_graph(const Graph& graph, const PrintOptions& options) {
   for (const Input& in : graph.inputs) {
     os << "input " << in.name << " : " << type_text(in.dtype, in.shape) << " " << input_kind_name(in.kind);
     if (in.kind == InputKind::Image) os << " scale=" << format_float(in.scale);
+    if (in.quant) os << quant_text(*in.quant);
     os << "\n";
   }
   if (!graph.vocabulary.empty()) {
@@ -54,7 +67,13 @@ std::string print_graph(const Graph& graph, const PrintOptions& options) {
   for (const std::string& text : graph.instructions) os << "instruction " << quote(text) << "\n";
   for (const std::string& a : graph.actions) os << "action " << quote(a) << "\n";
   for (const auto& [name, t] : graph.constants) {
-    os << "const " << name << " : " << type_text(t.dtype, t.shape) << " = " << constant_data(t, options) << "\n";
+    os << "const " << name << " : " << type_text(t.dtype, t.shape);
+    if (!t.scales.empty()) {
+      os << " scales=[";
+      for (size_t i = 0; i < t.scales.size(); ++i) os << (i ? ", " : "") << format_float(t.scales[i]);
+      os << "]";
+    }
+    os << " = " << constant_data(t, options) << "\n";
   }
   for (const Node& node : graph.nodes) {
     os << node.name << " = " << op_name(node.op) << "(";
@@ -71,7 +90,9 @@ std::string print_graph(const Graph& graph, const PrintOptions& options) {
       }
       os << "}";
     }
-    os << " : " << type_text(node.dtype, node.shape) << "\n";
+    os << " : " << type_text(node.dtype, node.shape);
+    if (node.quant) os << quant_text(*node.quant);
+    os << "\n";
   }
   for (const Output& out : graph.outputs) os << "output " << out.name << " " << out.role << "\n";
   return os.str();

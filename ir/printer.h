@@ -10,6 +10,12 @@
 //   conv1 = conv2d(image, conv1.weight, conv1.bias) {pad=[1,1,1,1], stride=[2,2]} : f32[6,8,4]
 //   output logits action_logits
 //
+// Quantised graphs add the quantisation after a value's type, and per-channel scales to
+// i8 weights:
+//   input image : u8[12,16,3] image scale=0.003921569 quant(scale=0.003921569, zp=0)
+//   const conv1.weight : i8[4,3,3,3] scales=[0.0021, 0.0019, ...] = [...]
+//   conv1 = conv2d(...) {relu=[1], ...} : u8[6,8,4] quant(scale=0.02, zp=0, multiplier=[...], shift=[...])
+//
 // Floats print in the shortest form that reads back to the same float, so print -> parse
 // -> print is the identity. Constants are printed in name order, nodes in graph order.
 #pragma once

@@ -22,7 +22,7 @@ void check_shape(const std::string& what, const Shape& shape, bool allow_dynamic
     const int64_t d = shape[i];
     if (d == kDynamic && allow_dynamic_first && i == 0) continue;
     if (d < 0) user_error(what + ": dimension " + std::to_string(i) + " is negative (" + std::to_string(d) + ")");
-    if (d != 0 && n > kMaxElements / d) {
+    if (d > kMaxElements || (d != 0 && n > kMaxElements / d)) {
       user_error(what + ": shape " + shape_str(shape) + " has more than 2^31 elements");
     }
     n *= d;
@@ -65,6 +65,14 @@ void check_input(const Input& in) {
 void check_constant(const std::string& name, const Tensor& t) {
   const std::string what = "constant " + quote(name);
   check_shape(what, t.shape, false);
+  if (!t.scales.empty()) {
+    if (t.dtype != DType::I8 || t.shape.empty() || static_cast<int64_t>(t.scales.size()) != t.shape[0]) {
+      user_error(what + ": per-channel scales belong to i8 weights, one per output channel (dimension 0)");
+    }
+    for (float sc : t.scales) {
+      if (!std::isfinite(sc) || sc <= 0) user_error(what + ": scales must be positive and finite");
+    }
+  }
   if (t.elided) return;
   const size_t n = static_cast<size_t>(num_elements(t.shape));
   size_t have = 0;
@@ -185,6 +193,15 @@ void walk(Graph& graph, bool update) {
     }
     const ValueType out = info.infer(node, types);
     check_shape("node " + quote(node.name) + " output", out.shape, true);
+    if (node.op == OpKind::Embedding) {
+      const Input* tokens = graph.find_input(node.inputs[0]);
+      const int64_t rows = types[1].shape[0];
+      if (tokens && tokens->kind == InputKind::Tokens && rows < static_cast<int64_t>(graph.vocabulary.size())) {
+        user_error("node " + quote(node.name) + " (embedding): its weight has " + std::to_string(rows) +
+                   " rows but the vocabulary has " + std::to_string(graph.vocabulary.size()) +
+                   " words; the weights do not belong to this vocabulary (re-export the model)");
+      }
+    }
     if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
       const Shape& table = types[node.op == OpKind::VectorMap ? 1 : 2].shape;
       if (table[0] != static_cast<int64_t>(graph.instructions.size())) {

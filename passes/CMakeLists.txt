@@ -2,6 +2,7 @@
 # runs them in order. Depends on glider_ir.
 add_library(glider_passes STATIC
   fold_vector_map_into_fc.cpp
+  fuse.cpp
   graph_rewrite.cpp
   gru_to_vector_map.cpp
   pipeline.cpp

@@ -25,6 +25,7 @@ const std::vector<Pass>& passes() {
        [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return gru_to_vector_map(g, o.vector_map, w); }},
       {"fold_vector_map_into_fc",
        [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return fold_vector_map_into_fc(g, o.fold, w); }},
+      {"fuse", [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return fuse(g, o.fuse, w); }},
   };
   return list;
 }

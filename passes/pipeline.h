@@ -12,6 +12,7 @@
 #include "ir/graph.h"
 #include "ir/printer.h"
 #include "passes/fold_vector_map_into_fc.h"
+#include "passes/fuse.h"
 #include "passes/gru_to_vector_map.h"
 #include "passes/prune_outputs.h"
 
@@ -21,6 +22,7 @@ struct PipelineOptions {
   PruneOutputsOptions prune;
   GruToVectorMapOptions vector_map;
   FoldVectorMapOptions fold;
+  FuseOptions fuse;
   bool print_after_all = false;
   std::set<std::string> print_after;  // pass names
   bool time_passes = false;

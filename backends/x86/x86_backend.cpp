@@ -64,11 +64,17 @@ void emit_window(Ctx& c, const Node& n, const ir::Shape& in, int64_t kh, int64_t
            << ", " << kw << ", " << stride[0] << ", " << stride[1] << ", " << pad[0] << ", " << pad[1] << "};\n";
 }
 
+// A fused ReLU (attribute relu=[1]) runs in place on the layer's output.
+void emit_fused_relu(Ctx& c, const Node& n) {
+  if (ir::has_relu(n)) c.body << "  glider_f32_relu_ref(" << c.buf(n.name) << ", " << c.buf(n.name) << ", " << c.size(n.name) << ");\n";
+}
+
 void emit_conv2d(Ctx& c, const Node& n) {
   const ir::Shape& wshape = c.g.find_constant(n.inputs[1])->shape;
   emit_window(c, n, ir::value_type(c.g, n.inputs[0])->shape, wshape[1], wshape[2]);
   c.body << "  glider_f32_conv2d_hwc_ref(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << c.w(n.inputs[2])
          << ", " << c.buf(n.name) << ", &" << c.opt.prefix << "_p_" << c.id(n.name) << ");\n";
+  emit_fused_relu(c, n);
 }
 
 void emit_maxpool2d(Ctx& c, const Node& n) {
@@ -99,6 +105,7 @@ void emit_dense(Ctx& c, const Node& n) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
   c.body << "  glider_f32_dense_ref(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << c.w(n.inputs[2])
          << ", " << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ");\n";
+  emit_fused_relu(c, n);
 }
 
 void emit_vector_map(Ctx& c, const Node& n) {
@@ -111,6 +118,7 @@ void emit_dense_bias_table(Ctx& c, const Node& n) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
   c.body << "  glider_f32_dense_ref(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << c.w(n.inputs[2])
          << " + (long)instruction_id * " << w[0] << ", " << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ");\n";
+  emit_fused_relu(c, n);
 }
 
 using Emitter = void (*)(Ctx&, const Node&);

@@ -51,7 +51,10 @@ class Reader {
     std::vector<int64_t> out;
     for (size_t i = 0; i < v.size(); ++i) {
       if (!v[i].is_number_integer()) fail(path + "[" + std::to_string(i) + "]", "must be an integer");
-      out.push_back(v[i].get<int64_t>());
+      // Integers beyond int64 arrive as unsigned: saturate instead of wrapping to negative,
+      // so the verifier reports them as too large, naming the input or node.
+      const bool huge = v[i].is_number_unsigned() && v[i].get<uint64_t>() > uint64_t{INT64_MAX};
+      out.push_back(huge ? INT64_MAX : v[i].get<int64_t>());
     }
     return out;
   }
@@ -74,6 +77,20 @@ std::string known_ops() {
   return s;
 }
 
+// A misspelt key would otherwise be ignored and the error would surface far away.
+void check_keys(const Reader& r, const json& obj, const std::string& path, std::initializer_list<const char*> allowed) {
+  if (!obj.is_object()) r.fail(path.empty() ? "(top level)" : path, "must be an object");
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    bool ok = false;
+    for (const char* a : allowed) ok = ok || it.key() == a;
+    if (!ok) {
+      std::string list;
+      for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
+      r.fail(Reader::join(path, it.key().c_str()), "unknown key " + quote(it.key()) + "; the keys here are " + list);
+    }
+  }
+}
+
 }  // namespace
 
 ir::Graph parse_model_json(const std::string& json_text, const std::string& source,
@@ -94,6 +111,8 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
                " is not supported; this glider reads version 1 (re-export the model with a matching glider)");
   }
 
+  check_keys(r, doc, "", {"format", "version", "name", "weights", "inputs", "vocabulary", "instructions", "actions",
+                          "nodes", "outputs"});
   ir::Graph g;
   g.name = r.string(doc, "", "name");
   g.vocabulary = r.strings(doc, "", "vocabulary", true);
@@ -103,6 +122,7 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
   const json& inputs = r.array(doc, "", "inputs");
   for (size_t i = 0; i < inputs.size(); ++i) {
     const std::string path = Reader::at("inputs", i);
+    check_keys(r, inputs[i], path, {"name", "kind", "dtype", "shape", "scale"});
     ir::Input in;
     in.name = r.string(inputs[i], path, "name");
     const std::string kind = r.string(inputs[i], path, "kind");
@@ -126,6 +146,7 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
   const json& nodes = r.array(doc, "", "nodes");
   for (size_t i = 0; i < nodes.size(); ++i) {
     const std::string path = Reader::at("nodes", i);
+    check_keys(r, nodes[i], path, {"name", "op", "inputs", "attrs"});
     ir::Node node;
     node.name = r.string(nodes[i], path, "name");
     const std::string op = r.string(nodes[i], path, "op");
@@ -147,6 +168,7 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
   const json& outputs = r.array(doc, "", "outputs");
   for (size_t i = 0; i < outputs.size(); ++i) {
     const std::string path = Reader::at("outputs", i);
+    check_keys(r, outputs[i], path, {"name", "role"});
     g.outputs.push_back({r.string(outputs[i], path, "name"), r.string(outputs[i], path, "role")});
   }
 

@@ -104,9 +104,10 @@ Safetensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
     ir::Shape shape;
     uint64_t count = 1;
     for (const nlohmann::json& d : shape_json) {
-      if (!d.is_number_integer() || d.get<int64_t>() < 0) {
+      if (!d.is_number_integer() || (!d.is_number_unsigned() && d.get<int64_t>() < 0)) {
         fail(where + ": shape " + shape_json.dump() + " has a negative or non-integer dimension");
       }
+
       const uint64_t dim = d.get<uint64_t>();
       if (dim != 0 && count > (uint64_t{1} << 31) / dim) {
         fail(where + ": shape " + shape_json.dump() + " has more than 2^31 elements (overflowing dimensions)");

@@ -64,6 +64,11 @@ TEST(PassText, FoldVectorMapIntoFc) {
              [](const ir::Graph& g, std::string* w) { return passes::fold_vector_map_into_fc(g, {}, w); });
 }
 
+TEST(PassText, Fuse) {
+  check_text("tests/passes/tiny.fold_vector_map_into_fc.ir", "tests/passes/tiny.fuse.ir",
+             [](const ir::Graph& g, std::string* w) { return passes::fuse(g, {}, w); });
+}
+
 // ---- numerical equivalence ----
 
 double max_diff_all(const ir::Graph& before, const ir::Graph& after, int images) {
@@ -105,6 +110,11 @@ TEST(PassNumeric, EachPassPreservesLogits) {
     EXPECT_LE(max_diff_all(pruned, mapped, 3), 1e-5);
     const ir::Graph folded = passes::fold_vector_map_into_fc(mapped, {});
     EXPECT_LE(max_diff_all(mapped, folded, 3), 1e-5);
+    std::string why;
+    const ir::Graph fused = passes::fuse(folded, {}, &why);
+    EXPECT_EQ(why, "");
+    EXPECT_LT(fused.nodes.size(), folded.nodes.size());
+    EXPECT_LE(max_diff_all(folded, fused, 3), 1e-5);
   }
 }
 
@@ -188,7 +198,8 @@ TEST(Pipeline, PrintAfterAllLogsEachChangedPass) {
   o.print_after_all = true;
   o.log = &log;
   passes::run_pipeline(read_ir("tests/passes/tiny.ir"), o);
-  for (const char* p : {"IR after prune_outputs", "IR after gru_to_vector_map", "IR after fold_vector_map_into_fc"}) {
+  for (const char* p : {"IR after prune_outputs", "IR after gru_to_vector_map", "IR after fold_vector_map_into_fc",
+                        "IR after fuse"}) {
     EXPECT_NE(log.str().find(p), std::string::npos) << p;
   }
 }

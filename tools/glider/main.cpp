@@ -99,6 +99,21 @@ int main(int argc, char** argv) {
   mk->add_option("--seed", image_seed, "Seed (default 1)");
   mk->add_option("-o,--output", png_out, "PNG file")->required();
 
+  // CLI11 would only say "A subcommand is required" for a misspelt command.
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
+    std::string names;
+    for (const CLI::App* sub : app.get_subcommands({})) {
+      known = known || sub->get_name() == argv[1];
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+    }
+    if (!known) {
+      std::cerr << "glider: error: unknown command " << quote(argv[1]) << "; the commands are " << names
+                << " (glider --help)\n";
+      return 2;
+    }
+  }
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
