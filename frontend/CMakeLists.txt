@@ -5,6 +5,7 @@ add_library(glider_frontend STATIC
   image_io.cpp
   load.cpp
   native/model_io.cpp
+  npy.cpp
   native/safetensors.cpp
 )
 target_link_libraries(glider_frontend PUBLIC glider_ir PRIVATE nlohmann_json::nlohmann_json PNG::PNG)

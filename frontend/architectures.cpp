@@ -172,9 +172,9 @@ ir::Graph make_model(const ArchOptions& o) {
     hidden = 512;
   } else {
     const bool symbolic = o.image_width == 7 && o.image_height == 7;
-    if (!symbolic && (o.image_width % 7 != 0 || o.image_height % 7 != 0)) {
-      user_error("the minigrid architecture takes a 7x7 symbolic view or an RGB view of 7x7 tiles (e.g. 56x56); got " +
-                 std::to_string(o.image_width) + "x" + std::to_string(o.image_height));
+    if (o.image_width < 7 || o.image_height < 7) {
+      user_error("the minigrid architecture needs an image of at least 7x7 (a symbolic view, or an RGB view of 7x7 "
+                 "tiles such as 56x56); got " + std::to_string(o.image_width) + "x" + std::to_string(o.image_height));
     }
     x = "image";
     int64_t cin = o.channels;

@@ -7,5 +7,6 @@ add_library(glider_passes STATIC
   gru_to_vector_map.cpp
   pipeline.cpp
   prune_outputs.cpp
+  quantize.cpp
 )
 target_link_libraries(glider_passes PUBLIC glider_ir)

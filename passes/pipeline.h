@@ -15,6 +15,7 @@
 #include "passes/fuse.h"
 #include "passes/gru_to_vector_map.h"
 #include "passes/prune_outputs.h"
+#include "passes/quantize.h"
 
 namespace glider::passes {
 
@@ -23,6 +24,7 @@ struct PipelineOptions {
   GruToVectorMapOptions vector_map;
   FoldVectorMapOptions fold;
   FuseOptions fuse;
+  QuantizeOptions quantize;
   bool print_after_all = false;
   std::set<std::string> print_after;  // pass names
   bool time_passes = false;

@@ -44,6 +44,7 @@ std::string comment_safe(std::string_view text) {
 struct Ctx {
   const ir::Graph& g;
   const EmitOptions& opt;
+  bool q8;  // quantised graph: integer kernels only
   std::map<std::string, std::string> ident;    // IR name -> C identifier stem
   std::map<std::string, std::string> storage;  // value -> buffer expression
   std::map<std::string, std::string> weight;   // constant -> pointer expression
@@ -121,39 +122,115 @@ void emit_dense_bias_table(Ctx& c, const Node& n) {
   emit_fused_relu(c, n);
 }
 
+// ---- integer kernels (quantised graphs) ----
+
+// The requantisation parameters of a node: its zero points, clamp and per-channel arrays
+// (emitted as constants NAME.multiplier / NAME.shift by requant_constants()).
+void emit_requant(Ctx& c, const Node& n) {
+  const ir::QuantInfo& q = *n.quant;
+  const int32_t in_zp = ir::value_quant(c.g, n.inputs[0])->zero_point;
+  const bool u8 = q.dtype == ir::DType::U8;
+  const std::string lo = u8 ? std::to_string(ir::has_relu(n) ? q.zero_point : 0) : "INT32_MIN";
+  const std::string hi = u8 ? "255" : "INT32_MAX";
+  c.params << "static const glider_q8_requant " << c.opt.prefix << "_q_" << c.id(n.name) << " = {" << in_zp << ", "
+           << q.zero_point << ", " << lo << ", " << hi << ", " << c.w(n.name + ".multiplier") << ", "
+           << c.w(n.name + ".shift") << "};\n";
+}
+
+std::string requant_ref(Ctx& c, const Node& n) { return "&" + c.opt.prefix + "_q_" + c.id(n.name); }
+
+void emit_q_conv2d(Ctx& c, const Node& n) {
+  const ir::Shape& wshape = c.g.find_constant(n.inputs[1])->shape;
+  emit_window(c, n, ir::value_type(c.g, n.inputs[0])->shape, wshape[1], wshape[2]);
+  emit_requant(c, n);
+  c.body << "  glider_q8_conv2d_hwc_ref(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << c.w(n.inputs[2])
+         << ", " << c.buf(n.name) << ", &" << c.opt.prefix << "_p_" << c.id(n.name) << ", " << requant_ref(c, n) << ");\n";
+}
+
+void emit_q_maxpool2d(Ctx& c, const Node& n) {
+  const auto kernel = ir::attr_or(n, "kernel", {});
+  emit_window(c, n, ir::value_type(c.g, n.inputs[0])->shape, kernel[0], kernel[1]);
+  c.body << "  glider_q8_maxpool2d_hwc_ref(" << c.buf(n.inputs[0]) << ", " << c.buf(n.name) << ", &" << c.opt.prefix
+         << "_p_" << c.id(n.name) << ");\n";
+}
+
+void emit_q_relu(Ctx& c, const Node& n) {
+  c.body << "  glider_q8_relu_ref(" << c.buf(n.inputs[0]) << ", " << c.buf(n.name) << ", " << c.size(n.name) << ", "
+         << n.quant->zero_point << ");\n";
+}
+
+// dense and dense_bias_table; `bias` is the expression of the bias row.
+void emit_q_dense_common(Ctx& c, const Node& n, const std::string& bias) {
+  const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
+  emit_requant(c, n);
+  const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_i32_ref" : "glider_q8_dense_ref";
+  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << bias << ", "
+         << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ", " << requant_ref(c, n) << ");\n";
+}
+
+void emit_q_dense(Ctx& c, const Node& n) { emit_q_dense_common(c, n, c.w(n.inputs[2])); }
+
+void emit_q_dense_bias_table(Ctx& c, const Node& n) {
+  const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
+  emit_q_dense_common(c, n, c.w(n.inputs[2]) + " + (long)instruction_id * " + std::to_string(w[0]));
+}
+
 using Emitter = void (*)(Ctx&, const Node&);
 
+struct Emitters {
+  Emitter f32;  // float graphs
+  Emitter q8;   // quantised graphs
+};
+
 // Indexed by OpKind; nullptr: the op must be removed by a pass before this backend.
-constexpr Emitter kEmitters[] = {
-    nullptr,                // embedding: gru_to_vector_map removes it
-    nullptr,                // gru: gru_to_vector_map replaces it
-    emit_conv2d,            // conv2d
-    emit_relu,              // relu
-    emit_maxpool2d,         // maxpool2d
-    emit_flatten,           // flatten
-    emit_concat,            // concat
-    emit_dense,             // dense
-    emit_vector_map,        // vector_map
-    emit_dense_bias_table,  // dense_bias_table
+constexpr Emitters kEmitters[] = {
+    {nullptr, nullptr},                              // embedding: gru_to_vector_map removes it
+    {nullptr, nullptr},                              // gru: gru_to_vector_map replaces it
+    {emit_conv2d, emit_q_conv2d},                    // conv2d
+    {emit_relu, emit_q_relu},                        // relu
+    {emit_maxpool2d, emit_q_maxpool2d},              // maxpool2d
+    {emit_flatten, emit_flatten},                    // flatten (a view either way)
+    {emit_concat, nullptr},                          // concat: fold removes it before quantize
+    {emit_dense, emit_q_dense},                      // dense
+    {emit_vector_map, nullptr},                      // vector_map: fold removes it before quantize
+    {emit_dense_bias_table, emit_q_dense_bias_table},  // dense_bias_table
 };
 static_assert(sizeof(kEmitters) / sizeof(kEmitters[0]) == static_cast<size_t>(ir::kNumOps),
               "every op needs an x86 emitter entry (nullptr if a pass must remove it)");
 
-void check_deployable(const ir::Graph& g) {
+Emitter emitter_for(const Node& n, bool q8) {
+  const Emitters& e = kEmitters[static_cast<int>(n.op)];
+  return q8 ? e.q8 : e.f32;
+}
+
+const char* c_type(ir::DType d) {
+  switch (d) {
+    case ir::DType::F32: return "float";
+    case ir::DType::I32: return "int32_t";
+    case ir::DType::I8: return "int8_t";
+    case ir::DType::U8: return "uint8_t";
+  }
+  return "?";
+}
+
+void check_deployable(const ir::Graph& g, bool q8) {
   for (const Node& n : g.nodes) {
-    if (!kEmitters[static_cast<int>(n.op)]) {
-      user_error("x86 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) +
-                 ") cannot be emitted; it encodes free text at run time. Run the passes (gru_to_vector_map) so the "
-                 "declared instructions become a table");
+    if (!emitter_for(n, q8)) {
+      if (n.op == OpKind::Embedding || n.op == OpKind::Gru) {
+        user_error("x86 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) +
+                   ") cannot be emitted; it encodes free text at run time. Run the passes (gru_to_vector_map) so the "
+                   "declared instructions become a table");
+      }
+      user_error("x86 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) + ") has no " +
+                 (q8 ? "integer" : "float") + " kernel");
     }
-    if (n.dtype != ir::DType::F32) {
-      user_error("x86 backend: node " + quote(n.name) + " is " + ir::dtype_name(n.dtype) +
-                 "; this backend emits the float path only (--quant float)");
-    }
+    const bool ok = q8 ? (n.dtype == ir::DType::U8 || n.dtype == ir::DType::I32) : n.dtype == ir::DType::F32;
+    if (!ok) user_error("x86 backend: node " + quote(n.name) + " has type " + ir::dtype_name(n.dtype) + " in a " + (q8 ? "quantised" : "float") + " graph");
   }
   for (const auto& [name, t] : g.constants) {
     if (t.elided) user_error("x86 backend: constant " + quote(name) + " has no data (elided IR text)");
-    if (t.dtype != ir::DType::F32) user_error("x86 backend: constant " + quote(name) + " is not f32");
+    const bool ok = q8 ? (t.dtype == ir::DType::I8 || t.dtype == ir::DType::I32) : t.dtype == ir::DType::F32;
+    if (!ok) user_error("x86 backend: constant " + quote(name) + " is " + ir::dtype_name(t.dtype) + " in a " + (q8 ? "quantised" : "float") + " graph");
   }
   int images = 0;
   for (const ir::Input& in : g.inputs) {
@@ -166,13 +243,32 @@ void check_deployable(const ir::Graph& g) {
   if (logits != 1 || g.outputs.size() != 1) {
     user_error("x86 backend: the graph must have exactly one output, the action logits (run prune_outputs)");
   }
+  if (q8 && g.find_node(g.outputs[0].name)->dtype != ir::DType::I32) {
+    user_error("x86 backend: the quantised logits must be i32");
+  }
+}
+
+// The constants the code reads: the graph's, plus each requantising node's per-channel
+// multipliers and shifts as NAME.multiplier / NAME.shift.
+std::map<std::string, ir::Tensor> code_constants(const ir::Graph& g) {
+  std::map<std::string, ir::Tensor> out = g.constants;
+  for (const Node& n : g.nodes) {
+    if (!n.quant || n.quant->multiplier.empty()) continue;
+    const int64_t channels = static_cast<int64_t>(n.quant->multiplier.size());
+    for (const char* what : {".multiplier", ".shift"}) {
+      const std::string name = n.name + what;
+      GLIDER_INTERNAL_CHECK(!out.count(name), "x86 backend: constant name clash on " + name);
+      out[name] = ir::Tensor::from_i32({channels}, std::string(what) == ".shift" ? n.quant->shift : n.quant->multiplier);
+    }
+  }
+  return out;
 }
 
 // Unique C identifiers for IR names ('.' and '-' become '_').
-std::map<std::string, std::string> make_idents(const ir::Graph& g) {
+std::map<std::string, std::string> make_idents(const ir::Graph& g, const std::map<std::string, ir::Tensor>& consts) {
   std::vector<std::string> names;
   for (const ir::Input& in : g.inputs) names.push_back(in.name);
-  for (const auto& [name, t] : g.constants) names.push_back(name);
+  for (const auto& [name, t] : consts) names.push_back(name);
   for (const Node& n : g.nodes) names.push_back(n.name);
   std::map<std::string, std::string> out;
   std::set<std::string> used;
@@ -189,20 +285,25 @@ std::map<std::string, std::string> make_idents(const ir::Graph& g) {
   return out;
 }
 
-std::string file_header(const ir::Graph& g, const EmitOptions& opt, const std::string& file) {
+std::string file_header(const ir::Graph& g, const EmitOptions& opt, const std::string& file, bool q8) {
   std::ostringstream os;
   os << "/* " << file << " -- generated by glider " << glider_version() << "; do not edit.\n"
      << " * command: " << comment_safe(opt.command_line.empty() ? "(library call)" : opt.command_line) << "\n"
      << " * model:   " << comment_safe(g.name) << " (" << comment_safe(opt.model_hash) << ")\n"
-     << " * target:  x86, quant float\n */\n";
+     << " * target:  x86, quant " << (q8 ? "int8 (integer-only code)" : "float") << "\n */\n";
   return os.str();
 }
 
 // Weights blob: "GLIDERW1", payload bytes (u64 LE), payload FNV-1a 64 (u64 LE), then the
-// payload: every constant's floats, in name order.
-std::string make_blob(const ir::Graph& g) {
+// payload: every constant in name order, each at a 4-byte-aligned offset.
+uint64_t aligned(uint64_t n) { return (n + 3) & ~uint64_t{3}; }
+
+std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   std::string payload;
-  for (const auto& [name, t] : g.constants) payload.append(static_cast<const char*>(t.raw()), t.byte_size());
+  for (const auto& [name, t] : consts) {
+    payload.append(static_cast<const char*>(t.raw()), t.byte_size());
+    payload.resize(aligned(payload.size()), '\0');
+  }
   std::string blob = "GLIDERW1";
   auto put64 = [&](uint64_t v) {
     for (int i = 0; i < 8; ++i) blob += static_cast<char>((v >> (8 * i)) & 0xff);
@@ -218,66 +319,82 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   if (!ir::is_valid_name(opt.prefix) || opt.prefix.find_first_of(".-") != std::string::npos) {
     user_error("--prefix " + quote(opt.prefix) + " must be a C identifier");
   }
-  check_deployable(g);
+  const bool q8 = ir::is_quantized(g);
+  check_deployable(g, q8);
+  const std::map<std::string, ir::Tensor> consts = code_constants(g);
   const std::string P = opt.prefix, PU = upper(opt.prefix);
-  Ctx c{g, opt, make_idents(g), {}, {}, {}, {}};
+  Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, {}, {}};
 
   uint64_t weight_bytes = 0;
-  for (const auto& [name, t] : g.constants) weight_bytes += t.byte_size();
+  for (const auto& [name, t] : consts) weight_bytes += aligned(t.byte_size());
   const bool external = weight_bytes > opt.embed_limit_bytes;
 
-  // Weight pointers: const arrays, or offsets into the loaded blob.
+  // Weight pointers: const arrays, or typed pointers into the loaded blob.
   uint64_t offset = 0;
-  for (const auto& [name, t] : g.constants) {
-    c.weight[name] = external ? "(" + P + "_blob + " + std::to_string(offset) + ")" : P + "_w_" + c.id(name);
-    offset += static_cast<uint64_t>(t.size());
+  for (const auto& [name, t] : consts) {
+    c.weight[name] = external ? "((const " + std::string(c_type(t.dtype)) + " *)((const unsigned char *)" + P +
+                                    "_blob + " + std::to_string(offset) + "))"
+                              : P + "_w_" + c.id(name);
+    offset += aligned(t.byte_size());
   }
-  const uint64_t blob_floats = offset;
+  const uint64_t blob_words = offset / 4;
 
   // Activation storage. Flatten is a view; ReLU works in place on a value only it reads.
+  // A quantised graph reads the camera pixels where they are.
   std::ostringstream buffers;
   const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
-  for (const ir::Input& in : g.inputs) {
-    if (in.kind == ir::InputKind::Image) {
-      c.storage[in.name] = P + "_v_" + c.id(in.name);
-      buffers << "static float " << c.storage[in.name] << "[" << ir::num_elements(in.shape) << "];\n";
-    }
+  if (q8) {
+    c.storage[image->name] = "image";
+  } else {
+    c.storage[image->name] = P + "_v_" + c.id(image->name);
+    buffers << "static float " << c.storage[image->name] << "[" << ir::num_elements(image->shape) << "];\n";
   }
   const std::string logits = g.outputs[0].name;
   for (const Node& n : g.nodes) {
-    const bool view = n.op == OpKind::Flatten;
     const Node* src = g.find_node(n.inputs[0]);
+    const bool view = n.op == OpKind::Flatten;
     const bool in_place = n.op == OpKind::Relu && src && src->op != OpKind::Flatten &&
                           g.users(n.inputs[0]).size() == 1 && n.inputs[0] != logits;
     if (view || in_place) {
       c.storage[n.name] = c.storage.at(n.inputs[0]);
     } else {
       c.storage[n.name] = P + "_v_" + c.id(n.name);
-      buffers << "static float " << c.storage[n.name] << "[" << ir::num_elements(n.shape) << "];\n";
+      buffers << "static " << c_type(n.dtype) << " " << c.storage[n.name] << "[" << ir::num_elements(n.shape) << "];\n";
     }
   }
 
-  c.body << "  glider_f32_from_u8(image, " << c_float(image->scale) << ", " << c.buf(image->name) << ", "
-         << ir::num_elements(image->shape) << ");\n";
+  if (!q8) {
+    c.body << "  glider_f32_from_u8(image, " << c_float(image->scale) << ", " << c.buf(image->name) << ", "
+           << ir::num_elements(image->shape) << ");\n";
+  }
   for (const Node& n : g.nodes) {
-    c.body << "  /* " << n.name << ": " << ir::op_name(n.op) << " -> f32" << ir::shape_str(n.shape) << " */\n";
-    kEmitters[static_cast<int>(n.op)](c, n);
+    c.body << "  /* " << n.name << ": " << ir::op_name(n.op) << " -> " << ir::dtype_name(n.dtype) << ir::shape_str(n.shape)
+           << " */\n";
+    emitter_for(n, q8)(c, n);
   }
   const int64_t num_actions = c.size(logits);
   const int64_t num_instructions = static_cast<int64_t>(g.instructions.size());
+  const char* logit_type = q8 ? "int32_t" : "float";
+  const std::vector<const char*> runtime_files =
+      q8 ? std::vector<const char*>{"glider_types.h", "glider_q8.h", "glider_q8.c"}
+         : std::vector<const char*>{"glider_types.h", "glider_f32.h", "glider_f32.c"};
 
   std::vector<EmittedFile> files;
 
   // ---- PREFIX.h ----
   {
     std::ostringstream h;
-    h << file_header(g, opt, P + ".h") << "#ifndef " << PU << "_H\n#define " << PU << "_H\n\n#include <stdint.h>\n\n"
+    h << file_header(g, opt, P + ".h", q8) << "#ifndef " << PU << "_H\n#define " << PU << "_H\n\n#include <stdint.h>\n\n"
       << "#define " << PU << "_IMAGE_HEIGHT " << image->shape[0] << "\n"
       << "#define " << PU << "_IMAGE_WIDTH " << image->shape[1] << "\n"
       << "#define " << PU << "_IMAGE_CHANNELS " << image->shape[2] << "\n"
       << "#define " << PU << "_IMAGE_BYTES " << ir::num_elements(image->shape) << " /* HWC, uint8 */\n"
       << "#define " << PU << "_NUM_INSTRUCTIONS " << num_instructions << "\n"
       << "#define " << PU << "_NUM_ACTIONS " << num_actions << "\n";
+    if (q8) {
+      h << "#define " << PU << "_QUANTIZED 1 /* integer-only: logits are int32, real = logit * "
+        << ir::format_float(g.find_node(logits)->quant->scale) << " */\n";
+    }
     if (external) h << "#define " << PU << "_WEIGHTS_EXTERNAL 1 /* weights load from " << P << "_weights.bin */\n";
     h << "\n#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n";
     if (external) {
@@ -294,7 +411,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
       << "_NUM_ACTIONS logits if `logits` is not NULL.\n"
       << " * Returns the action (argmax of the logits), or -1 for a bad argument"
       << (external ? ", -2 if the weights are not loaded" : "") << ". Not reentrant. */\n"
-      << "int " << P << "_run(const uint8_t *image, int instruction_id, float *logits);\n\n"
+      << "int " << P << "_run(const uint8_t *image, int instruction_id, " << logit_type << " *logits);\n\n"
       << "/* The declared instruction with this id, or NULL. */\n"
       << "const char *" << P << "_instruction(int instruction_id);\n"
       << "/* The name of an action, or NULL. */\n"
@@ -306,16 +423,17 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   // ---- PREFIX.c ----
   {
     std::ostringstream s;
-    s << file_header(g, opt, P + ".c") << "#include \"" << P << ".h\"\n\n";
+    s << file_header(g, opt, P + ".c", q8) << "#include \"" << P << ".h\"\n\n";
     if (external) s << "#include <stdio.h>\n";
-    s << "#include <string.h>\n\n#include \"glider_f32.h\"\n\n";
+    s << "#include <string.h>\n\n#include \"" << (q8 ? "glider_q8.h" : "glider_f32.h") << "\"\n\n";
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
-        << "static float " << P << "_blob[" << blob_floats << "];\nstatic int " << P << "_loaded;\n\n";
+        << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "];\nstatic int " << P
+        << "_loaded;\n\n";
     } else {
       s << "/* Weights (" << P << "_weights.c) */\n";
-      for (const auto& [name, t] : g.constants) {
-        s << "extern const float " << c.w(name) << "[" << t.size() << "];\n";
+      for (const auto& [name, t] : consts) {
+        s << "extern const " << c_type(t.dtype) << " " << c.w(name) << "[" << t.size() << "];\n";
       }
       s << "\n";
     }
@@ -336,13 +454,13 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
         << "int " << P << "_init_from_file(const char *path) {\n"
         << "  unsigned char head[24];\n  FILE *f;\n  uint64_t hash = 0xcbf29ce484222325ULL;\n  size_t i;\n"
         << "  const unsigned char *bytes = (const unsigned char *)" << P << "_blob;\n"
+        << "  const size_t size = " << offset << ";\n"
         << "  " << P << "_loaded = 0;\n"
         << "  if (path == NULL || (f = fopen(path, \"rb\")) == NULL) return -1;\n"
         << "  if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, \"GLIDERW1\", 8) != 0 ||\n"
-        << "      " << P << "_le64(head + 8) != (uint64_t)sizeof " << P << "_blob ||\n"
-        << "      fread(" << P << "_blob, 1, sizeof " << P << "_blob, f) != sizeof " << P << "_blob) {\n"
+        << "      " << P << "_le64(head + 8) != (uint64_t)size || fread(" << P << "_blob, 1, size, f) != size) {\n"
         << "    fclose(f);\n    return -1;\n  }\n  fclose(f);\n"
-        << "  for (i = 0; i < sizeof " << P << "_blob; ++i) {\n    hash ^= bytes[i];\n    hash *= 0x100000001b3ULL;\n  }\n"
+        << "  for (i = 0; i < size; ++i) {\n    hash ^= bytes[i];\n    hash *= 0x100000001b3ULL;\n  }\n"
         << "  if (hash != " << P << "_le64(head + 16)) return -1;\n"
         << "  " << P << "_loaded = 1;\n  return 0;\n}\n\n"
         << "int " << P << "_init(void) { return " << P << "_init_from_file(" << PU << "_WEIGHTS_FILE); }\n\n";
@@ -354,34 +472,48 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
       << "_instructions[instruction_id] : NULL;\n}\n\n"
       << "const char *" << P << "_action_name(int action) {\n"
       << "  return action >= 0 && action < " << PU << "_NUM_ACTIONS ? " << P << "_actions[action] : NULL;\n}\n\n"
-      << "int " << P << "_run(const uint8_t *image, int instruction_id, float *logits) {\n"
+      << "int " << P << "_run(const uint8_t *image, int instruction_id, " << logit_type << " *logits) {\n"
       << "  if (image == NULL || instruction_id < 0 || instruction_id >= " << PU << "_NUM_INSTRUCTIONS) return -1;\n";
     if (external) s << "  if (!" << P << "_loaded) return -2;\n";
-    s << c.body.str() << "  if (logits != NULL) memcpy(logits, " << c.buf(logits) << ", " << num_actions
-      << " * sizeof(float));\n"
-      << "  return (int)glider_f32_argmax(" << c.buf(logits) << ", " << num_actions << ");\n}\n";
+    s << c.body.str() << "  if (logits != NULL) memcpy(logits, " << c.buf(logits) << ", " << num_actions << " * sizeof("
+      << logit_type << "));\n"
+      << "  return (int)" << (q8 ? "glider_i32_argmax(" : "glider_f32_argmax(") << c.buf(logits) << ", " << num_actions
+      << ");\n}\n";
     files.push_back({P + ".c", s.str()});
   }
 
   // ---- weights ----
   if (external) {
-    files.push_back({P + "_weights.bin", make_blob(g)});
+    files.push_back({P + "_weights.bin", make_blob(consts)});
   } else {
     std::ostringstream s;
-    s << file_header(g, opt, P + "_weights.c");
-    for (const auto& [name, t] : g.constants) {
-      s << "\n/* " << name << ": f32" << ir::shape_str(t.shape) << " */\n"
-        << "extern const float " << c.w(name) << "[" << t.size() << "];\n"
-        << "const float " << c.w(name) << "[" << t.size() << "] = {";
+    s << file_header(g, opt, P + "_weights.c", q8) << "#include <stdint.h>\n";
+    for (const auto& [name, t] : consts) {
+      const char* type = c_type(t.dtype);
+      s << "\n/* " << name << ": " << ir::dtype_name(t.dtype) << ir::shape_str(t.shape) << " */\n"
+        << "extern const " << type << " " << c.w(name) << "[" << t.size() << "];\n"
+        << "const " << type << " " << c.w(name) << "[" << t.size() << "] = {";
+      const int per_line = t.dtype == ir::DType::I8 ? 16 : 8;
       for (int64_t i = 0; i < t.size(); ++i) {
-        s << (i % 8 == 0 ? "\n  " : " ") << c_float(t.f32[static_cast<size_t>(i)]) << ",";
+        const auto k = static_cast<size_t>(i);
+        s << (i % per_line == 0 ? "\n  " : " ");
+        switch (t.dtype) {
+          case ir::DType::F32: s << c_float(t.f32[k]); break;
+          case ir::DType::I8: s << static_cast<int>(t.i8[k]); break;
+          case ir::DType::I32:
+            // INT32_MIN has no literal form in C.
+            if (t.i32[k] == INT32_MIN) s << "(-2147483647 - 1)"; else s << t.i32[k];
+            break;
+          case ir::DType::U8: s << static_cast<int>(t.u8[k]); break;
+        }
+        s << ",";
       }
       s << "\n};\n";
     }
     files.push_back({P + "_weights.c", s.str()});
   }
 
-  for (const char* name : {"glider_f32.h", "glider_f32.c"}) {
+  for (const char* name : runtime_files) {
     const std::string_view text = runtime::embedded_file(name);
     GLIDER_INTERNAL_CHECK(!text.empty(), std::string("runtime file not embedded: ") + name);
     files.push_back({name, std::string(text)});

@@ -10,19 +10,13 @@
 
 #include <stdint.h>
 
+#include "glider_types.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/* A 2-D window (conv or pool) over an HWC tensor. Bottom/right padding is implied by
- * the output size. */
-typedef struct {
-  int32_t in_h, in_w, in_c;
-  int32_t out_h, out_w, out_c;
-  int32_t k_h, k_w;
-  int32_t stride_h, stride_w;
-  int32_t pad_top, pad_left;
-} glider_window_params;
+
 
 /* out[i] = in[i] * scale: camera pixels to the network's float input. */
 void glider_f32_from_u8(const uint8_t *in, float scale, float *out, int32_t n);

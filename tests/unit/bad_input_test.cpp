@@ -826,9 +826,9 @@ TEST(BadInput, ArchOptionsOutOfRange) {
   frontend::ArchOptions o = paper(64, 48);
   o.arch = "resnet";
   expect_user_error([&] { frontend::make_model(o); }, {"unknown architecture \"resnet\"", "paper or minigrid"});
-  o = paper(50, 50);
+  o = paper(6, 50);
   o.arch = "minigrid";
-  expect_user_error([&] { frontend::make_model(o); }, {"minigrid", "7x7 tiles", "50x50"});
+  expect_user_error([&] { frontend::make_model(o); }, {"minigrid", "at least 7x7", "6x50"});
   o = paper(64, 48);
   o.text_dim = 0;
   expect_user_error([&] { frontend::make_model(o); }, {"--text-dim must be in 1..4096"});

@@ -9,6 +9,7 @@
 #include "frontend/image_io.h"
 #include "frontend/load.h"
 #include "frontend/native/model_io.h"
+#include "frontend/npy.h"
 #include "ir/analysis.h"
 #include "ir/interpreter.h"
 #include "ir/printer.h"
@@ -25,9 +26,29 @@ void apply_fold(CommonOptions& c) {
   else user_error("--fold must be cost, always or never, not " + quote(c.fold));
 }
 
-void check_quant(const std::string& quant) {
-  if (quant != "float") {
-    user_error("--quant " + quote(quant) + " is not available in this glider yet; use --quant float");
+// Validates --quant and, for int8, loads the calibration images into the pipeline options
+// (or the documented synthetic fallback, saying so on `log`).
+void configure_quant(CommonOptions& c, const ir::Graph& g, std::ostream& log) {
+  if (c.quant == "float") {
+    if (!c.calib.empty()) user_error("--calib is for --quant int8");
+    return;
+  }
+  if (c.quant != "int8") user_error("--quant " + quote(c.quant) + " is not a quantisation; use --quant float or int8");
+  const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
+  if (!image) user_error(c.model + ": the model has no image input to calibrate");
+  passes::QuantizeOptions& q = c.pipeline.quantize;
+  q.enabled = true;
+  q.percentile = c.calib_percentile;
+  if (!c.calib.empty()) {
+    q.calibration = frontend::images_of(frontend::read_npy_u8(c.calib), *image, c.calib);
+    return;
+  }
+  if (c.calib_synthetic < 1 || c.calib_synthetic > 4096) user_error("--calib-synthetic must be in 1..4096");
+  log << "quantize: no --calib given; calibrating on " << c.calib_synthetic
+      << " synthetic uniform-random images (seed " << kSyntheticCalibSeed
+      << "). Recorded camera frames give ranges that fit real inputs: --calib FILE.npy\n";
+  for (int i = 0; i < c.calib_synthetic; ++i) {
+    q.calibration.push_back(frontend::random_image(*image, kSyntheticCalibSeed + static_cast<uint64_t>(i)));
   }
 }
 
@@ -78,6 +99,7 @@ int cmd_init_model(const frontend::ArchOptions& arch_in, const std::string& imag
 int cmd_inspect(CommonOptions c, std::ostream& out) {
   apply_fold(c);
   const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, out);
   const ir::GraphStats before = ir::analyze(g);
   out << "model " << quote(g.name) << " (" << c.model << ")\n";
   for (const ir::Input& in : g.inputs) {
@@ -106,6 +128,7 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
             std::ostream& out) {
   apply_fold(c);
   const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, out);
   const ir::Input* image_in = g.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error(c.model + ": the model has no image input");
   const std::vector<uint8_t> image =
@@ -124,9 +147,17 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
   if (declared || !any_instruction) {
     const int id = ir::instruction_index(g, instruction);  // lists the declared ones if not declared
     const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
-    logits = ir::evaluate(deployed, ir::make_feeds(deployed, image, id), {logits_out->name}).at(logits_out->name).f32;
-    how = "declared instruction " + std::to_string(id) + ", deployed graph";
+    const std::string name = deployed.outputs[0].name;
+    const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, image, id), {name}).at(name);
+    if (const ir::QuantInfo* q = ir::value_quant(deployed, name)) {
+      for (int32_t v : t.i32) logits.push_back(q->scale * static_cast<float>(v - q->zero_point));  // dequantised for display
+      how = "declared instruction " + std::to_string(id) + ", int8 graph";
+    } else {
+      logits = t.f32;
+      how = "declared instruction " + std::to_string(id) + ", deployed graph";
+    }
   } else {
+    if (c.quant != "float") user_error("--any-instruction runs the float GRU; drop --quant int8");
     // Free text runs through the GRU of the graph as trained.
     logits = ir::evaluate(g, ir::make_feeds_text(g, image, instruction), {logits_out->name}).at(logits_out->name).f32;
     how = "free text through the GRU";
@@ -139,12 +170,12 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
   return 0;
 }
 
-int cmd_compile(CommonOptions c, const std::string& target, const std::string& quant, const std::string& out_dir,
-                backends::EmitOptions emit, std::ostream& out) {
+int cmd_compile(CommonOptions c, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,
+                std::ostream& out) {
   apply_fold(c);
-  check_quant(quant);
   const backends::Backend& backend = backends::find_backend(target);
   const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, out);
   c.pipeline.log = (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) ? &out : nullptr;
   const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
   emit.command_line = c.command_line;
@@ -153,16 +184,17 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& q
   backends::write_emitted(files, out_dir);
   uint64_t bytes = 0;
   for (const backends::EmittedFile& f : files) bytes += f.contents.size();
-  out << "compiled " << quote(g.name) << " for " << target << " (" << quant << ") into " << out_dir << ": ";
+  out << "compiled " << quote(g.name) << " for " << target << " (" << c.quant << ") into " << out_dir << ": ";
   for (size_t i = 0; i < files.size(); ++i) out << (i ? ", " : "") << files[i].name;
   out << " (" << bytes << " bytes)\n";
   return 0;
 }
 
-int cmd_golden(CommonOptions c, const std::string& quant, GoldenOptions golden, std::ostream& out) {
+int cmd_golden(CommonOptions c, GoldenOptions golden, std::ostream& out) {
   apply_fold(c);
-  check_quant(quant);
   const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, out);
+  if (golden.compare_float && c.quant != "int8") user_error("--compare-float compares int8 with float: add --quant int8");
   golden.pipeline = c.pipeline;
   golden.emit.command_line = c.command_line;
   golden.emit.model_hash = graph_hash(g);
@@ -170,10 +202,24 @@ int cmd_golden(CommonOptions c, const std::string& quant, GoldenOptions golden, 
   return r.failures == 0 ? 0 : 1;
 }
 
-int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, std::ostream& out) {
+int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out) {
   const ir::Graph g = frontend::load_model(model);
   const ir::Input* in = g.find_input_of_kind(ir::InputKind::Image);
   if (!in) user_error(model + ": the model has no image input");
+  if (count < 1 || count > 100000) user_error("--count must be in 1..100000");
+  if (std::filesystem::path(out_file).extension() == ".npy") {
+    frontend::NpyArray a;
+    a.shape = {count, in->shape[0], in->shape[1], in->shape[2]};
+    for (int i = 0; i < count; ++i) {
+      const std::vector<uint8_t> img = frontend::random_image(*in, seed + static_cast<uint64_t>(i));
+      a.data.insert(a.data.end(), img.begin(), img.end());
+    }
+    frontend::write_npy_u8(out_file, a);
+    out << "wrote " << out_file << " (" << count << " random images, " << in->shape[1] << "x" << in->shape[0] << "x"
+        << in->shape[2] << " uint8, seeds " << seed << ".." << seed + static_cast<uint64_t>(count) - 1 << ")\n";
+    return 0;
+  }
+  if (count != 1) user_error("--count needs a .npy output; a PNG holds one image");
   frontend::Image img;
   img.height = in->shape[0];
   img.width = in->shape[1];

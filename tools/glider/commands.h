@@ -18,6 +18,10 @@ struct CommonOptions {
   std::string command_line;          // recorded in emitted headers
   passes::PipelineOptions pipeline;  // --print-after-all, --fold, ...
   std::string fold = "cost";
+  std::string quant = "float";       // float | int8
+  std::string calib;                 // --calib FILE.npy (N x H x W x C uint8)
+  double calib_percentile = 100.0;   // --calib-percentile
+  int calib_synthetic = 16;          // images in the synthetic fallback
 };
 
 int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, const std::string& instructions_file,
@@ -25,10 +29,15 @@ int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, 
 int cmd_inspect(CommonOptions common, std::ostream& out);
 int cmd_run(CommonOptions common, const std::string& instruction, const std::string& image_file, bool any_instruction,
             std::ostream& out);
-int cmd_compile(CommonOptions common, const std::string& target, const std::string& quant, const std::string& out_dir,
-                backends::EmitOptions emit, std::ostream& out);
-int cmd_golden(CommonOptions common, const std::string& quant, GoldenOptions golden, std::ostream& out);
-int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, std::ostream& out);
+int cmd_compile(CommonOptions common, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,
+                std::ostream& out);
+int cmd_golden(CommonOptions common, GoldenOptions golden, std::ostream& out);
+// A random PNG (FILE.png) or a calibration set of `count` images (FILE.npy).
+int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out);
+
+// Seed of the synthetic calibration images used without --calib (documented in
+// docs/quantisation.md; distinct from golden's default image seeds).
+constexpr uint64_t kSyntheticCalibSeed = 51739;
 
 // "259x195" -> width 259, height 195; UserError naming the option otherwise.
 void parse_image_size(const std::string& text, int64_t* width, int64_t* height);

@@ -28,7 +28,8 @@ std::string harness_source(const std::string& prefix, bool external) {
       "#include <stdint.h>\n#include <stdio.h>\n\n#include \"" + P + ".h\"\n\n"
       "int main(int argc, char **argv) {\n"
       "  static uint8_t image[" + PU + "_IMAGE_BYTES];\n"
-      "  float logits[" + PU + "_NUM_ACTIONS];\n"
+      "#ifdef " + PU + "_QUANTIZED\n  int32_t logits[" + PU + "_NUM_ACTIONS];\n#else\n"
+      "  float logits[" + PU + "_NUM_ACTIONS];\n#endif\n"
       "  FILE *in, *out;\n  int k;\n"
       "  if (argc < 3) return 2;\n";
   s += external ? "  if (argc < 4 || " + P + "_init_from_file(argv[3]) != 0) {\n    fprintf(stderr, \"cannot load weights\\n\");\n    return 3;\n  }\n"
@@ -110,42 +111,64 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
                std::to_string(record * num_instr * images.size()) + " (instruction or action count mismatch)");
   }
 
+  const bool q8 = ir::is_quantized(deployed);
   for (size_t i = 0; i < images.size(); ++i) {
     for (size_t k = 0; k < num_instr; ++k) {
-      const ir::Values ref_values =
-          ir::evaluate(source, ir::make_feeds(source, images[i], static_cast<int>(k)), {logits_out->name});
-      const std::vector<float>& ref = ref_values.at(logits_out->name).f32;
       const uint8_t* rec = got.data() + (i * num_instr + k) * record;
       int32_t action = 0;
       std::memcpy(&action, rec, 4);
-      std::vector<float> logits(actions);
-      std::memcpy(logits.data(), rec + 4, 4 * actions);
-
-      double diff = 0, scale = 1;
-      for (size_t a = 0; a < actions; ++a) {
-        diff = std::max(diff, std::fabs(static_cast<double>(logits[a]) - ref[a]));
-        scale = std::max(scale, std::fabs(static_cast<double>(ref[a])));
+      bool pass = false;
+      double diff = 0, tol = 0;
+      int ref_action = 0;
+      if (q8) {
+        // Bit-exact against the integer reference interpreter.
+        const std::string name = deployed.outputs[0].name;
+        const std::vector<int32_t> ref =
+            ir::evaluate(deployed, ir::make_feeds(deployed, images[i], static_cast<int>(k)), {name}).at(name).i32;
+        std::vector<int32_t> logits(actions);
+        std::memcpy(logits.data(), rec + 4, 4 * actions);
+        ref_action = static_cast<int>(std::max_element(ref.begin(), ref.end()) - ref.begin());
+        for (size_t a = 0; a < actions; ++a) diff = std::max(diff, std::fabs(double(logits[a]) - double(ref[a])));
+        pass = logits == ref && action == ref_action;
+      } else {
+        const ir::Values ref_values =
+            ir::evaluate(source, ir::make_feeds(source, images[i], static_cast<int>(k)), {logits_out->name});
+        const std::vector<float>& ref = ref_values.at(logits_out->name).f32;
+        std::vector<float> logits(actions);
+        std::memcpy(logits.data(), rec + 4, 4 * actions);
+        double scale = 1;
+        for (size_t a = 0; a < actions; ++a) {
+          diff = std::max(diff, std::fabs(static_cast<double>(logits[a]) - ref[a]));
+          scale = std::max(scale, std::fabs(static_cast<double>(ref[a])));
+        }
+        tol = opt.tolerance * scale;
+        // The action must match unless the reference's top two logits are within tolerance.
+        ref_action = ir::argmax(ref);
+        std::vector<float> sorted = ref;
+        std::sort(sorted.begin(), sorted.end(), std::greater<float>());
+        const bool near_tie = sorted.size() > 1 && sorted[0] - sorted[1] <= tol;
+        pass = diff <= tol && (action == ref_action || near_tie) && !std::isnan(diff);
       }
-      const double tol = opt.tolerance * scale;
-      // The action must match unless the reference's top two logits are within tolerance.
-      const int ref_action = ir::argmax(ref);
-      std::vector<float> sorted = ref;
-      std::sort(sorted.begin(), sorted.end(), std::greater<float>());
-      const bool near_tie = sorted.size() > 1 && sorted[0] - sorted[1] <= tol;
-      const bool pass = diff <= tol && (action == ref_action || near_tie) && !std::isnan(diff);
       result.cases++;
       result.failures += !pass;
       result.max_diff = std::max(result.max_diff, std::isnan(diff) ? INFINITY : diff);
       if (opt.verbose || !pass) {
         char line[160];
-        std::snprintf(line, sizeof line, "%s image %zu instruction %zu: action %d (reference %d) max|diff| %.3g (tolerance %.3g) ",
-                      pass ? "PASS" : "FAIL", i, k, action, ref_action, diff, tol);
+        std::snprintf(line, sizeof line, "%s image %zu instruction %zu: action %d (reference %d) max|diff| %.3g (%s) ",
+                      pass ? "PASS" : "FAIL", i, k, action, ref_action, diff,
+                      q8 ? "bit-exact required" : ("tolerance " + std::to_string(tol)).c_str());
         out << line << quote(source.instructions[k]) << "\n";
       }
     }
   }
+  if (q8 && opt.compare_float) {
+    passes::PipelineOptions float_only = opt.pipeline;
+    float_only.quantize.enabled = false;
+    float_only.log = nullptr;
+    out << format_accuracy(compare_float_int8(passes::run_pipeline(source, float_only), deployed, images));
+  }
   out << "golden: " << (result.cases - result.failures) << "/" << result.cases << " cases pass (target " << opt.target
-      << ", quant float, " << opt.inputs << " images x " << num_instr << " instructions, max|diff| " << result.max_diff
+      << ", quant " << (q8 ? "int8, bit-exact" : "float") << ", " << opt.inputs << " images x " << num_instr << " instructions, max|diff| " << result.max_diff
       << ")" << (result.failures ? " -- FAILED" : "") << "\n";
   if (opt.dir.empty() && !opt.keep) {
     std::error_code ec;
@@ -154,6 +177,54 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     out << "golden: code and harness in " << result.dir << "\n";
   }
   return result;
+}
+
+AccuracyReport compare_float_int8(const ir::Graph& fg, const ir::Graph& qg, const std::vector<std::vector<uint8_t>>& images) {
+  std::vector<std::string> names;
+  for (const ir::Node& n : qg.nodes) {
+    if (fg.find_node(n.name)) names.push_back(n.name);
+  }
+  std::vector<double> signal(names.size()), noise(names.size());
+  const std::string logits = qg.outputs[0].name;
+  AccuracyReport r;
+  for (const std::vector<uint8_t>& image : images) {
+    for (int k = 0; k < static_cast<int>(qg.instructions.size()); ++k) {
+      const ir::Values fv = ir::evaluate(fg, ir::make_feeds(fg, image, k), names);
+      const ir::Values qv = ir::evaluate(qg, ir::make_feeds(qg, image, k), names);
+      for (size_t i = 0; i < names.size(); ++i) {
+        const ir::Tensor& x = fv.at(names[i]);
+        const ir::Tensor& q = qv.at(names[i]);
+        const ir::QuantInfo& qi = *qg.find_node(names[i])->quant;
+        for (size_t j = 0; j < x.f32.size(); ++j) {
+          const double real = qi.scale * ((q.dtype == ir::DType::U8 ? double(q.u8[j]) : double(q.i32[j])) - qi.zero_point);
+          signal[i] += double(x.f32[j]) * x.f32[j];
+          noise[i] += (x.f32[j] - real) * (x.f32[j] - real);
+        }
+      }
+      const auto& fl = fv.at(logits).f32;
+      const auto& ql = qv.at(logits).i32;
+      r.agree += ir::argmax(fl) == static_cast<int>(std::max_element(ql.begin(), ql.end()) - ql.begin());
+      r.cases++;
+    }
+  }
+  for (size_t i = 0; i < names.size(); ++i) {
+    const double db = noise[i] > 0 ? 10.0 * std::log10(signal[i] / noise[i]) : INFINITY;
+    r.layers.push_back({names[i], db});
+    if (names[i] == logits) r.logits_sqnr_db = db;
+  }
+  return r;
+}
+
+std::string format_accuracy(const AccuracyReport& r) {
+  std::string s = "int8 vs float, per layer (SQNR = 10 log10(sum x^2 / sum (x - dequantised)^2)):\n";
+  char line[160];
+  for (const AccuracyReport::Layer& l : r.layers) {
+    std::snprintf(line, sizeof line, "  %-20s %8.2f dB\n", l.name.c_str(), l.sqnr_db);
+    s += line;
+  }
+  std::snprintf(line, sizeof line, "logits SQNR %.2f dB; action agreement %d/%d (%.1f%%)\n", r.logits_sqnr_db, r.agree,
+                r.cases, r.cases ? 100.0 * r.agree / r.cases : 0.0);
+  return s + line;
 }
 
 }  // namespace glider::tools

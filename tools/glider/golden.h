@@ -1,6 +1,8 @@
 // `glider golden`: builds the emitted C with the host compiler, runs it on random images
-// for every declared instruction, and compares against the reference interpreter run on
-// the source model (before any pass), so both the passes and the backend are checked.
+// for every declared instruction, and compares against the reference interpreter. Float:
+// the interpreter runs the source model (before any pass), so one check covers the passes
+// and the backend, within a tolerance. int8: the integer reference interpreter runs the
+// quantised graph, and logits and action must be bit-identical.
 #pragma once
 
 #include <cstdint>
@@ -23,6 +25,7 @@ struct GoldenOptions {
   std::string cc;                // C compiler; empty: $CC, else "cc"
   double tolerance = 1e-4;       // float: max |diff| <= tolerance * max(1, max |reference|)
   bool verbose = true;           // one line per case
+  bool compare_float = false;    // int8: also report per-layer SQNR and action agreement vs float
   passes::PipelineOptions pipeline;
   backends::EmitOptions emit;
 };
@@ -33,6 +36,23 @@ struct GoldenResult {
   double max_diff = 0;
   std::string dir;  // where the code was built
 };
+
+// Float vs int8 accuracy of a quantised graph against the float graph it came from.
+struct AccuracyReport {
+  struct Layer {
+    std::string name;
+    double sqnr_db = 0;  // 10 log10(sum x^2 / sum (x - dequant(q))^2); +inf if exact
+  };
+  std::vector<Layer> layers;
+  double logits_sqnr_db = 0;
+  int agree = 0, cases = 0;  // argmax(int8 logits) == argmax(float logits)
+};
+
+// Runs both graphs on every image for every declared instruction. `float_graph` is the
+// deployed float graph (after fuse); `quantized` the same after quantize.
+AccuracyReport compare_float_int8(const ir::Graph& float_graph, const ir::Graph& quantized,
+                                  const std::vector<std::vector<uint8_t>>& images);
+std::string format_accuracy(const AccuracyReport& report);
 
 // Throws UserError if the code cannot be emitted, built or run.
 GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& options, std::ostream& out);

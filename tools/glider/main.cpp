@@ -21,6 +21,12 @@ void add_common(CLI::App* cmd, tools::CommonOptions& c) {
       ->check(CLI::IsMember({"cost", "always", "never"}));
   cmd->add_option("--print-limit", c.pipeline.print.inline_limit,
                   "Constants with more elements print as a hash (default 16)");
+  cmd->add_option("--quant", c.quant, "float (default) or int8");
+  cmd->add_option("--calib", c.calib, "int8: calibration images, .npy of N x H x W x C uint8");
+  cmd->add_option("--calib-percentile", c.calib_percentile,
+                  "int8: activation range from the [100-P, P] percentiles (default 100: min/max)");
+  cmd->add_option("--calib-synthetic", c.calib_synthetic,
+                  "int8 without --calib: number of synthetic calibration images (default 16)");
 }
 
 }  // namespace
@@ -63,13 +69,12 @@ int main(int argc, char** argv) {
   run->add_flag("--any-instruction", any_instruction, "Allow undeclared text: evaluate it through the GRU");
 
   // compile
-  std::string target = "x86", quant = "float";
+  std::string target = "x86";
   backends::EmitOptions emit;
   uint64_t embed_limit_mb = 16;
   auto* compile = app.add_subcommand("compile", "Compile a model to C for a target");
   add_common(compile, common);
   compile->add_option("--target", target, "x86");
-  compile->add_option("--quant", quant, "float");
   compile->add_option("--prefix", emit.prefix, "File and symbol prefix (default policy)");
   compile->add_option("--embed-limit-mb", embed_limit_mb,
                       "Weights above this size go to an external blob instead of const arrays (default 16)");
@@ -80,7 +85,7 @@ int main(int argc, char** argv) {
   auto* gold = app.add_subcommand("golden", "Build the emitted code, run it, compare with the interpreter");
   add_common(gold, common);
   gold->add_option("--target", golden.target, "x86");
-  gold->add_option("--quant", quant, "float");
+  gold->add_flag("--compare-float", golden.compare_float, "int8: per-layer SQNR and action agreement vs float");
   gold->add_option("--inputs", golden.inputs, "Random images, each run for every declared instruction (default 10)");
   gold->add_option("--seed", golden.seed, "Seed of the random images (default 1)");
   gold->add_option("--dir", golden.dir, "Emit and build here (kept); default a temporary directory");
@@ -94,9 +99,12 @@ int main(int argc, char** argv) {
   // make-image
   std::string model_for_image, png_out;
   uint64_t image_seed = 1;
-  auto* mk = app.add_subcommand("make-image", "Write a random PNG of a model's input size (for `run`)");
+  int image_count = 1;
+  auto* mk = app.add_subcommand("make-image",
+                                "Write a random PNG of a model's input size (for `run`), or N of them as .npy (--calib)");
   mk->add_option("model", model_for_image, "Model file")->required();
   mk->add_option("--seed", image_seed, "Seed (default 1)");
+  mk->add_option("--count", image_count, "Images in a .npy output (default 1)");
   mk->add_option("-o,--output", png_out, "PNG file")->required();
 
   // CLI11 would only say "A subcommand is required" for a misspelt command.
@@ -127,13 +135,13 @@ int main(int argc, char** argv) {
     if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout);
     if (*compile) {
       emit.embed_limit_bytes = embed_limit_mb << 20;
-      return tools::cmd_compile(common, target, quant, out_dir, emit, std::cout);
+      return tools::cmd_compile(common, target, out_dir, emit, std::cout);
     }
     if (*gold) {
       golden.emit.embed_limit_bytes = embed_limit_mb << 20;
-      return tools::cmd_golden(common, quant, golden, std::cout);
+      return tools::cmd_golden(common, golden, std::cout);
     }
-    if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, std::cout);
+    if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, image_count, std::cout);
   } catch (const UserError& e) {
     std::cerr << "glider: error: " << e.what() << "\n";
     return 2;

@@ -1,0 +1,85 @@
+/* glider runtime: integer-only reference kernels. See glider_q8.h. */
+#include "glider_q8.h"
+
+void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
+                              const glider_window_params *p, const glider_q8_requant *q) {
+  int32_t oy, ox, co, ky, kx, ci;
+  for (oy = 0; oy < p->out_h; ++oy) {
+    for (ox = 0; ox < p->out_w; ++ox) {
+      uint8_t *o = out + ((int32_t)oy * p->out_w + ox) * p->out_c;
+      for (co = 0; co < p->out_c; ++co) {
+        const int8_t *w = weight + co * p->k_h * p->k_w * p->in_c;
+        int32_t acc = bias[co];
+        for (ky = 0; ky < p->k_h; ++ky) {
+          const int32_t iy = oy * p->stride_h + ky - p->pad_top;
+          if (iy < 0 || iy >= p->in_h) continue;
+          for (kx = 0; kx < p->k_w; ++kx) {
+            const int32_t ix = ox * p->stride_w + kx - p->pad_left;
+            const uint8_t *x;
+            const int8_t *wk;
+            if (ix < 0 || ix >= p->in_w) continue;
+            x = in + (iy * p->in_w + ix) * p->in_c;
+            wk = w + (ky * p->k_w + kx) * p->in_c;
+            for (ci = 0; ci < p->in_c; ++ci) acc += ((int32_t)x[ci] - q->in_zp) * wk[ci];
+          }
+        }
+        o[co] = (uint8_t)glider_q8_requantize(acc, co, q);
+      }
+    }
+  }
+}
+
+static int32_t dot_q8(const uint8_t *in, const int8_t *w, int32_t k, int32_t in_zp, int32_t acc) {
+  int32_t j;
+  for (j = 0; j < k; ++j) acc += ((int32_t)in[j] - in_zp) * w[j];
+  return acc;
+}
+
+void glider_q8_dense_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out, int32_t k,
+                         int32_t n, const glider_q8_requant *q) {
+  int32_t i;
+  for (i = 0; i < n; ++i) out[i] = (uint8_t)glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
+}
+
+void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *out, int32_t k,
+                             int32_t n, const glider_q8_requant *q) {
+  int32_t i;
+  for (i = 0; i < n; ++i) out[i] = glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
+}
+
+void glider_q8_maxpool2d_hwc_ref(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
+  int32_t oy, ox, c, ky, kx;
+  for (oy = 0; oy < p->out_h; ++oy) {
+    for (ox = 0; ox < p->out_w; ++ox) {
+      uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;
+      for (c = 0; c < p->out_c; ++c) {
+        int32_t best = 0;
+        for (ky = 0; ky < p->k_h; ++ky) {
+          const int32_t iy = oy * p->stride_h + ky - p->pad_top;
+          if (iy < 0 || iy >= p->in_h) continue;
+          for (kx = 0; kx < p->k_w; ++kx) {
+            const int32_t ix = ox * p->stride_w + kx - p->pad_left;
+            int32_t v;
+            if (ix < 0 || ix >= p->in_w) continue;
+            v = in[(iy * p->in_w + ix) * p->in_c + c];
+            if (v > best) best = v;
+          }
+        }
+        o[c] = (uint8_t)best;
+      }
+    }
+  }
+}
+
+void glider_q8_relu_ref(const uint8_t *in, uint8_t *out, int32_t n, int32_t zero_point) {
+  int32_t i;
+  for (i = 0; i < n; ++i) out[i] = in[i] > zero_point ? in[i] : (uint8_t)zero_point;
+}
+
+int32_t glider_i32_argmax(const int32_t *in, int32_t n) {
+  int32_t i, best = 0;
+  for (i = 1; i < n; ++i) {
+    if (in[i] > in[best]) best = i;
+  }
+  return best;
+}
