@@ -9,9 +9,11 @@ include(GoogleTest)
 add_executable(glider_unit_tests
   unit/backend_test.cpp
   unit/bad_input_test.cpp
+  unit/int8_kernels_test.cpp
   unit/interpreter_torch_test.cpp
   unit/ir_test.cpp
   unit/passes_test.cpp
+  unit/quantize_test.cpp
   unit/test_util.cpp
 )
 target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime nlohmann_json::nlohmann_json GTest::gtest_main)
@@ -23,9 +25,11 @@ gtest_discover_tests(glider_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 
 # CLI tests: each script gets the glider binary and a scratch directory.
 foreach(script IN ITEMS
+    acceptance_int8
     acceptance_paper_259x195
     compile_deterministic
     golden_detects_corruption
+    int8_no_float
     run_and_errors)
   add_test(NAME cli.${script}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})

@@ -27,4 +27,18 @@ set -e
 cat "$work/out2.txt"
 [ $status -ne 0 ] || { echo "FAIL: a corrupted weights blob was accepted"; exit 1; }
 grep -q "cannot load weights" "$work/out2.txt"
+
+# int8: the check is bit-exact, so changing one int8 weight by one step must fail.
+"$glider" golden "$work/m/model.json" --quant int8 --inputs 3 --dir "$work/q" --quiet
+awk 'done == 0 && /^const int8_t policy_w_conv1_weight/ { print; getline; n = split($0, v, ",");
+       v[1] = (v[1] + 0 >= 127) ? "  126" : "  " (v[1] + 1); line = v[1]; for (i = 2; i <= n; ++i) line = line "," v[i];
+       print line; done = 1; next } { print }' "$work/q/policy_weights.c" > "$work/q/w.tmp"
+cmp -s "$work/q/w.tmp" "$work/q/policy_weights.c" && { echo "FAIL: the int8 corruption was not applied"; exit 1; }
+mv "$work/q/w.tmp" "$work/q/policy_weights.c"
+set +e
+"$glider" golden "$work/m/model.json" --quant int8 --inputs 3 --dir "$work/q" --no-emit > "$work/out3.txt" 2>&1
+status=$?
+set -e
+tail -3 "$work/out3.txt"
+[ $status -eq 1 ] || { echo "FAIL: expected exit 1 for a one-step int8 weight change, got $status"; exit 1; }
 echo "PASS"
