@@ -259,30 +259,38 @@ ValueType infer_maxpool2d(const Node& node, const std::vector<ValueType>& in) {
   return {dtype, {ho, wo, x[2]}};
 }
 
-void eval_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
-  const Tensor& x = *in[0];
+// Max over each window, padded positions ignored (pad < kernel, so every window holds an
+// input). Shared by the float and the integer forms through the tensor's data member.
+template <typename T>
+void maxpool_windows(const Node& node, const Tensor& x, std::vector<T> Tensor::*data, DType dtype, Tensor& out) {
   const Window win = pool_window(node);
   const int64_t h = x.shape[0], wd = x.shape[1], c = x.shape[2];
   const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
   const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
-  out = Tensor::zeros(DType::F32, {ho, wo, c});
+  out = Tensor::zeros(dtype, {ho, wo, c});
+  const std::vector<T>& src = x.*data;
+  std::vector<T>& dst = out.*data;
   for (int64_t oy = 0; oy < ho; ++oy) {
     for (int64_t ox = 0; ox < wo; ++ox) {
       for (int64_t ch = 0; ch < c; ++ch) {
-        float best = -std::numeric_limits<float>::infinity();
+        T best = std::numeric_limits<T>::lowest();
         for (int64_t ky = 0; ky < win.kh; ++ky) {
           const int64_t iy = oy * win.sh + ky - win.pt;
           if (iy < 0 || iy >= h) continue;
           for (int64_t kx = 0; kx < win.kw; ++kx) {
             const int64_t ix = ox * win.sw + kx - win.pl;
             if (ix < 0 || ix >= wd) continue;
-            best = std::max(best, x.f32[static_cast<size_t>((iy * wd + ix) * c + ch)]);
+            best = std::max(best, src[static_cast<size_t>((iy * wd + ix) * c + ch)]);
           }
         }
-        out.f32[static_cast<size_t>((oy * wo + ox) * c + ch)] = best;
+        dst[static_cast<size_t>((oy * wo + ox) * c + ch)] = best;
       }
     }
   }
+}
+
+void eval_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, Tensor& out) {
+  maxpool_windows(node, *in[0], &Tensor::f32, DType::F32, out);
 }
 
 // ---- flatten: any static shape -> [N], row-major (HWC order for images) ----
@@ -457,29 +465,7 @@ void evalq_relu(const Node&, const std::vector<const Tensor*>& in, const std::ve
 void evalq_maxpool2d(const Node& node, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&,
                      Tensor& out) {
   // Affine quantisation with a positive scale is monotonic: max commutes with it.
-  const Tensor& x = *in[0];
-  const Window win = pool_window(node);
-  const int64_t h = x.shape[0], wd = x.shape[1], c = x.shape[2];
-  const int64_t ho = (h + win.pt + win.pb - win.kh) / win.sh + 1;
-  const int64_t wo = (wd + win.pl + win.pr - win.kw) / win.sw + 1;
-  out = Tensor::zeros(DType::U8, {ho, wo, c});
-  for (int64_t oy = 0; oy < ho; ++oy) {
-    for (int64_t ox = 0; ox < wo; ++ox) {
-      for (int64_t ch = 0; ch < c; ++ch) {
-        int best = -1;
-        for (int64_t ky = 0; ky < win.kh; ++ky) {
-          const int64_t iy = oy * win.sh + ky - win.pt;
-          if (iy < 0 || iy >= h) continue;
-          for (int64_t kx = 0; kx < win.kw; ++kx) {
-            const int64_t ix = ox * win.sw + kx - win.pl;
-            if (ix < 0 || ix >= wd) continue;
-            best = std::max<int>(best, x.u8[static_cast<size_t>((iy * wd + ix) * c + ch)]);
-          }
-        }
-        out.u8[static_cast<size_t>((oy * wo + ox) * c + ch)] = static_cast<uint8_t>(best);
-      }
-    }
-  }
+  maxpool_windows(node, *in[0], &Tensor::u8, DType::U8, out);
 }
 
 void evalq_flatten(const Node&, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&, Tensor& out) {
