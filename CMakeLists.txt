@@ -33,6 +33,7 @@ add_subdirectory(frontend)
 add_subdirectory(passes)
 add_subdirectory(backends)
 add_subdirectory(tools)
+add_subdirectory(bench)
 
 if(GLIDER_BUILD_TESTS)
   enable_testing()

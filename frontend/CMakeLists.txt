@@ -7,5 +7,6 @@ add_library(glider_frontend STATIC
   native/model_io.cpp
   npy.cpp
   native/safetensors.cpp
+  target_desc.cpp
 )
 target_link_libraries(glider_frontend PUBLIC glider_ir PRIVATE nlohmann_json::nlohmann_json PNG::PNG)

@@ -501,9 +501,11 @@ void evalq_dense_bias_table(const Node& node, const std::vector<const Tensor*>& 
 int64_t no_macs(const Node&, const std::vector<ValueType>&, const ValueType&, int64_t) { return 0; }
 
 constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
-constexpr OpInfo::AttrSpec kConvAttrs[] = {{"pad", 4}, {"relu", 1}, {"stride", 2}, {nullptr, 0}};
-constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"relu", 1}, {nullptr, 0}};
-constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"pad", 4}, {"stride", 2}, {nullptr, 0}};
+// "tile" = [rows, cols, channels, loop order, core split] and "mem" = [weights, input,
+// output in L3] are written by the tile pass (passes/tile.h).
+constexpr OpInfo::AttrSpec kConvAttrs[] = {{"mem", 3}, {"pad", 4}, {"relu", 1}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3}, {"relu", 1}, {"tile", 5}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"mem", 3}, {"pad", 4}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
 
 // Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.
 constexpr OpInfo kOps[] = {

@@ -1,12 +1,17 @@
 # glider_passes: graph-to-graph transforms, one file pair each, and the pipeline that
 # runs them in order. Depends on glider_ir.
 add_library(glider_passes STATIC
+  cost_model.cpp
   fold_vector_map_into_fc.cpp
   fuse.cpp
   graph_rewrite.cpp
   gru_to_vector_map.cpp
+  plan_memory.cpp
   pipeline.cpp
   prune_outputs.cpp
   quantize.cpp
+  tile.cpp
+  tuners.cpp
 )
-target_link_libraries(glider_passes PUBLIC glider_ir)
+find_package(NLopt REQUIRED)
+target_link_libraries(glider_passes PUBLIC glider_ir PRIVATE NLopt::nlopt)

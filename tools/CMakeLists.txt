@@ -4,9 +4,11 @@ add_library(glider_driver STATIC
   glider/commands.cpp
   glider/golden.cpp
   glider/process.cpp
+  glider/tiles_file.cpp
 )
 target_include_directories(glider_driver PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_frontend glider_ir)
+target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_frontend glider_ir
+                                     PRIVATE nlohmann_json::nlohmann_json)
 
 add_executable(glider glider/main.cpp)
 target_link_libraries(glider PRIVATE glider_driver CLI11::CLI11)

@@ -3,6 +3,7 @@
 #include <charconv>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <ostream>
 
 #include "backends/backend.h"
@@ -10,10 +11,12 @@
 #include "frontend/load.h"
 #include "frontend/native/model_io.h"
 #include "frontend/npy.h"
+#include "frontend/target_desc.h"
 #include "ir/analysis.h"
 #include "ir/interpreter.h"
 #include "ir/printer.h"
 #include "ir/support.h"
+#include "tools/glider/tiles_file.h"
 
 namespace glider::tools {
 
@@ -59,6 +62,25 @@ void print_logits(std::ostream& out, const ir::Graph& g, const std::vector<float
     std::snprintf(line, sizeof line, "  %2zu %-12s %12.6f\n", a, name.c_str(), static_cast<double>(logits[a]));
     out << line;
   }
+}
+
+// --target-desc and --tiles: the target and the tiles to apply (tune applies its own).
+// Returns the target (kept alive by the caller) or nullptr.
+std::unique_ptr<ir::Target> configure_tiles(CommonOptions& c, const ir::Graph& source) {
+  if (c.target_desc.empty()) {
+    if (!c.tiles.empty()) user_error("--tiles needs --target-desc (the target the tiles were tuned for)");
+    return nullptr;
+  }
+  auto target = std::make_unique<ir::Target>(frontend::read_target(c.target_desc));
+  c.pipeline.tile.target = target.get();
+  c.pipeline.tile.tuner = passes::parse_tuner(c.tuner);
+  if (!c.tiles.empty()) {
+    passes::PipelineOptions untiled = c.pipeline;
+    untiled.tile.target = nullptr;
+    untiled.log = nullptr;
+    c.pipeline.tile.fixed = read_tiles(c.tiles, passes::run_pipeline(source, untiled));
+  }
+  return target;
 }
 
 }  // namespace
@@ -176,6 +198,11 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& o
   const backends::Backend& backend = backends::find_backend(target);
   const ir::Graph g = frontend::load_model(c.model);
   configure_quant(c, g, out);
+  const std::unique_ptr<ir::Target> tiles_target = configure_tiles(c, g);
+  if (tiles_target && target == "x86") {
+    out << "compile: tiles checked against " << tiles_target->name
+        << "; the x86 backend runs whole layers and does not use them\n";
+  }
   c.pipeline.log = (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) ? &out : nullptr;
   const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
   emit.command_line = c.command_line;
@@ -200,6 +227,31 @@ int cmd_golden(CommonOptions c, GoldenOptions golden, std::ostream& out) {
   golden.emit.model_hash = graph_hash(g);
   const GoldenResult r = run_golden(g, golden, out);
   return r.failures == 0 ? 0 : 1;
+}
+
+int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
+  apply_fold(c);
+  if (c.target_desc.empty()) user_error("tune needs --target-desc FILE (e.g. targets/gap8.json)");
+  const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, out);
+  const std::unique_ptr<ir::Target> target = configure_tiles(c, g);
+  std::vector<passes::LayerTuning> rows;
+  passes::MemoryPlan plan;
+  c.pipeline.tile.report = &rows;
+  c.pipeline.tile.plan = &plan;
+  if (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) c.pipeline.log = &out;
+  const ir::Graph tiled = passes::run_pipeline(g, c.pipeline);
+  passes::verify_tiling(tiled, *target);
+  double seconds = 0;
+  for (const passes::LayerTuning& r : rows) seconds += r.result.seconds;
+  out << "tuned " << quote(g.name) << " (" << c.quant << ") for " << target->name << " with " << c.tuner << " in "
+      << seconds << " s\n"
+      << passes::format_tuning(rows, *target) << passes::format_plan(plan);
+  if (!out_file.empty()) {
+    write_tiles(out_file, rows, target->name, c.tuner, g.name, graph_hash(g));
+    out << "wrote " << out_file << "\n";
+  }
+  return 0;
 }
 
 int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out) {

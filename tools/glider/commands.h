@@ -22,6 +22,9 @@ struct CommonOptions {
   std::string calib;                 // --calib FILE.npy (N x H x W x C uint8)
   double calib_percentile = 100.0;   // --calib-percentile
   int calib_synthetic = 16;          // images in the synthetic fallback
+  std::string target_desc;           // --target-desc FILE (tune; compile with --tiles)
+  std::string tiles;                 // --tiles FILE: reuse a tuning
+  std::string tuner = "nlopt";       // --tuner nlopt|exhaustive|heuristic
 };
 
 int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, const std::string& instructions_file,
@@ -32,6 +35,9 @@ int cmd_run(CommonOptions common, const std::string& instruction, const std::str
 int cmd_compile(CommonOptions common, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,
                 std::ostream& out);
 int cmd_golden(CommonOptions common, GoldenOptions golden, std::ostream& out);
+// Tiles every layer for --target-desc with --tuner, prints the per-layer table and the
+// memory plan, and writes the tiles file when `out_file` is set.
+int cmd_tune(CommonOptions common, const std::string& out_file, std::ostream& out);
 // A random PNG (FILE.png) or a calibration set of `count` images (FILE.npy).
 int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out);
 

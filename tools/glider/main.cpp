@@ -27,6 +27,10 @@ void add_common(CLI::App* cmd, tools::CommonOptions& c) {
                   "int8: activation range from the [100-P, P] percentiles (default 100: min/max)");
   cmd->add_option("--calib-synthetic", c.calib_synthetic,
                   "int8 without --calib: number of synthetic calibration images (default 16)");
+  cmd->add_option("--target-desc", c.target_desc, "Target description (targets/gap8.json) for tiling");
+  cmd->add_option("--tiles", c.tiles, "Tiles file from `glider tune -o` to reuse");
+  cmd->add_option("--tuner", c.tuner, "Tile-size search: nlopt (default), exhaustive, heuristic")
+      ->check(CLI::IsMember({"nlopt", "exhaustive", "heuristic"}));
 }
 
 }  // namespace
@@ -96,6 +100,12 @@ int main(int argc, char** argv) {
   gold->add_flag("--quiet", [&](std::int64_t) { golden.verbose = false; }, "Print failures and the summary only");
   gold->add_option("--embed-limit-mb", embed_limit_mb, "As for compile");
 
+  // tune
+  std::string tiles_out;
+  auto* tune = app.add_subcommand("tune", "Choose every layer's L2/L1 tiles for a target (int8 by default)");
+  add_common(tune, common);
+  tune->add_option("-o,--output", tiles_out, "Write the tiles file here");
+
   // make-image
   std::string model_for_image, png_out;
   uint64_t image_seed = 1;
@@ -140,6 +150,10 @@ int main(int argc, char** argv) {
     if (*gold) {
       golden.emit.embed_limit_bytes = embed_limit_mb << 20;
       return tools::cmd_golden(common, golden, std::cout);
+    }
+    if (*tune) {
+      if (tune->get_option("--quant")->count() == 0) common.quant = "int8";  // GAP8's cluster has no FPU
+      return tools::cmd_tune(common, tiles_out, std::cout);
     }
     if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, image_count, std::cout);
   } catch (const UserError& e) {

@@ -1,0 +1,149 @@
+#include "frontend/target_desc.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "ir/support.h"
+
+namespace glider::frontend {
+
+namespace {
+
+using nlohmann::json;
+
+class Fields {
+ public:
+  Fields(const json& doc, std::string source, ir::Target& target) : doc_(doc), source_(std::move(source)), t_(target) {}
+
+  // The {"value", "source"} at a dotted path, value checked against [lo, hi].
+  double number(const std::string& path, double lo, double hi) {
+    const json& f = entry(path);
+    const json& v = f["value"];
+    if (!v.is_number()) fail(path, "\"value\" must be a number");
+    const double x = v.get<double>();
+    if (!std::isfinite(x) || x < lo || x > hi) {
+      fail(path, "value " + v.dump() + " is outside [" + fmt(lo) + ", " + fmt(hi) + "]");
+    }
+    return x;
+  }
+  int64_t integer(const std::string& path, int64_t lo, int64_t hi) {
+    const double x = number(path, static_cast<double>(lo), static_cast<double>(hi));
+    if (x != std::floor(x)) fail(path, "value must be an integer");
+    return static_cast<int64_t>(x);
+  }
+  std::string text(const std::string& path) {
+    const json& v = entry(path)["value"];
+    if (!v.is_string()) fail(path, "\"value\" must be a string");
+    return v.get<std::string>();
+  }
+  [[noreturn]] void fail(const std::string& path, const std::string& what) const {
+    user_error(source_ + ": field '" + path + "': " + what);
+  }
+
+ private:
+  static std::string fmt(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    return buf;
+  }
+  const json& entry(const std::string& path) {
+    const json* cur = &doc_;
+    size_t start = 0;
+    while (true) {
+      const size_t dot = path.find('.', start);
+      const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+      if (!cur->is_object() || !cur->contains(key)) fail(path, "is missing");
+      cur = &(*cur)[key];
+      if (dot == std::string::npos) break;
+      start = dot + 1;
+    }
+    if (!cur->is_object() || !cur->contains("value") || !cur->contains("source") || !(*cur)["source"].is_string() ||
+        (*cur)["source"].get<std::string>().empty()) {
+      fail(path, "must be {\"value\": ..., \"source\": \"...\"} with a non-empty source (a reference, or \"assumed: why\")");
+    }
+    t_.sources[path] = (*cur)["source"].get<std::string>();
+    return *cur;
+  }
+
+  const json& doc_;
+  std::string source_;
+  ir::Target& t_;
+};
+
+constexpr double kGiga = 1e9;
+
+ir::KernelModel kernel(Fields& f, const std::string& name) {
+  ir::KernelModel k;
+  const std::string p = "kernels." + name + ".";
+  k.peak_macs_per_cycle = f.number(p + "peak_macs_per_cycle", 1e-3, 4096);
+  k.simd_input_channels = f.integer(p + "simd_input_channels", 1, 64);
+  k.output_channel_block = f.integer(p + "output_channel_block", 1, 64);
+  k.call_overhead_cycles = f.number(p + "call_overhead_cycles", 0, 1e7);
+  return k;
+}
+
+}  // namespace
+
+ir::Target parse_target(const std::string& text, const std::string& source) {
+  json doc;
+  try {
+    doc = json::parse(text);
+  } catch (const json::exception& e) {
+    user_error(source + ": not valid JSON: " + e.what());
+  }
+  if (!doc.is_object() || doc.value("format", "") != "glider-target") {
+    user_error(source + ": not a glider target description (expected \"format\": \"glider-target\")");
+  }
+  if (!doc.contains("version") || doc["version"] != 1) {
+    user_error(source + ": target description version " + (doc.contains("version") ? doc["version"].dump() : "(none)") +
+               " is not supported; this glider reads version 1");
+  }
+  ir::Target t;
+  Fields f(doc, source, t);
+  t.name = doc.value("name", "");
+  if (t.name.empty()) user_error(source + ": field 'name' is missing");
+  t.cores = f.integer("cores", 1, 64);
+  t.cluster_clock_hz = f.number("cluster_clock_hz", 1e6, 10 * kGiga);
+  t.fabric_clock_hz = f.number("fabric_clock_hz", 1e6, 10 * kGiga);
+  t.l1_bytes = f.integer("memory.l1.bytes", 1024, int64_t{1} << 30);
+  t.l1_stack_bytes_per_core = f.integer("memory.l1.stack_bytes_per_core", 0, int64_t{1} << 20);
+  t.l1_reserved_bytes = f.integer("memory.l1.reserved_bytes", 0, int64_t{1} << 30);
+  t.l2_bytes = f.integer("memory.l2.bytes", 1024, int64_t{1} << 34);
+  t.l2_runtime_bytes = f.integer("memory.l2.runtime_bytes", 0, int64_t{1} << 34);
+  t.l2_kernel_code_bytes = f.integer("memory.l2.kernel_code_bytes", 0, int64_t{1} << 30);
+  t.l2_code_bytes_per_layer = f.integer("memory.l2.code_bytes_per_layer", 0, int64_t{1} << 24);
+  t.l2_fc_stack_bytes = f.integer("memory.l2.fc_stack_bytes", 0, int64_t{1} << 30);
+  t.l3_bytes = f.integer("memory.l3.bytes", 0, int64_t{1} << 40);
+  t.l3_flash_bytes = f.integer("memory.l3.flash_bytes", 0, int64_t{1} << 40);
+  t.l2_l1_bytes_per_cycle = f.number("dma.l2_l1.bytes_per_cycle", 1e-3, 4096);
+  t.l2_l1_setup_cycles = f.number("dma.l2_l1.setup_cycles", 0, 1e7);
+  t.l3_l2_bytes_per_second = f.number("dma.l3_l2.bytes_per_second", 1e3, 1e12);
+  t.l3_l2_setup_cycles = f.number("dma.l3_l2.setup_cycles", 0, 1e9);
+  t.l3_chunk_bytes = f.integer("dma.l3_l2.chunk_bytes", 64, int64_t{1} << 30);
+  const std::string overlap = f.text("dma.overlap");
+  if (overlap != "blocking" && overlap != "double_buffered") {
+    f.fail("dma.overlap", "must be \"blocking\" or \"double_buffered\", not " + quote(overlap));
+  }
+  t.dma_blocking = overlap == "blocking";
+  t.conv2d = kernel(f, "conv2d");
+  t.dense = kernel(f, "dense");
+  t.pool = kernel(f, "pool");
+  t.power_cluster_active_w = f.number("power_w.cluster_active", 0, 1e3);
+  t.power_cluster_dma_w = f.number("power_w.cluster_dma", 0, 1e3);
+  t.power_l3_w = f.number("power_w.l3_transfer", 0, 1e3);
+  t.power_idle_w = f.number("power_w.idle", 0, 1e3);
+
+  if (t.l1_budget() < 1024) {
+    user_error(source + ": L1 leaves " + std::to_string(t.l1_budget()) +
+               " bytes for tiles after stacks and reservations (memory.l1): at least 1024 are needed");
+  }
+  if (t.l2_budget(0) < 4096) {
+    user_error(source + ": L2 leaves " + std::to_string(t.l2_budget(0)) +
+               " bytes after the runtime, code and stack (memory.l2): at least 4096 are needed");
+  }
+  return t;
+}
+
+ir::Target read_target(const std::string& path) { return parse_target(read_text_file(path, 1 << 20), path); }
+
+}  // namespace glider::frontend

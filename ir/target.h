@@ -1,0 +1,51 @@
+// A target description (targets/*.json, read by frontend/target_desc.h): the numbers the
+// cost model, the tiler and the memory planner work from. Every number in the file
+// carries its source; `sources` keeps them for reports.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+namespace glider::ir {
+
+struct KernelModel {
+  double peak_macs_per_cycle = 1;  // on all cores, full SIMD and register blocks
+  int64_t simd_input_channels = 1;  // input channels per SIMD dot product
+  int64_t output_channel_block = 1;  // output channels per register-blocked iteration
+  double call_overhead_cycles = 0;  // fork, index set-up, barrier
+};
+
+struct Target {
+  std::string name;
+  int64_t cores = 1;
+  double cluster_clock_hz = 1;
+  double fabric_clock_hz = 1;
+
+  int64_t l1_bytes = 0, l1_stack_bytes_per_core = 0, l1_reserved_bytes = 0;
+  int64_t l2_bytes = 0, l2_runtime_bytes = 0, l2_kernel_code_bytes = 0, l2_code_bytes_per_layer = 0,
+          l2_fc_stack_bytes = 0;
+  int64_t l3_bytes = 0, l3_flash_bytes = 0;
+
+  double l2_l1_bytes_per_cycle = 1, l2_l1_setup_cycles = 0;
+  double l3_l2_bytes_per_second = 1, l3_l2_setup_cycles = 0;
+  int64_t l3_chunk_bytes = 1;
+  bool dma_blocking = true;  // false: double-buffered transfers overlap compute
+
+  KernelModel conv2d, dense, pool;
+
+  double power_cluster_active_w = 0, power_cluster_dma_w = 0, power_l3_w = 0, power_idle_w = 0;
+
+  std::map<std::string, std::string> sources;  // "dma.l2_l1.bytes_per_cycle" -> its source
+
+  // What the tiles of one layer may use: L1 minus stacks and the runtime's reservation.
+  int64_t l1_budget() const { return l1_bytes - cores * l1_stack_bytes_per_core - l1_reserved_bytes; }
+  // L2 left for the network's tensors: L2 minus the runtime, the code of `layers` layers
+  // and the fabric controller's stack.
+  int64_t l2_budget(int64_t layers) const {
+    return l2_bytes - l2_runtime_bytes - l2_kernel_code_bytes - layers * l2_code_bytes_per_layer - l2_fc_stack_bytes;
+  }
+  double l3_bytes_per_cycle() const { return l3_l2_bytes_per_second / cluster_clock_hz; }
+};
+
+}  // namespace glider::ir
