@@ -49,6 +49,19 @@ void check_dimension(const std::string& layer, const char* axis, int64_t out, in
 
 }  // namespace
 
+std::optional<LayerShape> placed_layer(const ir::Graph& g, const ir::Node& n, const MemoryPlan& plan) {
+  std::optional<LayerShape> l = layer_shape(g, n);
+  if (!l) return l;
+  l->weights_in_l3 = plan.in_l3(weights_key(n.name));
+  std::string input = n.inputs[0];
+  for (const ir::Node* src = g.find_node(input); src && src->op == ir::OpKind::Flatten; src = g.find_node(input)) {
+    input = src->inputs[0];  // a view: the buffer is its input's
+  }
+  l->input_in_l3 = plan.in_l3(input);
+  l->output_in_l3 = plan.in_l3(n.name);
+  return l;
+}
+
 std::optional<Tiling> tiling_of(const ir::Node& n) {
   auto it = n.attrs.find("tile");
   if (it == n.attrs.end()) return std::nullopt;
@@ -71,18 +84,9 @@ ir::Graph tile(const ir::Graph& g, const TileOptions& opt, std::string* why_not)
   ir::Graph out = g;
   std::vector<LayerTuning> rows;
   for (ir::Node& n : out.nodes) {
-    std::optional<LayerShape> shape = layer_shape(g, n);
+    std::optional<LayerShape> shape = placed_layer(g, n, plan);
     if (!shape) continue;
     LayerShape& l = *shape;
-    l.weights_in_l3 = plan.in_l3(weights_key(n.name));
-    const ir::Node* src = g.find_node(n.inputs[0]);
-    std::string input = n.inputs[0];
-    while (src && src->op == ir::OpKind::Flatten) {  // a view: the buffer is its input's
-      input = src->inputs[0];
-      src = g.find_node(input);
-    }
-    l.input_in_l3 = plan.in_l3(input);
-    l.output_in_l3 = plan.in_l3(n.name);
     LayerTuning row;
     row.layer = l;
     auto fixed = opt.fixed.find(n.name);
@@ -91,8 +95,8 @@ ir::Graph tile(const ir::Graph& g, const TileOptions& opt, std::string* why_not)
       const Tiling& t = fixed->second;
       if (t.rows < 1 || t.cols < 1 || t.channels < 1 || t.rows > m.rows || t.cols > m.cols || t.channels > m.channels) {
         user_error("tiles for " + quote(n.name) + ": [" + std::to_string(t.rows) + ", " + std::to_string(t.cols) + ", " +
-                   std::to_string(t.channels) + "] is outside [1..] x [1.." + std::to_string(m.rows) + ", 1.." +
-                   std::to_string(m.cols) + ", 1.." + std::to_string(m.channels) + "]");
+                   std::to_string(t.channels) + "] is outside rows 1.." + std::to_string(m.rows) + ", cols 1.." +
+                   std::to_string(m.cols) + ", channels 1.." + std::to_string(m.channels) + " (re-run glider tune)");
       }
       row.result.cost = layer_cost(l, t, target);
       row.result.tiling = t;

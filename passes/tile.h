@@ -37,6 +37,10 @@ struct TileOptions {
 // footprint and the budget), or a fixed tiling is out of range or does not fit.
 ir::Graph tile(const ir::Graph& graph, const TileOptions& options, std::string* why_not = nullptr);
 
+// The node's tiling problem with what the plan streams from L3 marked (nullopt for nodes
+// that are not tiled).
+std::optional<LayerShape> placed_layer(const ir::Graph& graph, const ir::Node& node, const MemoryPlan& plan);
+
 // The tiling recorded on a node by the tile pass, if any.
 std::optional<Tiling> tiling_of(const ir::Node& node);
 

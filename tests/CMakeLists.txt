@@ -15,6 +15,7 @@ add_executable(glider_unit_tests
   unit/passes_test.cpp
   unit/quantize_test.cpp
   unit/test_util.cpp
+  unit/tiling_test.cpp
 )
 target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime nlohmann_json::nlohmann_json GTest::gtest_main)
 target_compile_definitions(glider_unit_tests PRIVATE
@@ -30,7 +31,8 @@ foreach(script IN ITEMS
     compile_deterministic
     golden_detects_corruption
     int8_no_float
-    run_and_errors)
+    run_and_errors
+    tune_paper_sizes)
   add_test(NAME cli.${script}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})
   set_tests_properties(cli.${script} PROPERTIES LABELS cli TIMEOUT 600)

@@ -15,6 +15,7 @@
 #include "frontend/image_io.h"
 #include "frontend/target_desc.h"
 #include "passes/pipeline.h"
+#include "passes/tile.h"
 #include "passes/tuners.h"
 
 using namespace glider;
@@ -54,8 +55,9 @@ int main(int argc, char** argv) {
       p.quantize.enabled = true;
       for (int i = 0; i < 2; ++i) p.quantize.calibration.push_back(frontend::random_image(g.inputs[0], 51739 + i));
       const ir::Graph q = passes::run_pipeline(g, p);
+      const passes::MemoryPlan plan = passes::plan_memory(q, target);
       for (const ir::Node& n : q.nodes) {
-        const auto layer = passes::layer_shape(q, n);
+        const auto layer = passes::placed_layer(q, n, plan);  // L3 streaming included, as glider tune does
         if (!layer) continue;
         const auto nl = passes::tune_layer(*layer, target, passes::TunerKind::NLopt);
         const auto ex = passes::tune_layer(*layer, target, passes::TunerKind::Exhaustive);
