@@ -2,9 +2,11 @@
 // and four text widths, the cost the nlopt tuner finds, the exhaustive optimum and the
 // DORY-like heuristic's cost, with tuning times. Prints a table and writes a CSV.
 //
-//   build/bin/glider_bench_tuners [--target targets/gap8.json] [--csv out.csv] [--quick]
+//   build/bin/glider_bench_tuners [--target targets/gap8.json] [--csv out.csv] [--quick] [--no-l3]
 //
-// --quick runs the 64x48 and 129x97 models only.
+// --quick runs the 64x48 and 129x97 models only; --no-l3 tunes every layer as if its
+// tensors were in L2 (the L2<->L1 problem alone, without the memory plan's L3 streaming,
+// which adds the same cycles to every tiling of a dense layer).
 #include <algorithm>
 #include <cstdio>
 #include <fstream>
@@ -22,14 +24,15 @@ using namespace glider;
 
 int main(int argc, char** argv) {
   std::string target_path = std::string(GLIDER_SOURCE_DIR) + "/targets/gap8.json", csv_path = "tuners.csv";
-  bool quick = false;
+  bool quick = false, no_l3 = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--target" && i + 1 < argc) target_path = argv[++i];
     else if (a == "--csv" && i + 1 < argc) csv_path = argv[++i];
     else if (a == "--quick") quick = true;
+    else if (a == "--no-l3") no_l3 = true;
     else {
-      std::fprintf(stderr, "usage: %s [--target FILE] [--csv FILE] [--quick]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--target FILE] [--csv FILE] [--quick] [--no-l3]\n", argv[0]);
       return 2;
     }
   }
@@ -57,7 +60,8 @@ int main(int argc, char** argv) {
       const ir::Graph q = passes::run_pipeline(g, p);
       const passes::MemoryPlan plan = passes::plan_memory(q, target);
       for (const ir::Node& n : q.nodes) {
-        const auto layer = passes::placed_layer(q, n, plan);  // L3 streaming included, as glider tune does
+        // L3 streaming included, as glider tune does (unless --no-l3).
+        const auto layer = no_l3 ? passes::layer_shape(q, n) : passes::placed_layer(q, n, plan);
         if (!layer) continue;
         const auto nl = passes::tune_layer(*layer, target, passes::TunerKind::NLopt);
         const auto ex = passes::tune_layer(*layer, target, passes::TunerKind::Exhaustive);
