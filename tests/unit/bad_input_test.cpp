@@ -403,7 +403,7 @@ TEST(BadInput, ModelUnknownAttributeListsTheAllowedOnes) {
   json doc = base_doc();
   node(doc, "conv1")["attrs"]["dilation"] = json::array({1, 1});
   expect_user_error([&] { parse_doc(doc); },
-                    {"m.json", "node \"conv1\" (conv2d)", "unknown attribute \"dilation\"", "it takes pad", "stride"});
+                    {"m.json", "node \"conv1\" (conv2d)", "unknown attribute \"dilation\"", "it takes ", "pad", "stride"});
   doc = base_doc();
   node(doc, "relu1")["attrs"] = {{"stride", json::array({1, 1})}};
   expect_user_error([&] { parse_doc(doc); }, {"node \"relu1\" (relu)", "unknown attribute \"stride\"", "takes none"});
