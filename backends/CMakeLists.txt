@@ -2,6 +2,7 @@
 # glider_ir and the embedded runtime sources.
 add_library(glider_backends STATIC
   backend.cpp
+  c_emit.cpp
   x86/x86_backend.cpp
 )
 target_link_libraries(glider_backends PUBLIC glider_ir PRIVATE glider_runtime_embedded)

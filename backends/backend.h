@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "ir/graph.h"
+#include "ir/target.h"
 
 namespace glider::backends {
 
@@ -14,6 +15,7 @@ struct EmitOptions {
   std::string prefix = "policy";  // file names and C symbols: policy.h, policy_run, ...
   std::string command_line;       // recorded in the generated header
   std::string model_hash;         // of the source model, recorded in the header
+  const ir::Target* target = nullptr;  // gap8: the target the graph was tiled for
   // Weights above this many bytes go to an external blob (PREFIX_weights.bin) instead of
   // const arrays: compilers crawl through hundred-megabyte initialisers.
   uint64_t embed_limit_bytes = uint64_t{16} << 20;

@@ -17,6 +17,9 @@ struct Activation {
   int first = 0, last = 0;  // node indices; the image is live from -1
 };
 
+// Buffers start at 4-byte boundaries: the logits are int32.
+int64_t aligned4(int64_t n) { return (n + 3) & ~int64_t{3}; }
+
 // Activations and their lifetimes. Flatten is a view of its input: one buffer.
 std::vector<Activation> activations(const ir::Graph& g) {
   std::map<std::string, std::string> buffer_of;  // value -> the buffer holding it
@@ -24,7 +27,7 @@ std::vector<Activation> activations(const ir::Graph& g) {
   for (const ir::Input& in : g.inputs) {
     if (in.kind != ir::InputKind::Image) continue;
     buffer_of[in.name] = in.name;
-    acts[in.name] = {in.name, ir::num_elements(in.shape) * static_cast<int64_t>(ir::dtype_size(in.dtype)), -1, -1};
+    acts[in.name] = {in.name, aligned4(ir::num_elements(in.shape) * static_cast<int64_t>(ir::dtype_size(in.dtype))), -1, -1};
   }
   for (size_t i = 0; i < g.nodes.size(); ++i) {
     const ir::Node& n = g.nodes[i];
@@ -38,7 +41,7 @@ std::vector<Activation> activations(const ir::Graph& g) {
       continue;
     }
     buffer_of[n.name] = n.name;
-    acts[n.name] = {n.name, ir::num_elements(n.shape) * static_cast<int64_t>(ir::dtype_size(n.dtype)), idx, idx};
+    acts[n.name] = {n.name, aligned4(ir::num_elements(n.shape) * static_cast<int64_t>(ir::dtype_size(n.dtype))), idx, idx};
   }
   for (const ir::Output& o : g.outputs) {
     auto b = buffer_of.find(o.name);
@@ -118,7 +121,7 @@ MemoryPlan plan_memory(const ir::Graph& g, const ir::Target& t) {
   // ---- weights: resident in L2 while they fit, else L3 (largest first), else flash ----
   std::vector<std::pair<std::string, int64_t>> weights;
   for (const ir::Node& n : g.nodes) {
-    if (auto l = layer_shape(g, n); l && l->weight_bytes() > 0) weights.push_back({weights_key(n.name), l->weight_bytes()});
+    if (auto l = layer_shape(g, n); l && l->weight_bytes() > 0) weights.push_back({weights_key(n.name), aligned4(l->weight_bytes())});
   }
   int64_t total = 0;
   for (const auto& [name, bytes] : weights) total += bytes;

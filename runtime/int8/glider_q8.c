@@ -1,13 +1,14 @@
 /* glider runtime: integer-only reference kernels. See glider_q8.h. */
 #include "glider_q8.h"
 
-void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
-                              const glider_window_params *p, const glider_q8_requant *q) {
+void glider_q8_conv2d_hwc_part(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
+                               const glider_window_params *p, const glider_q8_requant *q, int32_t row0, int32_t row1,
+                               int32_t ch0, int32_t ch1) {
   int32_t oy, ox, co, ky, kx, ci;
-  for (oy = 0; oy < p->out_h; ++oy) {
+  for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int32_t)oy * p->out_w + ox) * p->out_c;
-      for (co = 0; co < p->out_c; ++co) {
+      for (co = ch0; co < ch1; ++co) {
         const int8_t *w = weight + co * p->k_h * p->k_w * p->in_c;
         int32_t acc = bias[co];
         for (ky = 0; ky < p->k_h; ++ky) {
@@ -29,6 +30,32 @@ void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int
   }
 }
 
+void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
+                              const glider_window_params *p, const glider_q8_requant *q) {
+  glider_q8_conv2d_hwc_part(in, weight, bias, out, p, q, 0, p->out_h, 0, p->out_c);
+}
+
+void glider_q8_dense_acc(const uint8_t *in, const int8_t *weight, int32_t k, int32_t in_zp, int32_t n0, int32_t n1,
+                         int32_t *acc) {
+  int32_t i, j;
+  for (i = n0; i < n1; ++i) {
+    const int8_t *w = weight + i * k;
+    int32_t sum = acc[i];
+    for (j = 0; j < k; ++j) sum += ((int32_t)in[j] - in_zp) * w[j];
+    acc[i] = sum;
+  }
+}
+
+void glider_q8_requant_u8(const int32_t *acc, uint8_t *out, int32_t n0, int32_t n1, const glider_q8_requant *q) {
+  int32_t i;
+  for (i = n0; i < n1; ++i) out[i] = (uint8_t)glider_q8_requantize(acc[i], i, q);
+}
+
+void glider_q8_requant_i32(const int32_t *acc, int32_t *out, int32_t n0, int32_t n1, const glider_q8_requant *q) {
+  int32_t i;
+  for (i = n0; i < n1; ++i) out[i] = glider_q8_requantize(acc[i], i, q);
+}
+
 static int32_t dot_q8(const uint8_t *in, const int8_t *w, int32_t k, int32_t in_zp, int32_t acc) {
   int32_t j;
   for (j = 0; j < k; ++j) acc += ((int32_t)in[j] - in_zp) * w[j];
@@ -47,12 +74,13 @@ void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int3
   for (i = 0; i < n; ++i) out[i] = glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
-void glider_q8_maxpool2d_hwc_ref(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
+void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
+                                  int32_t row1, int32_t ch0, int32_t ch1) {
   int32_t oy, ox, c, ky, kx;
-  for (oy = 0; oy < p->out_h; ++oy) {
+  for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;
-      for (c = 0; c < p->out_c; ++c) {
+      for (c = ch0; c < ch1; ++c) {
         int32_t best = 0;
         for (ky = 0; ky < p->k_h; ++ky) {
           const int32_t iy = oy * p->stride_h + ky - p->pad_top;
@@ -69,6 +97,10 @@ void glider_q8_maxpool2d_hwc_ref(const uint8_t *in, uint8_t *out, const glider_w
       }
     }
   }
+}
+
+void glider_q8_maxpool2d_hwc_ref(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
+  glider_q8_maxpool2d_hwc_part(in, out, p, 0, p->out_h, 0, p->out_c);
 }
 
 void glider_q8_relu_ref(const uint8_t *in, uint8_t *out, int32_t n, int32_t zero_point) {

@@ -51,6 +51,26 @@ void glider_q8_dense_ref(const uint8_t *in, const int8_t *weight, const int32_t 
 void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *out, int32_t k,
                              int32_t n, const glider_q8_requant *q);
 
+/* The part of a convolution's output with rows [row0, row1) and channels [ch0, ch1):
+ * what one core computes when a tile is split across cores. The _ref kernel is the whole
+ * range. */
+void glider_q8_conv2d_hwc_part(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
+                               const glider_window_params *p, const glider_q8_requant *q, int32_t row0, int32_t row1,
+                               int32_t ch0, int32_t ch1);
+
+/* acc[i] += sum_j (in[j] - in_zp) * weight[i][j] for i in [n0, n1), weight rows k long:
+ * one input chunk of a dense layer whose K is tiled. */
+void glider_q8_dense_acc(const uint8_t *in, const int8_t *weight, int32_t k, int32_t in_zp, int32_t n0, int32_t n1,
+                         int32_t *acc);
+
+/* out[i] = requant(acc[i]) for i in [n0, n1), channel i of `q`; u8 or int32 outputs. */
+void glider_q8_requant_u8(const int32_t *acc, uint8_t *out, int32_t n0, int32_t n1, const glider_q8_requant *q);
+void glider_q8_requant_i32(const int32_t *acc, int32_t *out, int32_t n0, int32_t n1, const glider_q8_requant *q);
+
+/* Rows [row0, row1) and channels [ch0, ch1) of a max-pool. */
+void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
+                                  int32_t row1, int32_t ch0, int32_t ch1);
+
 /* Max over each window; padded positions ignored. Quantisation is monotonic, so this is
  * the max of the real values. */
 void glider_q8_maxpool2d_hwc_ref(const uint8_t *in, uint8_t *out, const glider_window_params *p);
