@@ -3,7 +3,8 @@
 add_library(glider_backends STATIC
   backend.cpp
   c_emit.cpp
+  gap8/gap8_backend.cpp
   x86/x86_backend.cpp
 )
-target_link_libraries(glider_backends PUBLIC glider_ir PRIVATE glider_runtime_embedded)
+target_link_libraries(glider_backends PUBLIC glider_ir glider_passes PRIVATE glider_runtime_embedded)
 target_compile_definitions(glider_backends PRIVATE GLIDER_VERSION="${PROJECT_VERSION}")

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "backends/gap8/gap8_backend.h"
 #include "backends/x86/x86_backend.h"
 #include "ir/support.h"
 
@@ -9,7 +10,8 @@ namespace glider::backends {
 
 const std::vector<Backend>& all_backends() {
   static const std::vector<Backend> list = {
-      {"x86", "portable C99 for a host CPU (float)", x86::emit},
+      {"x86", "portable C99 for a host CPU (float or int8)", x86::emit},
+      {"gap8", "PMSIS-style tiled int8 C for the GAP8 cluster", gap8::emit},
   };
   return list;
 }

@@ -8,7 +8,7 @@ add_library(glider_driver STATIC
 )
 target_include_directories(glider_driver PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_frontend glider_ir
-                                     PRIVATE nlohmann_json::nlohmann_json)
+                                     PRIVATE nlohmann_json::nlohmann_json glider_runtime_embedded)
 
 add_executable(glider glider/main.cpp)
 target_link_libraries(glider PRIVATE glider_driver CLI11::CLI11)

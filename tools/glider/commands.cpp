@@ -198,7 +198,12 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& o
   const backends::Backend& backend = backends::find_backend(target);
   const ir::Graph g = frontend::load_model(c.model);
   configure_quant(c, g, out);
+  if (target == "gap8") {
+    if (c.quant != "int8") user_error("--target gap8 compiles integer-only code: add --quant int8 (the cluster has no FPU)");
+    if (c.target_desc.empty()) user_error("--target gap8 needs --target-desc targets/gap8.json (and --tiles from glider tune, or it tunes)");
+  }
   const std::unique_ptr<ir::Target> tiles_target = configure_tiles(c, g);
+  emit.target = tiles_target.get();
   if (tiles_target && target == "x86") {
     out << "compile: tiles checked against " << tiles_target->name
         << "; the x86 backend runs whole layers and does not use them\n";
@@ -219,9 +224,17 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& o
 
 int cmd_golden(CommonOptions c, GoldenOptions golden, std::ostream& out) {
   apply_fold(c);
+  if (golden.target != "x86" && c.target_desc.empty()) {
+    user_error("golden --target " + golden.target + " needs --target-desc targets/gap8.json");
+  }
   const ir::Graph g = frontend::load_model(c.model);
+  if (golden.target != "x86" && c.quant != "int8") {
+    user_error("golden --target " + golden.target + " runs integer-only code: add --quant int8");
+  }
   configure_quant(c, g, out);
   if (golden.compare_float && c.quant != "int8") user_error("--compare-float compares int8 with float: add --quant int8");
+  const std::unique_ptr<ir::Target> tiles_target = golden.target == "x86" ? nullptr : configure_tiles(c, g);
+  golden.emit.target = tiles_target.get();
   golden.pipeline = c.pipeline;
   golden.emit.command_line = c.command_line;
   golden.emit.model_hash = graph_hash(g);

@@ -10,6 +10,7 @@
 #include "frontend/image_io.h"
 #include "ir/interpreter.h"
 #include "ir/support.h"
+#include "runtime/embedded.h"
 #include "tools/glider/process.h"
 
 namespace glider::tools {
@@ -25,16 +26,18 @@ std::string harness_source(const std::string& prefix, bool external) {
   for (char& c : PU) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
   std::string s =
       "/* glider golden harness -- generated; do not edit. */\n"
-      "#include <stdint.h>\n#include <stdio.h>\n\n#include \"" + P + ".h\"\n\n"
+      "#include <stdint.h>\n#include <stdio.h>\n#include <stdlib.h>\n\n#include \"" + P + ".h\"\n\n"
       "int main(int argc, char **argv) {\n"
       "  static uint8_t image[" + PU + "_IMAGE_BYTES];\n"
       "#ifdef " + PU + "_QUANTIZED\n  int32_t logits[" + PU + "_NUM_ACTIONS];\n#else\n"
       "  float logits[" + PU + "_NUM_ACTIONS];\n#endif\n"
       "  FILE *in, *out;\n  int k;\n"
-      "  if (argc < 3) return 2;\n";
+      "#ifdef GOLDEN_INPUTS /* no command line under QEMU semihosting: the paths are built in */\n"
+      "  const char *in_path = GOLDEN_INPUTS, *out_path = GOLDEN_OUTPUTS;\n  (void)argc;\n  (void)argv;\n"
+      "#else\n  const char *in_path = argc > 1 ? argv[1] : \"\", *out_path = argc > 2 ? argv[2] : \"\";\n#endif\n";
   s += external ? "  if (argc < 4 || " + P + "_init_from_file(argv[3]) != 0) {\n    fprintf(stderr, \"cannot load weights\\n\");\n    return 3;\n  }\n"
                 : "  if (" + P + "_init() != 0) return 3;\n";
-  s += "  in = fopen(argv[1], \"rb\");\n  out = fopen(argv[2], \"wb\");\n"
+  s += "  in = fopen(in_path, \"rb\");\n  out = fopen(out_path, \"wb\");\n"
        "  if (in == NULL || out == NULL) return 4;\n"
        "  while (fread(image, 1, sizeof image, in) == sizeof image) {\n"
        "    for (k = 0; k < " + PU + "_NUM_INSTRUCTIONS; ++k) {\n"
@@ -42,7 +45,9 @@ std::string harness_source(const std::string& prefix, bool external) {
        "      fwrite(&action, sizeof action, 1, out);\n"
        "      fwrite(logits, sizeof logits[0], " + PU + "_NUM_ACTIONS, out);\n"
        "    }\n  }\n"
-       "  fclose(in);\n  return fclose(out) == 0 ? 0 : 5;\n}\n";
+       "  fclose(in);\n"
+       "  /* exit(), not return: under QEMU semihosting only exit() ends the machine. */\n"
+       "  exit(fclose(out) == 0 ? 0 : 5);\n}\n";
   return s;
 }
 
@@ -50,7 +55,11 @@ std::string harness_source(const std::string& prefix, bool external) {
 
 GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::ostream& out) {
   if (opt.inputs < 1 || opt.inputs > 100000) user_error("--inputs must be in 1..100000");
-  if (opt.target != "x86") user_error("golden: target " + quote(opt.target) + " is not available yet (use x86)");
+  if (opt.target != "x86" && opt.target != "gap8" && opt.target != "rv32") {
+    user_error("golden: target " + quote(opt.target) + " is not one of x86, gap8 (host build), rv32 (QEMU)");
+  }
+  const bool tiled = opt.target != "x86";
+  if (tiled && !opt.emit.target) user_error("golden --target " + opt.target + " needs --target-desc (targets/gap8.json)");
   if (opt.no_emit && opt.dir.empty()) user_error("golden: --no-emit needs --dir DIR holding emitted code");
   const ir::Input* image_in = source.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error("golden: the model has no image input");
@@ -61,39 +70,75 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   const fs::path dir(result.dir);
   const ir::Graph deployed = passes::run_pipeline(source, opt.pipeline);
   if (!opt.no_emit) {
-    const backends::Backend& backend = backends::find_backend(opt.target);
+    const backends::Backend& backend = backends::find_backend(tiled ? "gap8" : "x86");
     backends::write_emitted(backend.emit(deployed, opt.emit), result.dir);
   }
   const std::string P = opt.emit.prefix;
   const bool external = fs::exists(dir / (P + "_weights.bin"));
   if (!fs::exists(dir / (P + ".h"))) user_error("golden: " + (dir / (P + ".h")).string() + " does not exist");
 
-  // Build: every .c in the directory plus the harness, as strictly as DESIGN.md promises.
-  const fs::path work = dir / ".golden";
-  write_file_atomic((work / "golden_main.c").string(), harness_source(P, external));
-  std::vector<std::string> sources;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.path().extension() == ".c") sources.push_back(entry.path().string());
-  }
-  std::sort(sources.begin(), sources.end());
-  std::string cc = opt.cc;
-  if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
-  std::vector<std::string> build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", dir.string()};
-  build.insert(build.end(), sources.begin(), sources.end());
-  build.insert(build.end(), {(work / "golden_main.c").string(), "-o", (work / "golden").string(), "-lm"});
-  if (run_process(build) != 0) user_error("golden: building the emitted code failed: " + join_command(build));
-
   // Inputs: `inputs` seeded random frames.
+  const fs::path work = dir / ".golden";
   std::vector<std::vector<uint8_t>> images;
   std::string raw;
   for (int i = 0; i < opt.inputs; ++i) {
     images.push_back(frontend::random_image(*image_in, opt.seed * 1000003ULL + static_cast<uint64_t>(i)));
     raw.append(reinterpret_cast<const char*>(images.back().data()), images.back().size());
   }
-  write_file_atomic((work / "inputs.bin").string(), raw);
-  std::vector<std::string> run = {(work / "golden").string(), (work / "inputs.bin").string(),
-                                  (work / "outputs.bin").string()};
-  if (external) run.push_back((dir / (P + "_weights.bin")).string());
+  const std::string inputs = fs::absolute(work / "inputs.bin").string(), outputs = fs::absolute(work / "outputs.bin").string();
+  write_file_atomic(inputs, raw);
+  std::error_code ec;
+  fs::remove(outputs, ec);
+
+  // Build: every .c in the directory plus the harness, as strictly as DESIGN.md promises;
+  // the tiled targets also get glider's host PMSIS.
+  write_file_atomic((work / "golden_main.c").string(), harness_source(P, external));
+  std::vector<std::string> sources;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.path().extension() == ".c") sources.push_back(entry.path().string());
+  }
+  std::sort(sources.begin(), sources.end());
+  sources.push_back((work / "golden_main.c").string());
+  if (tiled) {
+    for (const char* f : {"pmsis.h", "pmsis_host.c"}) {
+      write_file_atomic((work / "pmsis_host" / f).string(), std::string(runtime::embedded_file(f)));
+    }
+    sources.push_back((work / "pmsis_host" / "pmsis_host.c").string());
+  }
+  const std::string exe = (work / (opt.target == "rv32" ? "golden.elf" : "golden")).string();
+  std::vector<std::string> build;
+  if (opt.target == "rv32") {
+    // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000.
+    build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
+             "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DGOLDEN_INPUTS=\"" + inputs + "\"",
+             "-DGOLDEN_OUTPUTS=\"" + outputs + "\"", "-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x04000000",
+             "-Wl,--defsym=__ram=0x84000000", "-Wl,--defsym=__ram_size=0x02000000"};
+  } else {
+    std::string cc = opt.cc;
+    if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
+    build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"};
+    // GAP8 addresses are 32-bit: the host build keeps its static buffers below 4 GB.
+    if (tiled) build.push_back("-no-pie");
+    if (opt.sanitize) build.insert(build.end(), {"-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g"});
+  }
+  build.insert(build.end(), {"-I", dir.string()});
+  if (tiled) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
+  build.insert(build.end(), sources.begin(), sources.end());
+  build.insert(build.end(), {"-o", exe});
+  if (opt.target != "rv32") build.push_back("-lm");
+  if (run_process(build) != 0) user_error("golden: building the emitted code failed: " + join_command(build));
+
+  std::vector<std::string> run;
+  if (opt.target == "rv32") {
+    std::vector<std::string> size = {"riscv64-unknown-elf-size", exe};
+    out << "golden: rv32 build sizes (bytes):\n" << std::flush;
+    run_process(size);
+    run = {"qemu-system-riscv32", "-machine", "virt", "-bios", "none", "-m", "256M", "-nographic", "-monitor", "none",
+           "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", exe};
+  } else {
+    run = {exe, inputs, outputs};
+    if (external) run.push_back((dir / (P + "_weights.bin")).string());
+  }
   const int status = run_process(run);
   if (status != 0) user_error("golden: the emitted program failed (exit status " + std::to_string(status) + "): " + join_command(run));
 

@@ -78,7 +78,7 @@ int main(int argc, char** argv) {
   uint64_t embed_limit_mb = 16;
   auto* compile = app.add_subcommand("compile", "Compile a model to C for a target");
   add_common(compile, common);
-  compile->add_option("--target", target, "x86");
+  compile->add_option("--target", target, "x86 or gap8");
   compile->add_option("--prefix", emit.prefix, "File and symbol prefix (default policy)");
   compile->add_option("--embed-limit-mb", embed_limit_mb,
                       "Weights above this size go to an external blob instead of const arrays (default 16)");
@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
   tools::GoldenOptions golden;
   auto* gold = app.add_subcommand("golden", "Build the emitted code, run it, compare with the interpreter");
   add_common(gold, common);
-  gold->add_option("--target", golden.target, "x86");
+  gold->add_option("--target", golden.target, "x86, gap8 (host build of the GAP8 code) or rv32 (the GAP8 code on QEMU)");
+  gold->add_flag("--sanitize", golden.sanitize, "Host builds with AddressSanitizer and UndefinedBehaviorSanitizer");
   gold->add_flag("--compare-float", golden.compare_float, "int8: per-layer SQNR and action agreement vs float");
   gold->add_option("--inputs", golden.inputs, "Random images, each run for every declared instruction (default 10)");
   gold->add_option("--seed", golden.seed, "Seed of the random images (default 1)");

@@ -1,0 +1,585 @@
+#include "backends/gap8/gap8_backend.h"
+
+#include <algorithm>
+#include <map>
+#include <sstream>
+
+#include "backends/c_emit.h"
+#include "ir/ops.h"
+#include "ir/support.h"
+#include "passes/plan_memory.h"
+#include "passes/tile.h"
+#include "runtime/embedded.h"
+
+namespace glider::backends::gap8 {
+
+namespace {
+
+using passes::LayerKind;
+using passes::LoopOrder;
+
+int64_t align4(int64_t n) { return (n + 3) & ~int64_t{3}; }
+int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
+
+// One tiled layer and its L1 layout (blocking DMA: one buffer per tensor).
+struct Layer {
+  const ir::Node* node = nullptr;
+  passes::LayerShape l;
+  passes::Tiling t;
+  int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, end = 0;
+  int64_t in_bytes = 0, w_bytes = 0, ch_bytes = 0, out_bytes = 0, acc_bytes = 0;
+  int64_t l3_offset = -1;  // weights in the L3 image, or -1 when resident in L2
+};
+
+Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tiling& t) {
+  Layer y;
+  y.node = &n;
+  y.l = l;
+  y.t = t;
+  if (l.kind == LayerKind::Dense) {
+    y.in_bytes = t.cols;
+    y.w_bytes = t.channels * t.cols;
+    y.ch_bytes = t.channels * 4;
+    y.out_bytes = t.channels * l.out_elem;
+    if (ceil_div(l.in_c, t.cols) > 1) y.acc_bytes = (t.order == LoopOrder::InputsOuter ? l.out_c : t.channels) * 4;
+  } else {
+    y.in_bytes = std::min(l.in_h, (t.rows - 1) * l.sh + l.kh) * std::min(l.in_w, (t.cols - 1) * l.sw + l.kw) * l.in_c;
+    if (l.kind == LayerKind::Conv) {
+      y.w_bytes = t.channels * l.kh * l.kw * l.in_c;
+      y.ch_bytes = t.channels * 4;
+    }
+    y.out_bytes = t.rows * t.cols * t.channels;
+  }
+  int64_t off = 0;
+  auto take = [&](int64_t bytes) {
+    const int64_t at = off;
+    off = align4(off + bytes);
+    return at;
+  };
+  y.in_off = take(y.in_bytes);
+  y.w_off = take(y.w_bytes);
+  y.bias_off = take(y.ch_bytes);
+  y.mult_off = take(y.ch_bytes);
+  y.shift_off = take(y.ch_bytes);
+  y.out_off = take(y.out_bytes);
+  y.acc_off = take(y.acc_bytes);
+  y.end = off;
+  return y;
+}
+
+std::string str(int64_t v) { return std::to_string(v); }
+
+class Emitter {
+ public:
+  Emitter(const ir::Graph& g, const EmitOptions& opt, const ir::Target& target)
+      : g_(g), opt_(opt), target_(target), P(opt.prefix), PU(upper(opt.prefix)) {}
+
+  std::vector<EmittedFile> run();
+
+ private:
+  void check();
+  std::string l2(const std::string& value) const;  // (uint8_t *) expression of an activation buffer
+  std::string dma(const std::string& what, const std::string& dir, const std::string& ext, const std::string& ext_base,
+                  const std::string& ext_bytes, const std::string& loc, const std::string& loc_base, int64_t loc_bytes,
+                  const std::string& size, const std::string& stride, const std::string& length, const std::string& indent);
+  void emit_window_layer(const Layer& y);
+  void emit_dense_layer(const Layer& y);
+  std::string weight_ref(const std::string& constant) const { return P + "_w_" + ident_.at(constant); }
+
+  const ir::Graph& g_;
+  const EmitOptions& opt_;
+  const ir::Target& target_;
+  const std::string P, PU;
+  passes::MemoryPlan plan_;
+  std::map<std::string, ir::Tensor> consts_;
+  std::map<std::string, std::string> ident_;
+  std::map<std::string, std::string> buffer_;  // value -> the activation holding it (flatten is a view)
+  std::vector<Layer> layers_;
+  std::string l3_image_;
+  int64_t stage_bytes_ = 0;
+  std::ostringstream fn_;  // layer functions
+};
+
+void Emitter::check() {
+  if (!ir::is_quantized(g_)) user_error("gap8 backend: the graph must be quantised (--quant int8): GAP8's cluster has no FPU");
+  if (!target_.dma_blocking) {
+    user_error("gap8 backend: target " + quote(target_.name) +
+               " overlaps DMA with compute; this backend emits blocking transfers only (DORY found the GAP8 board "
+               "needs them); set dma.overlap to \"blocking\"");
+  }
+  for (const ir::Node& n : g_.nodes) {
+    if (n.op == ir::OpKind::Flatten) continue;
+    if (!passes::layer_shape(g_, n)) {
+      user_error("gap8 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) + ") has no GAP8 kernel");
+    }
+    if (!passes::tiling_of(n)) {
+      user_error("gap8 backend: layer " + quote(n.name) + " has no tiles; compile with --target-desc (and --tiles), "
+                 "or run glider tune first");
+    }
+  }
+  if (g_.outputs.size() != 1 || g_.find_node(g_.outputs[0].name)->dtype != ir::DType::I32) {
+    user_error("gap8 backend: the graph must have one output, the int32 action logits");
+  }
+  for (const auto& [name, p] : plan_.tensors) {
+    if (p.level != "l2" && name.find(".weights") == std::string::npos) {
+      user_error("gap8 backend: activation " + quote(name) + " does not fit L2 and would stream from L3; this backend "
+                 "keeps activations in L2 (use a smaller image)");
+    }
+  }
+}
+
+std::string Emitter::l2(const std::string& value) const {
+  const passes::Placement& p = plan_.tensors.at(buffer_.at(value));
+  return "(" + P + "_L2 + " + str(p.offset) + ")";
+}
+
+// A checked transfer: GLIDER_DMA_CHECK (a no-op with the GAP SDK) then the PMSIS command.
+std::string Emitter::dma(const std::string& what, const std::string& dir, const std::string& ext, const std::string& ext_base,
+                         const std::string& ext_bytes, const std::string& loc, const std::string& loc_base,
+                         int64_t loc_bytes, const std::string& size, const std::string& stride,
+                         const std::string& length, const std::string& indent) {
+  std::ostringstream s;
+  s << indent << "GLIDER_DMA_CHECK(\"" << what << "\", " << ext << ", " << ext_base << ", " << ext_bytes << ", " << loc
+    << ", " << loc_base << ", " << loc_bytes << ", " << size << ", " << (stride.empty() ? length : stride) << ", " << length
+    << ");\n";
+  if (stride.empty() || stride == length) {
+    s << indent << "pi_cl_dma_cmd(GLIDER_ADDR(" << ext << "), GLIDER_ADDR(" << loc << "), " << size << ", " << dir
+      << ", &cmd);\n";
+  } else {
+    s << indent << "pi_cl_dma_cmd_2d(GLIDER_ADDR(" << ext << "), GLIDER_ADDR(" << loc << "), " << size << ", " << stride
+      << ", " << length << ", " << dir << ", &cmd);\n";
+  }
+  s << indent << "pi_cl_dma_cmd_wait(&cmd);\n";
+  return s.str();
+}
+
+// conv2d and maxpool2d: output rows x cols x channels tiles with input halos.
+void Emitter::emit_window_layer(const Layer& y) {
+  const passes::LayerShape& l = y.l;
+  const passes::Tiling& t = y.t;
+  const ir::Node& n = *y.node;
+  const bool conv = l.kind == LayerKind::Conv;
+  const std::string id = ident_.at(n.name), L1 = P + "_L1";
+  const int64_t nty = ceil_div(l.out_h, t.rows), ntx = ceil_div(l.out_w, t.cols), ntc = ceil_div(l.out_c, t.channels);
+  const std::string in = l2(n.inputs[0]), out = l2(n.name);
+  const std::string in_size = str(l.in_h * l.in_w * l.in_c), out_size = str(l.out_h * l.out_w * l.out_c);
+  const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
+  const ir::QuantInfo& q = *n.quant;
+  const std::string ind = "    ";
+
+  fn_ << "/* " << n.name << ": " << ir::op_name(n.op) << " u8" << ir::shape_str(n.shape) << ", tiles " << t.rows << "x"
+      << t.cols << "x" << t.channels << " (" << nty << "x" << ntx << "x" << ntc << "), "
+      << (t.order == LoopOrder::WeightsOuter ? "weights outer" : "inputs outer") << ", cores split "
+      << (t.split == passes::CoreSplit::Rows ? "rows" : "channels") << (y.l3_offset >= 0 ? ", weights from L3" : "")
+      << " */\nstatic void " << P << "_layer_" << id << "(void) {\n"
+      << "  pi_cl_dma_cmd_t cmd;\n  " << P << "_window_job job;\n"
+      << "  int32_t ty, tx, ct, tile = 0, loaded_in = -1" << (conv ? ", loaded_w = -1" : "") << ";\n";
+  if (y.l3_offset >= 0) fn_ << "  pi_cl_ram_req_t req;\n";
+  const std::string loop_c = "for (ct = 0; ct < " + str(ntc) + "; ++ct)";
+  const std::string loop_s = "for (ty = 0; ty < " + str(nty) + "; ++ty)\n  for (tx = 0; tx < " + str(ntx) + "; ++tx)";
+  fn_ << "  " << (t.order == LoopOrder::WeightsOuter ? loop_c + "\n  " + loop_s : loop_s + "\n  " + loop_c) << " {\n";
+  fn_ << ind << "const int32_t c0 = ct * " << t.channels << ", nc = " << l.out_c << " - c0 < " << t.channels << " ? "
+      << l.out_c << " - c0 : " << t.channels << ";\n"
+      << ind << "const int32_t oy0 = ty * " << t.rows << ", nr = " << l.out_h << " - oy0 < " << t.rows << " ? " << l.out_h
+      << " - oy0 : " << t.rows << ";\n"
+      << ind << "const int32_t ox0 = tx * " << t.cols << ", ncol = " << l.out_w << " - ox0 < " << t.cols << " ? "
+      << l.out_w << " - ox0 : " << t.cols << ";\n"
+      << ind << "const int32_t ylo = oy0 * " << l.sh << " - " << l.pt << ", yhi = (oy0 + nr - 1) * " << l.sh << " - "
+      << l.pt << " + " << l.kh << ";\n"
+      << ind << "const int32_t xlo = ox0 * " << l.sw << " - " << l.pl << ", xhi = (ox0 + ncol - 1) * " << l.sw << " - "
+      << l.pl << " + " << l.kw << ";\n"
+      << ind << "const int32_t iy0 = ylo < 0 ? 0 : ylo, iy1 = yhi > " << l.in_h << " ? " << l.in_h << " : yhi;\n"
+      << ind << "const int32_t ix0 = xlo < 0 ? 0 : xlo, ix1 = xhi > " << l.in_w << " ? " << l.in_w << " : xhi;\n"
+      << ind << "const int32_t spatial = ty * " << ntx << " + tx;\n"
+      << ind << "GLIDER_TILE(\"" << n.name << "\", tile);\n";
+  if (conv) {
+    const int64_t kw_bytes = l.kh * l.kw * l.in_c;
+    const std::string w = weight_ref(n.inputs[1]);
+    fn_ << ind << "if (ct != loaded_w) {\n";
+    if (y.l3_offset >= 0) {
+      fn_ << ind << "  pi_cl_ram_read(&" << P << "_ram, " << P << "_l3_base + " << y.l3_offset << " + (uint32_t)c0 * "
+          << kw_bytes << ", " << P << "_STAGE, (uint32_t)nc * " << kw_bytes << ", &req);\n"
+          << ind << "  pi_cl_ram_read_wait(&req);\n"
+          << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", P + "_STAGE", P + "_STAGE", str(stage_bytes_),
+                 "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off), y.w_bytes, "nc * " + str(kw_bytes), "",
+                 "nc * " + str(kw_bytes), ind + "  ");
+    } else {
+      fn_ << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", "(" + w + " + c0 * " + str(kw_bytes) + ")", w,
+                 str(l.out_c * kw_bytes), "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off), y.w_bytes,
+                 "nc * " + str(kw_bytes), "", "nc * " + str(kw_bytes), ind + "  ");
+    }
+    for (auto [what, cname, off] : {std::tuple<const char*, std::string, int64_t>{"bias", n.inputs[2], y.bias_off},
+                                    {"multiplier", n.name + ".multiplier", y.mult_off},
+                                    {"shift", n.name + ".shift", y.shift_off}}) {
+      const std::string arr = weight_ref(cname);
+      fn_ << dma(n.name + " " + what, "PI_CL_DMA_DIR_EXT2LOC", "(" + arr + " + c0)", arr, str(l.out_c * 4),
+                 "(" + L1 + " + " + str(off) + ")", L1 + " + " + str(off), y.ch_bytes, "nc * 4", "", "nc * 4", ind + "  ");
+    }
+    fn_ << ind << "  loaded_w = ct;\n" << ind << "}\n";
+  }
+  fn_ << ind << "if (spatial != loaded_in) {\n"
+      << dma(n.name + " input", "PI_CL_DMA_DIR_EXT2LOC",
+             "(" + in + " + (iy0 * " + str(l.in_w) + " + ix0) * " + str(l.in_c) + ")", in, in_size,
+             "(" + L1 + " + " + str(y.in_off) + ")", L1 + " + " + str(y.in_off), y.in_bytes,
+             "(iy1 - iy0) * (ix1 - ix0) * " + str(l.in_c), str(l.in_w * l.in_c), "(ix1 - ix0) * " + str(l.in_c), ind + "  ")
+      << ind << "  loaded_in = spatial;\n" << ind << "}\n";
+  // Tile-local geometry: the window starts at (iy0, ix0); what lies before it is padding.
+  fn_ << ind << "job.p.in_h = iy1 - iy0; job.p.in_w = ix1 - ix0; job.p.in_c = " << l.in_c << ";\n"
+      << ind << "job.p.out_h = nr; job.p.out_w = ncol; job.p.out_c = nc;\n"
+      << ind << "job.p.k_h = " << l.kh << "; job.p.k_w = " << l.kw << "; job.p.stride_h = " << l.sh << "; job.p.stride_w = "
+      << l.sw << ";\n"
+      << ind << "job.p.pad_top = iy0 - ylo; job.p.pad_left = ix0 - xlo;\n"
+      << ind << "job.in = " << L1 << " + " << y.in_off << "; job.out = " << L1 << " + " << y.out_off << ";\n"
+      << ind << "job.split_channels = " << (t.split == passes::CoreSplit::Channels ? 1 : 0) << ";\n";
+  if (conv) {
+    fn_ << ind << "job.w = (const int8_t *)(" << L1 << " + " << y.w_off << ");\n"
+        << ind << "job.bias = (const int32_t *)(" << L1 << " + " << y.bias_off << ");\n"
+        << ind << "job.q.in_zp = " << in_zp << "; job.q.out_zp = " << q.zero_point << "; job.q.act_min = "
+        << (ir::has_relu(n) ? q.zero_point : 0) << "; job.q.act_max = 255;\n"
+        << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
+        << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
+        << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_conv_worker, &job);\n";
+  } else {
+    fn_ << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_pool_worker, &job);\n";
+  }
+  // Store: whole rows of all channels in one 2-D transfer, else one per output row.
+  fn_ << ind << "if (nc == " << l.out_c << ") {\n"
+      << dma(n.name + " output", "PI_CL_DMA_DIR_LOC2EXT", "(" + out + " + (oy0 * " + str(l.out_w) + " + ox0) * " +
+                 str(l.out_c) + ")", out, out_size, "(" + L1 + " + " + str(y.out_off) + ")", L1 + " + " + str(y.out_off),
+             y.out_bytes, "nr * ncol * " + str(l.out_c), str(l.out_w * l.out_c), "ncol * " + str(l.out_c), ind + "  ")
+      << ind << "} else {\n" << ind << "  int32_t r;\n" << ind << "  for (r = 0; r < nr; ++r) {\n"
+      << dma(n.name + " output", "PI_CL_DMA_DIR_LOC2EXT",
+             "(" + out + " + ((oy0 + r) * " + str(l.out_w) + " + ox0) * " + str(l.out_c) + " + c0)", out, out_size,
+             "(" + L1 + " + " + str(y.out_off) + " + r * ncol * nc)", L1 + " + " + str(y.out_off), y.out_bytes, "ncol * nc",
+             str(l.out_c), "nc", ind + "    ")
+      << ind << "  }\n" << ind << "}\n" << ind << "++tile;\n  }\n}\n\n";
+}
+
+// dense and dense_bias_table: output-neuron tiles x input chunks, int32 partial sums in L1
+// when the input is chunked.
+void Emitter::emit_dense_layer(const Layer& y) {
+  const passes::LayerShape& l = y.l;
+  const passes::Tiling& t = y.t;
+  const ir::Node& n = *y.node;
+  const std::string id = ident_.at(n.name), L1 = P + "_L1";
+  const int64_t K = l.in_c, N = l.out_c;
+  const int64_t ntn = ceil_div(N, t.channels), ntk = ceil_div(K, t.cols);
+  const bool i32 = l.out_elem == 4;
+  const std::string in = l2(n.inputs[0]), out = l2(n.name);
+  const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
+  const ir::QuantInfo& q = *n.quant;
+  const bool table = n.op == ir::OpKind::DenseBiasTable;
+  const std::string bias = weight_ref(n.inputs[2]);
+  const std::string bias_row = table ? "(" + bias + " + " + P + "_current_instruction * " + str(N) + ")" : bias;
+  const std::string ind = "    ";
+
+  fn_ << "/* " << n.name << ": " << ir::op_name(n.op) << " " << (i32 ? "i32" : "u8") << "[" << N << "], tiles of " << t.channels
+      << " outputs x " << t.cols << " inputs (" << ntn << "x" << ntk << "), "
+      << (t.order == LoopOrder::WeightsOuter ? "outputs outer" : "input chunks outer")
+      << (y.l3_offset >= 0 ? ", weights from L3 (tile-major)" : "") << " */\nstatic void " << P << "_layer_" << id
+      << "(void) {\n  pi_cl_dma_cmd_t cmd;\n  " << P << "_dense_job job;\n"
+      << "  int32_t nt, kt, tile = 0, loaded_in = -1;\n";
+  if (y.l3_offset >= 0) fn_ << "  pi_cl_ram_req_t req;\n";
+  const std::string loop_n = "for (nt = 0; nt < " + str(ntn) + "; ++nt)";
+  const std::string loop_k = "for (kt = 0; kt < " + str(ntk) + "; ++kt)";
+  fn_ << "  " << (t.order == LoopOrder::WeightsOuter ? loop_n + "\n  " + loop_k : loop_k + "\n  " + loop_n) << " {\n"
+      << ind << "const int32_t n0 = nt * " << t.channels << ", nn = " << N << " - n0 < " << t.channels << " ? " << N
+      << " - n0 : " << t.channels << ";\n"
+      << ind << "const int32_t k0 = kt * " << t.cols << ", nk = " << K << " - k0 < " << t.cols << " ? " << K
+      << " - k0 : " << t.cols << ";\n"
+      << ind << "GLIDER_TILE(\"" << n.name << "\", tile);\n"
+      << ind << "if (kt != loaded_in) {\n"
+      << dma(n.name + " input", "PI_CL_DMA_DIR_EXT2LOC", "(" + in + " + k0)", in, str(K), "(" + L1 + " + " + str(y.in_off) + ")",
+             L1 + " + " + str(y.in_off), y.in_bytes, "nk", "", "nk", ind + "  ")
+      << ind << "  loaded_in = kt;\n" << ind << "}\n";
+  if (y.l3_offset >= 0) {
+    fn_ << ind << "pi_cl_ram_read(&" << P << "_ram, " << P << "_l3_base + " << y.l3_offset << " + (uint32_t)n0 * " << K
+        << " + (uint32_t)nn * k0, " << P << "_STAGE, (uint32_t)(nn * nk), &req);\n"
+        << ind << "pi_cl_ram_read_wait(&req);\n"
+        << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", P + "_STAGE", P + "_STAGE", str(stage_bytes_),
+               "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off), y.w_bytes, "nn * nk", "", "nn * nk", ind);
+  } else {
+    const std::string w = weight_ref(n.inputs[1]);
+    fn_ << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", "(" + w + " + n0 * " + str(K) + " + k0)", w, str(N * K),
+               "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off), y.w_bytes, "nn * nk", str(K), "nk", ind);
+  }
+  fn_ << ind << "if (kt == 0) {\n"
+      << dma(n.name + " bias", "PI_CL_DMA_DIR_EXT2LOC", "(" + bias_row + " + n0)", bias,
+             str(table ? static_cast<int64_t>(g_.instructions.size()) * N * 4 : N * 4), "(" + L1 + " + " + str(y.bias_off) + ")",
+             L1 + " + " + str(y.bias_off), y.ch_bytes, "nn * 4", "", "nn * 4", ind + "  ")
+      << ind << "}\n" << ind << "if (kt == " << ntk - 1 << ") {\n";
+  for (auto [what, cname, off] : {std::tuple<const char*, std::string, int64_t>{"multiplier", n.name + ".multiplier", y.mult_off},
+                                  {"shift", n.name + ".shift", y.shift_off}}) {
+    const std::string arr = weight_ref(cname);
+    fn_ << dma(n.name + " " + what, "PI_CL_DMA_DIR_EXT2LOC", "(" + arr + " + n0)", arr, str(N * 4),
+               "(" + L1 + " + " + str(off) + ")", L1 + " + " + str(off), y.ch_bytes, "nn * 4", "", "nn * 4", ind + "  ");
+  }
+  fn_ << ind << "}\n"
+      << ind << "job.in = " << L1 << " + " << y.in_off << "; job.w = (const int8_t *)(" << L1 << " + " << y.w_off << ");\n"
+      << ind << "job.bias = (const int32_t *)(" << L1 << " + " << y.bias_off << "); job.out = " << L1 << " + " << y.out_off << ";\n"
+      << ind << "job.k = nk; job.n = nn; job.first = kt == 0; job.last = kt == " << ntk - 1 << "; job.i32 = " << (i32 ? 1 : 0) << ";\n";
+  if (y.acc_bytes) {
+    fn_ << ind << "job.acc = (int32_t *)(" << L1 << " + " << y.acc_off << ")"
+        << (t.order == LoopOrder::InputsOuter ? " + n0" : "") << ";\n";
+  } else {
+    fn_ << ind << "job.acc = NULL;\n";
+  }
+  fn_ << ind << "job.q.in_zp = " << in_zp << "; job.q.out_zp = " << q.zero_point << ";\n"
+      << ind << "job.q.act_min = " << (i32 ? "INT32_MIN" : str(ir::has_relu(n) ? q.zero_point : 0)) << "; job.q.act_max = "
+      << (i32 ? "INT32_MAX" : "255") << ";\n"
+      << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
+      << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
+      << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_dense_worker, &job);\n"
+      << ind << "if (kt == " << ntk - 1 << ") {\n"
+      << dma(n.name + " output", "PI_CL_DMA_DIR_LOC2EXT", "(" + out + " + n0 * " + str(l.out_elem) + ")", out,
+             str(N * l.out_elem), "(" + L1 + " + " + str(y.out_off) + ")", L1 + " + " + str(y.out_off), y.out_bytes,
+             "nn * " + str(l.out_elem), "", "nn * " + str(l.out_elem), ind + "  ")
+      << ind << "}\n" << ind << "++tile;\n  }\n}\n\n";
+}
+
+// The workers the layers fork onto the cores: each takes its share of the tile's output
+// rows or channels (dense: outputs) and calls the runtime kernel on the L1 buffers.
+const char* kShare = R"(static void PREFIX_share(int32_t total, int32_t *lo, int32_t *hi) {
+  const int32_t per = (total + PREFIX_CORES - 1) / PREFIX_CORES;
+  *lo = pi_core_id() * per;
+  *hi = *lo + per < total ? *lo + per : total;
+  if (*lo > total) *lo = total;
+}
+
+)";
+const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
+  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
+  int32_t lo, hi;
+  if (j->split_channels) {
+    PREFIX_share(j->p.out_c, &lo, &hi);
+    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, j->p.out_h, lo, hi);
+  } else {
+    PREFIX_share(j->p.out_h, &lo, &hi);
+    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c);
+  }
+  pi_cl_team_barrier();
+}
+
+)";
+const char* kPoolWorker = R"(static void PREFIX_pool_worker(void *arg) {
+  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
+  int32_t lo, hi;
+  if (j->split_channels) {
+    PREFIX_share(j->p.out_c, &lo, &hi);
+    if (lo < hi) glider_q8_maxpool2d_hwc_part(j->in, j->out, &j->p, 0, j->p.out_h, lo, hi);
+  } else {
+    PREFIX_share(j->p.out_h, &lo, &hi);
+    if (lo < hi) glider_q8_maxpool2d_hwc_part(j->in, j->out, &j->p, lo, hi, 0, j->p.out_c);
+  }
+  pi_cl_team_barrier();
+}
+
+)";
+const char* kDenseWorker = R"(static void PREFIX_dense_worker(void *arg) {
+  const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
+  int32_t lo, hi, i;
+  PREFIX_share(j->n, &lo, &hi);
+  if (lo < hi && j->acc == NULL) {
+    /* One input chunk: the whole dot product and its requantisation at once. */
+    glider_q8_requant q = j->q;
+    q.multiplier += lo;
+    q.shift += lo;
+    if (j->i32) {
+      glider_q8_dense_i32_ref(j->in, j->w + lo * j->k, j->bias + lo, (int32_t *)(void *)j->out + lo, j->k, hi - lo, &q);
+    } else {
+      glider_q8_dense_ref(j->in, j->w + lo * j->k, j->bias + lo, j->out + lo, j->k, hi - lo, &q);
+    }
+  } else if (lo < hi) {
+    if (j->first) {
+      for (i = lo; i < hi; ++i) j->acc[i] = j->bias[i];
+    }
+    glider_q8_dense_acc(j->in, j->w, j->k, j->q.in_zp, lo, hi, j->acc);
+    if (j->last) {
+      if (j->i32) {
+        glider_q8_requant_i32(j->acc, (int32_t *)(void *)j->out, lo, hi, &j->q);
+      } else {
+        glider_q8_requant_u8(j->acc, j->out, lo, hi, &j->q);
+      }
+    }
+  }
+  pi_cl_team_barrier();
+}
+
+)";
+
+std::string replace_prefix(std::string text, const std::string& prefix) {
+  size_t pos;
+  while ((pos = text.find("PREFIX")) != std::string::npos) text.replace(pos, 6, prefix);
+  return text;
+}
+
+std::vector<EmittedFile> Emitter::run() {
+  if (!ir::is_valid_name(P) || P.find_first_of(".-") != std::string::npos) user_error("--prefix must be a C identifier");
+  plan_ = passes::plan_memory(g_, target_);
+  check();
+  consts_ = code_constants(g_);
+  ident_ = make_idents(g_, consts_);
+  for (const ir::Input& in : g_.inputs) buffer_[in.name] = in.name;
+  for (const ir::Node& n : g_.nodes) buffer_[n.name] = n.op == ir::OpKind::Flatten ? buffer_.at(n.inputs[0]) : n.name;
+
+  // Layers, their L1 layouts, and the L3 image (tile-major for dense layers).
+  int64_t l1_needed = 0;
+  for (const ir::Node& n : g_.nodes) {
+    const auto shape = passes::placed_layer(g_, n, plan_);
+    if (!shape) continue;
+    Layer y = layout(n, *shape, *passes::tiling_of(n));
+    if (shape->weights_in_l3) {
+      y.l3_offset = static_cast<int64_t>(l3_image_.size());
+      const ir::Tensor& w = *g_.find_constant(n.inputs[1]);
+      if (shape->kind == LayerKind::Dense) {
+        const int64_t K = shape->in_c, N = shape->out_c;
+        for (int64_t n0 = 0; n0 < N; n0 += y.t.channels) {
+          const int64_t nn = std::min(y.t.channels, N - n0);
+          for (int64_t k0 = 0; k0 < K; k0 += y.t.cols) {
+            const int64_t nk = std::min(y.t.cols, K - k0);
+            for (int64_t r = 0; r < nn; ++r) {
+              l3_image_.append(reinterpret_cast<const char*>(w.i8.data() + (n0 + r) * K + k0), static_cast<size_t>(nk));
+            }
+          }
+        }
+      } else {
+        l3_image_.append(reinterpret_cast<const char*>(w.i8.data()), w.i8.size());
+      }
+      l3_image_.resize(static_cast<size_t>(align4(static_cast<int64_t>(l3_image_.size()))), '\0');
+      stage_bytes_ = std::max(stage_bytes_, y.w_bytes);
+    }
+    l1_needed = std::max(l1_needed, y.end);
+    layers_.push_back(y);
+  }
+  if (l1_needed > target_.l1_budget() + 64) {
+    internal_error(__FILE__, __LINE__, "gap8 backend: the aligned L1 layout needs " + str(l1_needed) +
+                                           " bytes, beyond the tiler's budget");
+  }
+  for (const Layer& y : layers_) {
+    if (y.l.kind == LayerKind::Dense) {
+      emit_dense_layer(y);
+    } else {
+      emit_window_layer(y);
+    }
+  }
+
+  const ir::Input* image = g_.find_input_of_kind(ir::InputKind::Image);
+  const std::string logits = g_.outputs[0].name;
+  const int64_t actions = ir::num_elements(g_.find_node(logits)->shape);
+  const bool l3 = !l3_image_.empty();
+  const std::string target_label = "gap8 (" + target_.name + "), int8, tiled";
+  std::vector<EmittedFile> files;
+
+  files.push_back({P + ".h", api_header(g_, opt_, target_label, "int32_t", "#define " + PU + "_GAP8 1\n",
+                                        "/* Opens the cluster" + std::string(l3 ? " and the HyperRAM, and loads the L3 weights" : "") +
+                                            ". Returns 0, or -1 if a device does not open. */\n",
+                                        ", -2 before " + P + "_init")});
+
+  std::ostringstream s;
+  s << file_header(g_, opt_, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n#include <stddef.h>\n#include <string.h>\n";
+  s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n#include <stdio.h>\n#endif\n\n#include \"glider_gap8.h\"\n#include \"glider_q8.h\"\n#include \"pmsis.h\"\n\n"
+    << "#define " << P << "_CORES " << target_.cores << "\n\n"
+    << "/* L1: one layer's tiles at a time (" << l1_needed << " of " << target_.l1_budget() << " budgeted bytes). */\n"
+    << "PI_L1 static int32_t " << P << "_l1_words[" << std::max<int64_t>(1, l1_needed / 4) << "];\n#define " << P
+    << "_L1 ((uint8_t *)" << P << "_l1_words)\n"
+    << "/* L2: activations at the memory plan's offsets (liveness: " << plan_.l2_activation_peak << " bytes). */\n"
+    << "PI_L2 static int32_t " << P << "_l2_words[" << std::max<int64_t>(1, plan_.l2_activation_peak / 4) << "];\n#define "
+    << P << "_L2 ((uint8_t *)" << P << "_l2_words)\n";
+  if (l3) {
+    s << "/* L2 staging for weights streamed from L3. */\nPI_L2 static int32_t " << P << "_stage_words["
+      << std::max<int64_t>(1, align4(stage_bytes_) / 4) << "];\n#define " << P << "_STAGE ((uint8_t *)" << P
+      << "_stage_words)\n"
+      << "extern const uint8_t " << P << "_l3_image[" << l3_image_.size() << "];\n"
+      << "static struct pi_device " << P << "_ram;\nstatic uint32_t " << P << "_l3_base;\n";
+  }
+  s << "static struct pi_device " << P << "_cluster;\nstatic int " << P << "_ready;\nstatic int32_t " << P
+    << "_current_instruction;\n\n/* Weights in L2 (" << P << "_weights.c) */\n";
+  for (const auto& [name, t] : consts_) {
+    if (name == "" ) continue;
+    bool in_l3 = false;
+    for (const Layer& y : layers_) in_l3 = in_l3 || (y.l3_offset >= 0 && y.node->inputs[1] == name);
+    if (!in_l3) s << "extern PI_L2 const " << c_type(t.dtype) << " " << weight_ref(name) << "[" << t.size() << "];\n";
+  }
+  s << "\ntypedef struct {\n  glider_window_params p;\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n"
+       "  const int32_t *bias;\n  uint8_t *out;\n  int32_t split_channels;\n} " << P << "_window_job;\n\n"
+    << "typedef struct {\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n  const int32_t *bias;\n"
+       "  int32_t *acc;\n  uint8_t *out;\n  int32_t k, n, first, last, i32;\n} " << P << "_dense_job;\n\n"
+    << replace_prefix(kShare, P);
+  bool has[3] = {false, false, false};
+  for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
+  if (has[static_cast<int>(LayerKind::Conv)]) s << replace_prefix(kConvWorker, P);
+  if (has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kPoolWorker, P);
+  if (has[static_cast<int>(LayerKind::Dense)]) s << replace_prefix(kDenseWorker, P);
+  s << fn_.str();
+
+  // Debug checksums: FNV-1a 32 of each layer's output, for bring-up on a board.
+  s << "#ifdef GLIDER_DEBUG_CHECKSUMS\nstatic void " << P << "_checksum(const char *layer, const uint8_t *p, uint32_t n) {\n"
+    << "  uint32_t h = 2166136261u, i;\n  for (i = 0; i < n; ++i) h = (h ^ p[i]) * 16777619u;\n"
+    << "  printf(\"glider checksum %s %08lx\\n\", layer, (unsigned long)h);\n}\n#endif\n\n";
+  s << "static void " << P << "_cluster_entry(void *arg) {\n  (void)arg;\n";
+  for (const Layer& y : layers_) {
+    s << "  " << P << "_layer_" << ident_.at(y.node->name) << "();\n"
+      << "#ifdef GLIDER_DEBUG_CHECKSUMS\n  " << P << "_checksum(\"" << y.node->name << "\", " << l2(y.node->name) << ", "
+      << y.l.output_bytes() << ");\n#endif\n";
+  }
+  s << "}\n\n" << api_tables(g_, P);
+  s << "int " << P << "_init(void) {\n  struct pi_cluster_conf conf;\n";
+  if (l3) s << "  struct pi_hyperram_conf ram_conf;\n";
+  s << "  pi_cluster_conf_init(&conf);\n  pi_open_from_conf(&" << P << "_cluster, &conf);\n  if (pi_cluster_open(&" << P
+    << "_cluster) != 0) return -1;\n";
+  if (l3) {
+    s << "  pi_hyperram_conf_init(&ram_conf);\n  pi_open_from_conf(&" << P << "_ram, &ram_conf);\n"
+      << "  if (pi_ram_open(&" << P << "_ram) != 0) return -1;\n"
+      << "  if (pi_ram_alloc(&" << P << "_ram, &" << P << "_l3_base, " << l3_image_.size() << ") != 0) return -1;\n"
+      << "  pi_ram_write(&" << P << "_ram, " << P << "_l3_base, (void *)" << P << "_l3_image, " << l3_image_.size() << ");\n";
+  }
+  s << "  " << P << "_ready = 1;\n  return 0;\n}\n\n"
+    << "int " << P << "_run(const uint8_t *image, int instruction_id, int32_t *logits) {\n"
+    << "  struct pi_cluster_task task;\n  const int32_t *out = (const int32_t *)(void *)" << l2(logits) << ";\n"
+    << "  int32_t a, best = 0;\n"
+    << "  if (image == NULL || instruction_id < 0 || instruction_id >= " << PU << "_NUM_INSTRUCTIONS) return -1;\n"
+    << "  if (!" << P << "_ready) return -2;\n"
+    << "  memcpy(" << l2(image->name) << ", image, " << PU << "_IMAGE_BYTES); /* on the board: the camera's DMA */\n"
+    << "  " << P << "_current_instruction = instruction_id;\n"
+    << "  pi_cluster_task(&task, " << P << "_cluster_entry, NULL);\n"
+    << "  pi_cluster_send_task_to_cl(&" << P << "_cluster, &task);\n"
+    << "  for (a = 1; a < " << actions << "; ++a) {\n    if (out[a] > out[best]) best = a;\n  }\n"
+    << "  if (logits != NULL) memcpy(logits, out, " << actions << " * sizeof(int32_t));\n  return (int)best;\n}\n";
+  files.push_back({P + ".c", s.str()});
+
+  std::ostringstream w;
+  w << file_header(g_, opt_, P + "_weights.c", target_label) << "#include <stdint.h>\n\n#include \"pmsis.h\"\n";
+  for (const auto& [name, t] : consts_) {
+    bool in_l3 = false;
+    for (const Layer& y : layers_) in_l3 = in_l3 || (y.l3_offset >= 0 && y.node->inputs[1] == name);
+    if (in_l3) continue;
+    w << "\n/* " << name << ": " << ir::dtype_name(t.dtype) << ir::shape_str(t.shape) << " (L2) */\n"
+      << const_array("PI_L2 ", weight_ref(name), t);
+  }
+  if (l3) {
+    ir::Tensor image_t;
+    image_t.dtype = ir::DType::U8;
+    image_t.shape = {static_cast<int64_t>(l3_image_.size())};
+    image_t.u8.assign(l3_image_.begin(), l3_image_.end());
+    w << "\n/* The L3 image: weights streamed from HyperRAM, dense layers tile by tile. On a board it is\n"
+      << " * flashed and copied to HyperRAM at start-up (docs/gap8.md). */\n"
+      << const_array("", P + "_l3_image", image_t);
+  }
+  files.push_back({P + "_weights.c", w.str()});
+
+  for (const char* name : {"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_gap8.h"}) {
+    const std::string_view text = runtime::embedded_file(name);
+    GLIDER_INTERNAL_CHECK(!text.empty(), std::string("runtime file not embedded: ") + name);
+    files.push_back({name, std::string(text)});
+  }
+  return files;
+}
+
+}  // namespace
+
+std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
+  if (!opt.target) user_error("gap8 backend: needs a target description (--target-desc targets/gap8.json)");
+  return Emitter(g, opt, *opt.target).run();
+}
+
+}  // namespace glider::backends::gap8
