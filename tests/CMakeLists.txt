@@ -30,6 +30,8 @@ foreach(script IN ITEMS
     acceptance_paper_259x195
     compile_deterministic
     golden_detects_corruption
+    gap8_golden
+    gap8_runtime_checks
     int8_no_float
     run_and_errors
     tune_paper_sizes)

@@ -140,7 +140,11 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     if (external) run.push_back((dir / (P + "_weights.bin")).string());
   }
   const int status = run_process(run);
-  if (status != 0) user_error("golden: the emitted program failed (exit status " + std::to_string(status) + "): " + join_command(run));
+  if (status != 0) {
+    user_error("golden: the emitted program failed (" +
+               (status < 0 ? std::string("killed by a signal or could not start") : "exit status " + std::to_string(status)) +
+               "): " + join_command(run));
+  }
 
   const size_t num_instr = source.instructions.size();
   const ir::Output* logits_out = nullptr;
