@@ -12,6 +12,12 @@ for mode in embedded external; do
   "$glider" compile "$work/m/model.json" --target x86 --quant float --embed-limit-mb $limit -o "$work/$mode"
   diff -r "$work/$mode.first" "$work/$mode" || { echo "FAIL: $mode output differs between runs"; exit 1; }
 done
+# GAP8: tuned, tiled, int8.
+gap8=(--target gap8 --quant int8 --target-desc "$(cd "$(dirname "$0")/../.." && pwd)/targets/gap8.json")
+"$glider" compile "$work/m/model.json" "${gap8[@]}" -o "$work/gap8" > /dev/null
+mv "$work/gap8" "$work/gap8.first"
+"$glider" compile "$work/m/model.json" "${gap8[@]}" -o "$work/gap8" > /dev/null
+diff -r "$work/gap8.first" "$work/gap8" || { echo "FAIL: gap8 output differs between runs"; exit 1; }
 test -f "$work/embedded/policy_weights.c" && test -f "$work/external/policy_weights.bin"
 # The emitted library compiles on its own, strictly.
 cc -std=c99 -Wall -Wextra -Werror -pedantic -c "$work/embedded/policy.c" -o "$work/policy.o" -I "$work/embedded"

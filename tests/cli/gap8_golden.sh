@@ -25,6 +25,14 @@ for spec in paper:64x48 paper:129x97 minigrid:64x48; do
     echo "FAIL: the rv32 build references soft-float helpers"; exit 1
   fi
 done
+# Bring-up checksums: every layer's, on host and rv32, equal the reference interpreter's.
+m="$work/paper-129x97"
+"$glider" golden "$m/model.json" --target gap8 --quant int8 --target-desc "$target" --tiles "$m/tiles.json" --inputs 2 \
+  --quiet --checksums | tee "$m/sum.txt" | grep "checksums"
+grep -q "per-layer checksums compared with the reference interpreter, all equal" "$m/sum.txt"
+"$glider" golden "$m/model.json" --target rv32 --quant int8 --target-desc "$target" --tiles "$m/tiles.json" --inputs 1 \
+  --quiet --checksums | tee "$m/sum32.txt" | grep "checksums"
+grep -q "all equal" "$m/sum32.txt"
 grep -q "weights from L3" "$work/paper-129x97/c/policy.c" && grep -q "pi_cl_ram_read(" "$work/paper-129x97/c/policy.c" \
   || { echo "FAIL: paper 129x97 should stream FC1 from L3"; exit 1; }
 # The emitted GAP8 code compiles strictly on its own against the host PMSIS headers.

@@ -5,7 +5,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <iostream>
 #include <ostream>
+#include <sstream>
 
 #include "frontend/image_io.h"
 #include "ir/interpreter.h"
@@ -49,6 +51,47 @@ std::string harness_source(const std::string& prefix, bool external) {
        "  /* exit(), not return: under QEMU semihosting only exit() ends the machine. */\n"
        "  exit(fclose(out) == 0 ? 0 : 5);\n}\n";
   return s;
+}
+
+// FNV-1a 32 of a layer's output bytes, as the emitted GLIDER_DEBUG_CHECKSUMS code computes.
+uint32_t fnv1a32(const ir::Tensor& t) {
+  const auto* p = static_cast<const uint8_t*>(t.raw());
+  uint32_t h = 2166136261u;
+  for (size_t i = 0; i < t.byte_size(); ++i) h = (h ^ p[i]) * 16777619u;
+  return h;
+}
+
+// Matches the program's "glider checksum LAYER HEX" lines, in run order, with the
+// interpreter's; returns the number of mismatching cases.
+int check_checksums(const ir::Graph& q, const std::vector<std::vector<uint8_t>>& images, const std::string& printed,
+                    std::ostream& out) {
+  std::vector<std::string> layers;
+  for (const ir::Node& n : q.nodes) {
+    if (n.op != ir::OpKind::Flatten) layers.push_back(n.name);
+  }
+  std::istringstream lines(read_text_file(printed, uint64_t{1} << 30));
+  std::string line;
+  int failures = 0, checked = 0;
+  for (size_t i = 0; i < images.size(); ++i) {
+    for (size_t k = 0; k < q.instructions.size(); ++k) {
+      const ir::Values ref = ir::evaluate(q, ir::make_feeds(q, images[i], static_cast<int>(k)), layers);
+      bool ok = true;
+      for (const std::string& layer : layers) {
+        if (!std::getline(lines, line)) user_error("golden --checksums: the program printed too few checksums (" + printed + ")");
+        char want[64];
+        std::snprintf(want, sizeof want, "glider checksum %s %08x", layer.c_str(), fnv1a32(ref.at(layer)));
+        if (line != want) {
+          out << "FAIL checksum image " << i << " instruction " << k << ": got \"" << line << "\", reference \"" << want << "\"\n";
+          ok = false;
+        }
+        ++checked;
+      }
+      failures += !ok;
+    }
+  }
+  out << "golden: " << checked << " per-layer checksums compared with the reference interpreter, "
+      << (failures ? "with mismatches" : "all equal") << "\n";
+  return failures;
 }
 
 }  // namespace
@@ -123,6 +166,10 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   }
   build.insert(build.end(), {"-I", dir.string()});
   if (tiled) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
+  if (opt.checksums) {
+    if (!tiled) user_error("golden --checksums checks the GAP8 code's per-layer checksums: use --target gap8 or rv32");
+    build.push_back("-DGLIDER_DEBUG_CHECKSUMS");
+  }
   build.insert(build.end(), sources.begin(), sources.end());
   build.insert(build.end(), {"-o", exe});
   if (opt.target != "rv32") build.push_back("-lm");
@@ -139,7 +186,13 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     run = {exe, inputs, outputs};
     if (external) run.push_back((dir / (P + "_weights.bin")).string());
   }
-  const int status = run_process(run);
+  const std::string printed = (work / "stdout.txt").string();
+  // QEMU's semihosting console is its stderr; a host program prints to stdout.
+  const int status = run_process(run, printed, opt.target == "rv32" ? 2 : 1);
+  if (status != 0) {
+    const std::string text = read_text_file(printed, uint64_t{1} << 24);
+    std::cerr << text.substr(text.size() > 4000 ? text.size() - 4000 : 0);
+  }
   if (status != 0) {
     user_error("golden: the emitted program failed (" +
                (status < 0 ? std::string("killed by a signal or could not start") : "exit status " + std::to_string(status)) +
@@ -210,6 +263,7 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
       }
     }
   }
+  if (opt.checksums) result.failures += check_checksums(deployed, images, printed, out);
   if (q8 && opt.compare_float) {
     passes::PipelineOptions float_only = opt.pipeline;
     float_only.quantize.enabled = false;

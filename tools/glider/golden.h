@@ -18,6 +18,8 @@ namespace glider::tools {
 struct GoldenOptions {
   std::string target = "x86";   // x86 | gap8 (host build, host PMSIS) | rv32 (the same under QEMU)
   bool sanitize = false;         // host builds: AddressSanitizer + UndefinedBehaviorSanitizer
+  bool checksums = false;        // gap8/rv32: build with GLIDER_DEBUG_CHECKSUMS and match every
+                                 // layer's checksum with the reference interpreter's
   int inputs = 10;               // random images; each is run for every declared instruction
   uint64_t seed = 1;             // of the random images
   std::string dir;               // where to emit and build; empty: a temporary directory

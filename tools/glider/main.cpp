@@ -90,6 +90,7 @@ int main(int argc, char** argv) {
   add_common(gold, common);
   gold->add_option("--target", golden.target, "x86, gap8 (host build of the GAP8 code) or rv32 (the GAP8 code on QEMU)");
   gold->add_flag("--sanitize", golden.sanitize, "Host builds with AddressSanitizer and UndefinedBehaviorSanitizer");
+  gold->add_flag("--checksums", golden.checksums, "gap8/rv32: match every layer's debug checksum with the interpreter's");
   gold->add_flag("--compare-float", golden.compare_float, "int8: per-layer SQNR and action agreement vs float");
   gold->add_option("--inputs", golden.inputs, "Random images, each run for every declared instruction (default 10)");
   gold->add_option("--seed", golden.seed, "Seed of the random images (default 1)");
