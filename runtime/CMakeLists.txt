@@ -9,6 +9,8 @@ set_target_properties(glider_runtime PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
 set(GLIDER_RUNTIME_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/glider_types.h
   ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_gap8.h
+  ${CMAKE_CURRENT_SOURCE_DIR}/sim/glider_sim.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/sim/glider_sim.h
   ${CMAKE_CURRENT_SOURCE_DIR}/pmsis_host/pmsis.h
   ${CMAKE_CURRENT_SOURCE_DIR}/pmsis_host/pmsis_host.c
   ${CMAKE_CURRENT_SOURCE_DIR}/f32/glider_f32.c

@@ -1,10 +1,19 @@
 /* glider runtime: integer-only reference kernels. See glider_q8.h. */
 #include "glider_q8.h"
 
+#ifdef GLIDER_SIM
+#include "glider_sim.h" /* simulator accounting: host builds of --target sim only */
+#define GLIDER_SIM_KERNEL(kind, macs, in_c, out_c) glider_sim_kernel((kind), (macs), (in_c), (out_c))
+#else
+#define GLIDER_SIM_KERNEL(kind, macs, in_c, out_c) ((void)0)
+#endif
+
 void glider_q8_conv2d_hwc_part(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
                                const glider_window_params *p, const glider_q8_requant *q, int32_t row0, int32_t row1,
                                int32_t ch0, int32_t ch1) {
   int32_t oy, ox, co, ky, kx, ci;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_CONV, (int64_t)(row1 - row0) * p->out_w * (ch1 - ch0) * p->k_h * p->k_w * p->in_c, p->in_c,
+                    ch1 - ch0);
   for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int32_t)oy * p->out_w + ox) * p->out_c;
@@ -38,6 +47,7 @@ void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int
 void glider_q8_dense_acc(const uint8_t *in, const int8_t *weight, int32_t k, int32_t in_zp, int32_t n0, int32_t n1,
                          int32_t *acc) {
   int32_t i, j;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)(n1 - n0) * k, k, n1 - n0);
   for (i = n0; i < n1; ++i) {
     const int8_t *w = weight + i * k;
     int32_t sum = acc[i];
@@ -65,18 +75,21 @@ static int32_t dot_q8(const uint8_t *in, const int8_t *w, int32_t k, int32_t in_
 void glider_q8_dense_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out, int32_t k,
                          int32_t n, const glider_q8_requant *q) {
   int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)n * k, k, n);
   for (i = 0; i < n; ++i) out[i] = (uint8_t)glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
 void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *out, int32_t k,
                              int32_t n, const glider_q8_requant *q) {
   int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)n * k, k, n);
   for (i = 0; i < n; ++i) out[i] = glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
 void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
                                   int32_t row1, int32_t ch0, int32_t ch1) {
   int32_t oy, ox, c, ky, kx;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_POOL, (int64_t)(row1 - row0) * p->out_w * (ch1 - ch0) * p->k_h * p->k_w, 1, ch1 - ch0);
   for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;

@@ -34,10 +34,12 @@ typedef enum { PI_CL_DMA_DIR_LOC2EXT = 0, PI_CL_DMA_DIR_EXT2LOC = 1 } pi_cl_dma_
 
 typedef struct {
   int pending;
+  uint64_t done; /* simulated completion time (--target sim) */
 } pi_cl_dma_cmd_t;
 
 typedef struct {
   int pending;
+  uint64_t done;
 } pi_cl_ram_req_t;
 
 struct pi_device {

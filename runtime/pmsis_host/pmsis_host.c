@@ -1,6 +1,10 @@
 /* glider's host PMSIS subset. See pmsis.h. */
 #include "pmsis.h"
 
+#ifdef GLIDER_SIM
+#include "glider_sim.h" /* --target sim: the same emulation, with simulated time */
+#endif
+
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -32,6 +36,9 @@ uint32_t glider_host_addr(const void *p) {
 void glider_host_tile(const char *layer, int32_t tile) {
   current_layer = layer;
   current_tile = tile;
+#ifdef GLIDER_SIM
+  glider_sim_layer(layer, tile);
+#endif
 }
 
 void glider_host_dma_check(const char *what, uint32_t ext, uint32_t ext_base, uint32_t ext_bytes, uint32_t loc,
@@ -86,11 +93,20 @@ int pi_cluster_send_task_to_cl(struct pi_device *device, struct pi_cluster_task 
 
 void pi_cl_team_fork(int nb_cores, void (*entry)(void *arg), void *arg) {
   int core;
+#ifdef GLIDER_SIM
+  glider_sim_fork_begin(nb_cores);
+#endif
   for (core = 0; core < nb_cores; ++core) {
     current_core = core;
+#ifdef GLIDER_SIM
+    glider_sim_core(core);
+#endif
     entry(arg);
   }
   current_core = 0;
+#ifdef GLIDER_SIM
+  glider_sim_fork_end();
+#endif
 }
 void pi_cl_team_barrier(void) {}
 int pi_core_id(void) { return current_core; }
@@ -102,6 +118,9 @@ void pi_cl_dma_cmd(uint32_t ext, uint32_t loc, uint32_t size, pi_cl_dma_dir_e di
     memcpy(ptr(ext), ptr(loc), size);
   }
   cmd->pending = 0;
+#ifdef GLIDER_SIM
+  cmd->done = glider_sim_dma(dir == PI_CL_DMA_DIR_EXT2LOC ? GLIDER_SIM_L2_TO_L1 : GLIDER_SIM_L1_TO_L2, size);
+#endif
 }
 
 void pi_cl_dma_cmd_2d(uint32_t ext, uint32_t loc, uint32_t size, uint32_t stride, uint32_t length,
@@ -117,9 +136,17 @@ void pi_cl_dma_cmd_2d(uint32_t ext, uint32_t loc, uint32_t size, uint32_t stride
     }
   }
   cmd->pending = 0;
+#ifdef GLIDER_SIM
+  cmd->done = glider_sim_dma(dir == PI_CL_DMA_DIR_EXT2LOC ? GLIDER_SIM_L2_TO_L1 : GLIDER_SIM_L1_TO_L2, size);
+#endif
 }
 
-void pi_cl_dma_cmd_wait(pi_cl_dma_cmd_t *cmd) { cmd->pending = 0; }
+void pi_cl_dma_cmd_wait(pi_cl_dma_cmd_t *cmd) {
+  cmd->pending = 0;
+#ifdef GLIDER_SIM
+  glider_sim_wait(cmd->done);
+#endif
+}
 
 int pi_ram_open(struct pi_device *device) {
   device->data = ram;
@@ -147,5 +174,13 @@ void pi_cl_ram_read(struct pi_device *device, uint32_t pi_ram_addr, void *addr, 
   if (pi_ram_addr > ram_used || size > ram_used - pi_ram_addr) fail("pi_cl_ram_read outside the allocated HyperRAM");
   memcpy(addr, ram + pi_ram_addr, size);
   req->pending = 0;
+#ifdef GLIDER_SIM
+  req->done = glider_sim_dma(GLIDER_SIM_L3_TO_L2, size);
+#endif
 }
-void pi_cl_ram_read_wait(pi_cl_ram_req_t *req) { req->pending = 0; }
+void pi_cl_ram_read_wait(pi_cl_ram_req_t *req) {
+  req->pending = 0;
+#ifdef GLIDER_SIM
+  glider_sim_wait(req->done);
+#endif
+}

@@ -17,6 +17,10 @@ namespace glider::tools {
 
 struct GoldenOptions {
   std::string target = "x86";   // x86 | gap8 (host build, host PMSIS) | rv32 (the same under QEMU)
+                                 // | sim (the GAP8 build with the simulator's accounting)
+  int max_instructions = 0;      // run only the first N declared instructions (0: all)
+  std::string sim_report = "sim_report.json";  // sim: where the report goes (in the work dir if relative)
+  std::string sim_trace;                       // sim: VCD trace path, or none
   bool sanitize = false;         // host builds: AddressSanitizer + UndefinedBehaviorSanitizer
   bool checksums = false;        // gap8/rv32: build with GLIDER_DEBUG_CHECKSUMS and match every
                                  // layer's checksum with the reference interpreter's
@@ -56,6 +60,9 @@ struct AccuracyReport {
 AccuracyReport compare_float_int8(const ir::Graph& float_graph, const ir::Graph& quantized,
                                   const std::vector<std::vector<uint8_t>>& images);
 std::string format_accuracy(const AccuracyReport& report);
+
+// The simulator's compile-time configuration (glider_sim_config.h) for a target.
+std::string sim_config(const ir::Target& target, const std::string& report_path, const std::string& trace_path);
 
 // Throws UserError if the code cannot be emitted, built or run.
 GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& options, std::ostream& out);

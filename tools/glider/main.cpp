@@ -88,7 +88,8 @@ int main(int argc, char** argv) {
   tools::GoldenOptions golden;
   auto* gold = app.add_subcommand("golden", "Build the emitted code, run it, compare with the interpreter");
   add_common(gold, common);
-  gold->add_option("--target", golden.target, "x86, gap8 (host build of the GAP8 code) or rv32 (the GAP8 code on QEMU)");
+  gold->add_option("--target", golden.target,
+                   "x86, gap8 (host build of the GAP8 code), rv32 (the GAP8 code on QEMU) or sim (with the simulator)");
   gold->add_flag("--sanitize", golden.sanitize, "Host builds with AddressSanitizer and UndefinedBehaviorSanitizer");
   gold->add_flag("--checksums", golden.checksums, "gap8/rv32: match every layer's debug checksum with the interpreter's");
   gold->add_flag("--compare-float", golden.compare_float, "int8: per-layer SQNR and action agreement vs float");

@@ -1,0 +1,35 @@
+/* glider runtime: the instrumented simulator's accounting. Built into the host PMSIS
+ * (runtime/pmsis_host) and the integer kernels with -DGLIDER_SIM, it keeps simulated time
+ * per cluster core, for the cluster DMA (L2<->L1) and for the L3 DMA (HyperBus) as separate
+ * resources, attributes cycles and bytes to the current layer, and at exit writes a JSON
+ * report and a VCD trace. The target's numbers come from glider_sim_config.h, which
+ * `glider sim` generates from the target description. Host only (uses doubles). */
+#ifndef GLIDER_SIM_H
+#define GLIDER_SIM_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum { GLIDER_SIM_CONV = 0, GLIDER_SIM_POOL = 1, GLIDER_SIM_DENSE = 2 };
+enum { GLIDER_SIM_L2_TO_L1 = 0, GLIDER_SIM_L1_TO_L2 = 1, GLIDER_SIM_L3_TO_L2 = 2 };
+
+void glider_sim_layer(const char *layer, int32_t tile);
+/* A transfer issued by the master core at its current time; returns when it completes. */
+uint64_t glider_sim_dma(int kind, uint32_t bytes);
+/* The master core waits for a transfer to complete. */
+void glider_sim_wait(uint64_t done);
+void glider_sim_fork_begin(int cores);
+void glider_sim_core(int core);
+void glider_sim_fork_end(void);
+/* Work of one kernel call on the current core: `macs` at `in_c` input channels per window
+ * position and `out_c` output channels per call (for the SIMD and register-block fill). */
+void glider_sim_kernel(int kind, int64_t macs, int32_t in_c, int32_t out_c);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* GLIDER_SIM_H */
