@@ -193,25 +193,28 @@ LayerCost layer_cost(const LayerShape& l, const Tiling& t, const ir::Target& tar
               input_span_sum(l.out_w, t.cols, l.in_w, l.kw, l.sw, l.pl) * l.in_c * l.in_elem;
   }
   const int64_t weights = l.weight_bytes();
-  int64_t in_bytes, w_bytes, in_transfers, w_transfers;
+  int64_t in_bytes, w_bytes, in_transfers, w_transfers, weight_loads;
   const bool input_resident = g.spatial == 1;  // one input tile: loaded once, kept
   if (l.kind == LayerKind::Dense) {
     // Each weight is used once whatever the order; inputs repeat per output tile unless
     // the chunks are outer (or there is one chunk).
     w_bytes = weights;
-    w_transfers = g.tiles;
+    w_transfers = g.tiles + 3 * g.n_ch;  // a weight tile each; bias, multiplier, shift per output tile
+    weight_loads = g.tiles;
     const bool inputs_once = t.order == LoopOrder::InputsOuter || input_resident;
     in_bytes = inputs_once ? in_once : in_once * g.n_ch;
     in_transfers = inputs_once ? g.n_cols : g.tiles;
   } else if (t.order == LoopOrder::WeightsOuter) {
     w_bytes = weights;
-    w_transfers = l.kind == LayerKind::Conv ? 2 * g.n_ch : 0;  // weights + per-channel arrays
+    weight_loads = l.kind == LayerKind::Conv ? g.n_ch : 0;
+    w_transfers = 4 * weight_loads;  // the weights and their bias, multiplier and shift arrays
     in_bytes = input_resident ? in_once : in_once * g.n_ch;
     in_transfers = input_resident ? 1 : g.tiles;
   } else {
     const bool weights_resident = g.n_ch == 1;
     w_bytes = weights_resident ? weights : weights * g.spatial;
-    w_transfers = l.kind == LayerKind::Conv ? 2 * (weights_resident ? 1 : g.tiles) : 0;
+    weight_loads = l.kind == LayerKind::Conv ? (weights_resident ? 1 : g.tiles) : 0;
+    w_transfers = 4 * weight_loads;
     in_bytes = in_once;
     in_transfers = g.spatial;
   }
@@ -224,10 +227,15 @@ LayerCost layer_cost(const LayerShape& l, const Tiling& t, const ir::Target& tar
                  static_cast<double>(c.transfers) * target.l2_l1_setup_cycles;
 
   // What is not resident in L2 streams through it from L3, in chunks.
-  c.l3_to_l2_bytes = (l.weights_in_l3 ? w_bytes : 0) + (l.input_in_l3 ? in_bytes : 0);
+  // Only the weights themselves stream from L3; the per-channel arrays stay in L2.
+  const int64_t loads = weights > 0 ? w_bytes / weights : 0;
+  const int64_t l3_weights = loads * (weights - l.out_c * l.channel_bytes);
+  c.l3_to_l2_bytes = (l.weights_in_l3 ? l3_weights : 0) + (l.input_in_l3 ? in_bytes : 0);
   c.l2_to_l3_bytes = l.output_in_l3 ? out_bytes : 0;
   const int64_t l3_total = c.l3_to_l2_bytes + c.l2_to_l3_bytes;
-  c.l3_transfers = l3_total ? ceil_div(l3_total, target.l3_chunk_bytes) : 0;
+  // One HyperBus read per weight tile; activations stream in chunks.
+  const int64_t act_l3 = (l.input_in_l3 ? in_bytes : 0) + c.l2_to_l3_bytes;
+  c.l3_transfers = (l.weights_in_l3 ? weight_loads : 0) + (act_l3 ? ceil_div(act_l3, target.l3_chunk_bytes) : 0);
   c.l3_cycles = static_cast<double>(l3_total) / target.l3_bytes_per_cycle() +
                 static_cast<double>(c.l3_transfers) * target.l3_l2_setup_cycles;
 
@@ -247,16 +255,24 @@ LayerCost layer_cost(const LayerShape& l, const Tiling& t, const ir::Target& tar
     }
     c.split = CoreSplit::Channels;
   } else {
-    // Cores share a tile by output rows or by output channels, whichever fills them better.
-    c.split = fill(t.rows, P) >= fill(t.channels, P) ? CoreSplit::Rows : CoreSplit::Channels;
+    // Cores share a tile by output rows or by output channels, whichever runs faster: a
+    // channel split also leaves each core fewer channels for its register blocks.
+    const int64_t B = k.output_channel_block;
+    auto rate_of = [&](CoreSplit how, int64_t rows_n, int64_t ch_n) {
+      const double share = how == CoreSplit::Rows ? fill(rows_n, P) * fill(ch_n, B)
+                                                  : fill(ch_n, P) * fill(ceil_div(ch_n, P), B);
+      return k.peak_macs_per_cycle * share * simd;
+    };
+    c.split = rate_of(CoreSplit::Rows, t.rows, t.channels) >= rate_of(CoreSplit::Channels, t.rows, t.channels)
+                  ? CoreSplit::Rows
+                  : CoreSplit::Channels;
     const Split rows = split(l.out_h, t.rows);
     const int64_t window = l.kh * l.kw * (l.kind == LayerKind::Conv ? l.in_c : 1);
     for (int a = 0; a < 2; ++a) {
       for (int b = 0; b < 2; ++b) {
         const int64_t count = rows.count[a] * ch.count[b];
         if (!count) continue;
-        const double cores = c.split == CoreSplit::Rows ? fill(rows.size[a], P) : fill(ch.size[b], P);
-        const double rate = k.peak_macs_per_cycle * cores * simd * fill(ch.size[b], k.output_channel_block);
+        const double rate = rate_of(c.split, rows.size[a], ch.size[b]);
         // Columns: every column of the layer, once per (row tile, channel tile).
         cycles += static_cast<double>(count) * static_cast<double>(rows.size[a] * l.out_w * ch.size[b] * window) / rate;
       }

@@ -34,6 +34,7 @@ foreach(script IN ITEMS
     gap8_runtime_checks
     int8_no_float
     run_and_errors
+    sim_report
     tune_paper_sizes)
   add_test(NAME cli.${script}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})

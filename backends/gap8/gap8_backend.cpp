@@ -470,7 +470,9 @@ std::vector<EmittedFile> Emitter::run() {
   const std::string target_label = "gap8 (" + target_.name + "), int8, tiled";
   std::vector<EmittedFile> files;
 
-  files.push_back({P + ".h", api_header(g_, opt_, target_label, "int32_t", "#define " + PU + "_GAP8 1\n",
+  const std::string macros = "#define " + PU + "_GAP8 1\n#define " + PU + "_L3_BYTES " + str(static_cast<int64_t>(l3_image_.size())) +
+                             " /* weights streamed from HyperRAM (or HyperFlash beyond 8 MB) */\n";
+  files.push_back({P + ".h", api_header(g_, opt_, target_label, "int32_t", macros,
                                         "/* Opens the cluster" + std::string(l3 ? " and the HyperRAM, and loads the L3 weights" : "") +
                                             ". Returns 0, or -1 if a device does not open. */\n",
                                         ", -2 before " + P + "_init")});

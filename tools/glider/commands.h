@@ -38,6 +38,10 @@ int cmd_golden(CommonOptions common, GoldenOptions golden, std::ostream& out);
 // Tiles every layer for --target-desc with --tuner, prints the per-layer table and the
 // memory plan, and writes the tiles file when `out_file` is set.
 int cmd_tune(CommonOptions common, const std::string& out_file, std::ostream& out);
+// Builds the GAP8 code with the simulator, runs one inference, prints per-layer cycles,
+// bytes, utilisation against the cost model, and the latency, energy and memory totals;
+// writes the report (JSON) and the VCD trace when asked.
+int cmd_sim(CommonOptions common, const std::string& report, const std::string& trace, std::ostream& out);
 // A random PNG (FILE.png) or a calibration set of `count` images (FILE.npy).
 int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out);
 

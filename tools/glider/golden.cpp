@@ -206,6 +206,16 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   build.insert(build.end(), {"-I", dir.string()});
   if (tiled) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
   if (sim) build.insert(build.end(), {"-I", (work / "sim").string(), "-DGLIDER_SIM"});
+  if (tiled) {
+    // The emulated HyperRAM holds the L3 image (weights beyond 8 MB would sit in HyperFlash
+    // on the board; the host and QEMU builds keep them in one emulated device).
+    const std::string header = read_text_file((dir / (P + ".h")).string(), 1 << 20);
+    const std::string key = "_L3_BYTES ";
+    const size_t at = header.find(key);
+    const int64_t l3 = at == std::string::npos ? 0 : std::stoll(header.substr(at + key.size()));
+    const int64_t mb = std::max<int64_t>(8, (l3 + (1 << 20) - 1) >> 20);
+    build.push_back("-DGLIDER_HOST_RAM_BYTES=(" + std::to_string(mb) + "u << 20)");
+  }
   if (opt.max_instructions > 0) build.push_back("-DGOLDEN_INSTRUCTIONS=" + std::to_string(opt.max_instructions));
   if (opt.checksums) {
     if (!tiled) user_error("golden --checksums checks the GAP8 code's per-layer checksums: use --target gap8 or rv32");

@@ -109,6 +109,13 @@ int main(int argc, char** argv) {
   add_common(tune, common);
   tune->add_option("-o,--output", tiles_out, "Write the tiles file here");
 
+  // sim
+  std::string sim_report, sim_trace;
+  auto* simc = app.add_subcommand("sim", "Simulate the GAP8 code: cycles, traffic, energy per layer (int8)");
+  add_common(simc, common);
+  simc->add_option("--report", sim_report, "Write the JSON report here");
+  simc->add_option("--trace", sim_trace, "Write the VCD trace here");
+
   // make-image
   std::string model_for_image, png_out;
   uint64_t image_seed = 1;
@@ -157,6 +164,10 @@ int main(int argc, char** argv) {
     if (*tune) {
       if (tune->get_option("--quant")->count() == 0) common.quant = "int8";  // GAP8's cluster has no FPU
       return tools::cmd_tune(common, tiles_out, std::cout);
+    }
+    if (*simc) {
+      if (simc->get_option("--quant")->count() == 0) common.quant = "int8";
+      return tools::cmd_sim(common, sim_report, sim_trace, std::cout);
     }
     if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, image_count, std::cout);
   } catch (const UserError& e) {
