@@ -12,7 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev zlib1g-dev
   python3 python3-numpy python3-torch
-  gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc perl
+  gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc perl gnuplot-nox
 )
 
 sudo_cmd=()
