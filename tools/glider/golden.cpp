@@ -166,7 +166,8 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   write_file_atomic((work / "golden_main.c").string(), harness_source(P, external));
   std::vector<std::string> sources;
   for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.path().extension() == ".c") sources.push_back(entry.path().string());
+    const std::string ext = entry.path().extension().string();
+    if (ext == ".c" || ext == ".S") sources.push_back(entry.path().string());
   }
   std::sort(sources.begin(), sources.end());
   sources.push_back((work / "golden_main.c").string());
