@@ -15,8 +15,13 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(GLIDER_BUILD_TESTS "Build the test suite" ON)
 option(GLIDER_WERROR "Treat compiler warnings as errors" ON)
+option(GLIDER_SANITIZE "Build everything with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 
 add_compile_options(-Wall -Wextra)
+if(GLIDER_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 if(GLIDER_WERROR)
   add_compile_options(-Werror)
 endif()
