@@ -35,6 +35,7 @@ foreach(script IN ITEMS
     int8_no_float
     run_and_errors
     sim_report
+    sweep
     tune_paper_sizes)
   add_test(NAME cli.${script}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})

@@ -376,6 +376,14 @@ int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace
   doc["peak_l2_bytes"] = plan.l2_total;
   doc["l3_bytes"] = plan.l3_bytes;
   doc["flash_bytes"] = plan.flash_bytes;
+  doc["dma_busy_cycles"] = dma;
+  doc["l3_busy_cycles"] = l3;
+  doc["compute_cycles"] = compute;
+  nlohmann::ordered_json spilled = nlohmann::ordered_json::array();
+  for (const auto& [name, p] : plan.tensors) {
+    if (p.level != "l2") spilled.push_back({{"tensor", name}, {"level", p.level}, {"bytes", p.bytes}});
+  }
+  doc["not_in_l2"] = spilled;
   doc["layers"] = layers;
   if (!report.empty()) {
     write_file_atomic(report, doc.dump(2) + "\n");
@@ -387,6 +395,115 @@ int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace
   }
   std::error_code ec;
   std::filesystem::remove_all(work, ec);
+  return 0;
+}
+
+int cmd_sweep(CommonOptions base, const std::string& images, const std::string& text_dims, const std::string& out_dir,
+              std::ostream& out) {
+  if (base.target_desc.empty()) user_error("sweep needs --target-desc FILE (e.g. targets/gap8.json)");
+  if (out_dir.empty()) user_error("sweep needs -o DIR");
+  auto split = [](const std::string& list) {
+    std::vector<std::string> items;
+    std::string cur;
+    for (char ch : list + ",") {
+      if (ch == ',') {
+        if (!cur.empty()) items.push_back(cur);
+        cur.clear();
+      } else if (ch != ' ') {
+        cur += ch;
+      }
+    }
+    return items;
+  };
+  const std::vector<std::string> sizes = split(images), texts = split(text_dims);
+  if (sizes.empty() || texts.empty()) user_error("sweep: --images and --text-dims need at least one value each");
+  std::vector<int64_t> dims;
+  for (const std::string& t : texts) {
+    int64_t d = 0;
+    const auto res = std::from_chars(t.data(), t.data() + t.size(), d);
+    if (res.ec != std::errc() || res.ptr != t.data() + t.size() || d < 1 || d > 4096) {
+      user_error("--text-dims: " + quote(t) + " is not a width in 1..4096");
+    }
+    dims.push_back(d);
+  }
+  namespace fs = std::filesystem;
+  std::ostringstream csv, table, explain, chart;
+  csv << "image,text_dim,latency_ms,inferences_per_s,energy_mj,average_power_w,total_cycles,cluster_dma_busy_pct,"
+         "l3_busy_pct,l2_peak_bytes,l3_hyperram_bytes,l3_flash_bytes,not_in_l2\n";
+  char line[512];
+  std::snprintf(line, sizeof line, "%-9s %5s %11s %8s %11s %8s %6s %6s %11s %12s\n", "image", "text", "latency ms", "inf/s",
+                "energy mJ", "power W", "DMA", "L3", "L2 B", "L3 B");
+  table << line;
+  chart << "# image";
+  for (int64_t d : dims) chart << " t" << d;
+  chart << "\n";
+  for (const std::string& size : sizes) {
+    chart << size;
+    for (int64_t d : dims) {
+      frontend::ArchOptions arch;
+      arch.arch = "paper";
+      arch.text_dim = d;
+      parse_image_size(size, &arch.image_width, &arch.image_height);
+      const ir::Graph model = frontend::make_model(arch);
+      const std::string name = model.name;
+      const fs::path dir = fs::path(out_dir) / "models" / name;
+      frontend::write_model(model, dir.string());
+      CommonOptions c = base;
+      c.model = (dir / "model.json").string();
+      c.quant = "int8";
+      std::ostringstream log;
+      const std::string report = (fs::path(out_dir) / (name + ".sim.json")).string();
+      cmd_sim(c, report, "", log);
+      write_file_atomic((fs::path(out_dir) / (name + ".sim.txt")).string(), log.str());
+      const nlohmann::json r = nlohmann::json::parse(read_text_file(report, 1 << 24));
+      const double total = r["total_cycles"].get<double>();
+      const double dma = 100 * r["dma_busy_cycles"].get<double>() / total, l3 = 100 * r["l3_busy_cycles"].get<double>() / total;
+      std::string spills;
+      for (const auto& t : r["not_in_l2"]) {
+        spills += (spills.empty() ? "" : "; ") + t["tensor"].get<std::string>() + " " + t["level"].get<std::string>() + " " +
+                  std::to_string(t["bytes"].get<int64_t>()) + " B";
+      }
+      csv << size << "," << d << "," << r["latency_ms"].get<double>() << "," << r["inferences_per_s"].get<double>() << ","
+          << r["energy_mj"].get<double>() << "," << r["average_power_w"].get<double>() << "," << total << "," << dma << ","
+          << l3 << "," << r["peak_l2_bytes"].get<int64_t>() << "," << r["l3_bytes"].get<int64_t>() << ","
+          << r["flash_bytes"].get<int64_t>() << ",\"" << spills << "\"\n";
+      std::snprintf(line, sizeof line, "%-9s %5lld %11.3f %8.2f %11.3f %8.3f %5.0f%% %5.0f%% %11lld %12lld\n", size.c_str(),
+                    static_cast<long long>(d), r["latency_ms"].get<double>(), r["inferences_per_s"].get<double>(),
+                    r["energy_mj"].get<double>(), r["average_power_w"].get<double>(), dma, l3,
+                    static_cast<long long>(r["peak_l2_bytes"].get<int64_t>()),
+                    static_cast<long long>(r["l3_bytes"].get<int64_t>() + r["flash_bytes"].get<int64_t>()));
+      table << line;
+      explain << name << ": " << (spills.empty() ? "everything in L2" : "outside L2: " + spills) << "; cluster DMA busy "
+              << static_cast<int>(dma + 0.5) << "% and HyperBus busy " << static_cast<int>(l3 + 0.5) << "% of "
+              << r["latency_ms"].get<double>() << " ms\n";
+      chart << " " << r["energy_mj"].get<double>();
+      out << "sweep: " << name << " " << r["latency_ms"].get<double>() << " ms, " << r["energy_mj"].get<double>() << " mJ\n"
+          << std::flush;
+    }
+    chart << "\n";
+  }
+  const fs::path dir(out_dir);
+  write_file_atomic((dir / "sweep.csv").string(), csv.str());
+  write_file_atomic((dir / "sweep.txt").string(), table.str() + "\n" + explain.str());
+  write_file_atomic((dir / "energy.dat").string(), chart.str());
+  std::ostringstream gp;
+  gp << "set terminal pngcairo size 1000,500 noenhanced\nset output '" << (dir / "energy.png.tmp").string() << "'\n"
+     << "set title 'Simulated energy per inference on GAP8 (glider sim; init-model paper models)'\n"
+     << "set ylabel 'energy per inference (mJ)'\nset xlabel 'image size'\nset style data histograms\n"
+     << "set style histogram clustered gap 1\nset style fill solid 0.8 border -1\nset key top right title 'text dim'\n"
+     << "set grid ytics\nplot ";
+  for (size_t i = 0; i < dims.size(); ++i) {
+    gp << (i ? ", " : "") << "'" << (dir / "energy.dat").string() << "' using " << i + 2 << (i == 0 ? ":xtic(1)" : "")
+       << " title '" << dims[i] << "'";
+  }
+  gp << "\n";
+  write_file_atomic((dir / "energy.gp").string(), gp.str());
+  if (run_process({"gnuplot", (dir / "energy.gp").string()}) != 0) {
+    user_error("sweep: gnuplot failed or is missing (Debian package gnuplot-nox; scripts/setup.sh installs it)");
+  }
+  fs::rename(dir / "energy.png.tmp", dir / "energy.png");
+  out << table.str() << "\n" << explain.str() << "wrote " << (dir / "sweep.csv").string() << ", "
+      << (dir / "sweep.txt").string() << ", " << (dir / "energy.png").string() << " (simulated figures)\n";
   return 0;
 }
 

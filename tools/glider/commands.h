@@ -42,6 +42,11 @@ int cmd_tune(CommonOptions common, const std::string& out_file, std::ostream& ou
 // bytes, utilisation against the cost model, and the latency, energy and memory totals;
 // writes the report (JSON) and the VCD trace when asked.
 int cmd_sim(CommonOptions common, const std::string& report, const std::string& trace, std::ostream& out);
+// The paper's Figure 4(c): `init-model --arch paper` at every image size x text width,
+// tuned and simulated; writes sweep.csv, sweep.txt (the table and, per model, what lives
+// outside L2 and how busy each DMA engine is) and energy.png (gnuplot) under `out_dir`.
+int cmd_sweep(CommonOptions common, const std::string& images, const std::string& text_dims, const std::string& out_dir,
+              std::ostream& out);
 // A random PNG (FILE.png) or a calibration set of `count` images (FILE.npy).
 int cmd_make_image(const std::string& model, const std::string& out_file, uint64_t seed, int count, std::ostream& out);
 

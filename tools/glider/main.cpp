@@ -116,6 +116,16 @@ int main(int argc, char** argv) {
   simc->add_option("--report", sim_report, "Write the JSON report here");
   simc->add_option("--trace", sim_trace, "Write the VCD trace here");
 
+  // sweep
+  std::string sweep_images = "324x244,259x195,194x146,129x97,64x48", sweep_texts = "256,128,64,32", sweep_out;
+  auto* sweep = app.add_subcommand("sweep", "Tune and simulate the paper's 20 models: latency, energy, L3 traffic");
+  sweep->add_option("--images", sweep_images, "Image sizes, comma-separated (default the paper's five)");
+  sweep->add_option("--text-dims", sweep_texts, "Text widths, comma-separated (default 256,128,64,32)");
+  sweep->add_option("--target-desc", common.target_desc, "Target description (targets/gap8.json)")->required();
+  sweep->add_option("--tuner", common.tuner, "nlopt (default), exhaustive, heuristic");
+  sweep->add_option("--calib-synthetic", common.calib_synthetic, "Synthetic calibration images per model (default 16)");
+  sweep->add_option("-o,--output", sweep_out, "Output directory")->required();
+
   // make-image
   std::string model_for_image, png_out;
   uint64_t image_seed = 1;
@@ -169,6 +179,7 @@ int main(int argc, char** argv) {
       if (simc->get_option("--quant")->count() == 0) common.quant = "int8";
       return tools::cmd_sim(common, sim_report, sim_trace, std::cout);
     }
+    if (*sweep) return tools::cmd_sweep(common, sweep_images, sweep_texts, sweep_out, std::cout);
     if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, image_count, std::cout);
   } catch (const UserError& e) {
     std::cerr << "glider: error: " << e.what() << "\n";
