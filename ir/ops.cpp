@@ -310,10 +310,10 @@ void eval_flatten(const Node&, const std::vector<const Tensor*>& in, Tensor& out
 ValueType infer_concat(const Node& node, const std::vector<ValueType>& in) {
   int64_t total = 0;
   for (size_t i = 0; i < in.size(); ++i) {
-    expect(node, in, i, DType::F32, 1, "vector");
+    expect(node, in, i, act(node), 1, "vector");
     total += in[i].shape[0];
   }
-  return {DType::F32, {total}};
+  return {act(node), {total}};
 }
 
 void eval_concat(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
@@ -350,8 +350,8 @@ int64_t macs_dense(const Node&, const std::vector<ValueType>& in, const ValueTyp
 
 ValueType infer_vector_map(const Node& node, const std::vector<ValueType>& in) {
   expect(node, in, 0, DType::I32, 1, "instruction id");
-  expect(node, in, 1, DType::F32, 2, "table [I, H]");
-  return {DType::F32, {in[1].shape[1]}};
+  expect(node, in, 1, act(node), 2, "table [I, H]");  // quantised: u8 in the node's scale
+  return {act(node), {in[1].shape[1]}};
 }
 
 int32_t checked_instruction(const Node& node, const Tensor& id, int64_t rows) {
@@ -498,6 +498,24 @@ void evalq_dense_bias_table(const Node& node, const std::vector<const Tensor*>& 
   dense_q(node, *in[0], quant[0]->zero_point, *in[1], in[2]->i32.data() + row * in[1]->shape[0], out);
 }
 
+// vector_map: the table is stored in the output's quantisation, so a row is the value.
+void evalq_vector_map(const Node& node, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&,
+                      Tensor& out) {
+  const Tensor& table = *in[1];
+  const int32_t k = checked_instruction(node, *in[0], table.shape[0]);
+  const int64_t h = table.shape[1];
+  out = Tensor::zeros(DType::U8, {h});
+  std::copy_n(table.u8.begin() + k * h, h, out.u8.begin());
+}
+
+// concat: every input shares the output's quantisation (the quantize pass sees to it).
+void evalq_concat(const Node&, const std::vector<const Tensor*>& in, const std::vector<const QuantInfo*>&, Tensor& out) {
+  std::vector<uint8_t> data;
+  for (const Tensor* t : in) data.insert(data.end(), t->u8.begin(), t->u8.end());
+  out = Tensor::zeros(DType::U8, {static_cast<int64_t>(data.size())});
+  out.u8 = std::move(data);
+}
+
 int64_t no_macs(const Node&, const std::vector<ValueType>&, const ValueType&, int64_t) { return 0; }
 
 constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
@@ -515,9 +533,9 @@ constexpr OpInfo kOps[] = {
     {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs},
     {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, evalq_maxpool2d, no_macs},
     {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, evalq_flatten, no_macs},
-    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, nullptr, no_macs},
+    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, evalq_concat, no_macs},
     {OpKind::Dense, "dense", 3, 3, kDenseAttrs, infer_dense, eval_dense, evalq_dense, macs_dense},
-    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, nullptr, no_macs},
+    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, evalq_vector_map, no_macs},
     {OpKind::DenseBiasTable, "dense_bias_table", 4, 4, kDenseAttrs, infer_dense_bias_table, eval_dense_bias_table,
      evalq_dense_bias_table, macs_dense},
 };

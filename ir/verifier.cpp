@@ -209,6 +209,15 @@ void walk(Graph& graph, bool update) {
                    " rows but the model declares " + std::to_string(graph.instructions.size()) + " instructions");
       }
     }
+    if (node.op == OpKind::Concat && node.quant) {
+      for (const std::string& in : node.inputs) {
+        const QuantInfo* src = value_quant(graph, in);
+        if (!src || !(*src == *node.quant)) {
+          user_error("node " + quote(node.name) + " (concat): input " + quote(in) +
+                     " must have the concat's quantisation (same scale and zero point)");
+        }
+      }
+    }
     if (node.op == OpKind::Relu || node.op == OpKind::MaxPool2d || node.op == OpKind::Flatten) {
       const QuantInfo* src = value_quant(graph, node.inputs[0]);
       if (src && !(*src == *node.quant)) {

@@ -174,10 +174,7 @@ ir::Graph quantize(const ir::Graph& g, const QuantizeOptions& opt, std::string* 
   for (const Node& n : g.nodes) {
     if (!ir::op_info(n.op).eval_q) {
       user_error("quantize: node " + quote(n.name) + " (" + ir::op_name(n.op) +
-                 ") has no integer form; " +
-                 (n.op == OpKind::Concat || n.op == OpKind::VectorMap
-                      ? "the vector map was not folded into FC1 (see the fold pass's reason); pass --fold always"
-                      : "run the vector-map passes first"));
+                 ") has no integer form; run the vector-map passes first (declare the instructions)");
     }
   }
   if (opt.calibration.empty()) user_error("quantize: no calibration images");
@@ -194,11 +191,50 @@ ir::Graph quantize(const ir::Graph& g, const QuantizeOptions& opt, std::string* 
   }
 
   const std::map<std::string, Range> ranges = calibrate(g, opt);
+  // A concat (the vector map kept beside the image features, --fold never) needs all its
+  // inputs in one quantisation: the union of their ranges, imposed on the producers
+  // (through flatten views) so the concat itself is a byte copy.
+  std::map<std::string, QuantInfo> forced;
+  for (const Node& n : g.nodes) {
+    if (n.op != OpKind::Concat) continue;
+    Range all;
+    for (const std::string& in : n.inputs) {
+      all.lo = std::min(all.lo, ranges.at(in).lo);
+      all.hi = std::max(all.hi, ranges.at(in).hi);
+    }
+    const QuantInfo q = activation(all, false);
+    forced[n.name] = q;
+    for (std::string in : n.inputs) {
+      for (const Node* p = g.find_node(in); p && p->op == OpKind::Flatten; p = g.find_node(in)) in = p->inputs[0];
+      const Node* p = g.find_node(in);
+      if (!p || !(requantising(p->op) || p->op == OpKind::VectorMap) || g.users(p->name).size() != 1) {
+        user_error("quantize: concat " + quote(n.name) + " reads " + quote(in) +
+                   ", which is not a layer only the concat reads; it cannot share the concat's quantisation");
+      }
+      forced[p->name] = q;
+    }
+  }
   ir::Graph out = g;
   for (ir::Input& in : out.inputs) {
     if (in.kind == ir::InputKind::Image) in.quant = QuantInfo{DType::U8, in.scale, 0, {}, {}};
   }
   for (Node& n : out.nodes) {
+    if (n.op == OpKind::VectorMap) {
+      // The table in the output's quantisation: a row lookup is the quantised value.
+      const QuantInfo q = forced.count(n.name) ? forced.at(n.name) : activation(ranges.at(n.name), false);
+      const Tensor& table = *g.find_constant(n.inputs[1]);
+      Tensor t = Tensor::zeros(DType::U8, table.shape);
+      for (size_t i = 0; i < table.f32.size(); ++i) {
+        t.u8[i] = static_cast<uint8_t>(std::clamp<long long>(std::llround(table.f32[i] / q.scale) + q.zero_point, 0, 255));
+      }
+      out.constants[n.inputs[1]] = t;
+      n.quant = q;
+      continue;
+    }
+    if (n.op == OpKind::Concat) {
+      n.quant = forced.at(n.name);
+      continue;
+    }
     const QuantInfo* src = ir::value_quant(out, n.inputs[0]);
     GLIDER_INTERNAL_CHECK(src != nullptr, "quantize: input of " + n.name + " is not quantised yet");
     if (!requantising(n.op)) {
@@ -214,6 +250,8 @@ ir::Graph quantize(const ir::Graph& g, const QuantizeOptions& opt, std::string* 
       q.scale = 0;
       for (float s : sw) q.scale = std::max(q.scale, src->scale * s);
       q.zero_point = 0;
+    } else if (forced.count(n.name)) {
+      q = forced.at(n.name);  // a concat's input: its quantisation (a fused ReLU clamps at its zero point)
     } else {
       q = activation(ranges.at(n.name), ir::has_relu(n));
     }

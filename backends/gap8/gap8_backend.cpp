@@ -108,7 +108,9 @@ void Emitter::check() {
                "needs them); set dma.overlap to \"blocking\"");
   }
   for (const ir::Node& n : g_.nodes) {
-    if (n.op == ir::OpKind::Flatten) continue;
+    // Flatten is a view; a vector map and a concat (the vector map kept, --fold never)
+    // are byte copies the master core makes between layers.
+    if (n.op == ir::OpKind::Flatten || n.op == ir::OpKind::VectorMap || n.op == ir::OpKind::Concat) continue;
     if (!passes::layer_shape(g_, n)) {
       user_error("gap8 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) + ") has no GAP8 kernel");
     }
@@ -519,10 +521,26 @@ std::vector<EmittedFile> Emitter::run() {
     << "  uint32_t h = 2166136261u, i;\n  for (i = 0; i < n; ++i) h = (h ^ p[i]) * 16777619u;\n"
     << "  printf(\"glider checksum %s %08lx\\n\", layer, (unsigned long)h);\n}\n#endif\n\n";
   s << "static void " << P << "_cluster_entry(void *arg) {\n  (void)arg;\n";
-  for (const Layer& y : layers_) {
-    s << "  " << P << "_layer_" << ident_.at(y.node->name) << "();\n"
-      << "#ifdef GLIDER_DEBUG_CHECKSUMS\n  " << P << "_checksum(\"" << y.node->name << "\", " << l2(y.node->name) << ", "
-      << y.l.output_bytes() << ");\n#endif\n";
+  for (const ir::Node& n : g_.nodes) {
+    const int64_t bytes = ir::num_elements(n.shape) * static_cast<int64_t>(ir::dtype_size(n.dtype));
+    if (n.op == ir::OpKind::Flatten) continue;
+    if (n.op == ir::OpKind::VectorMap) {
+      const int64_t h = g_.find_constant(n.inputs[1])->shape[1];
+      s << "  memcpy(" << l2(n.name) << ", " << weight_ref(n.inputs[1]) << " + " << P << "_current_instruction * " << h
+        << ", " << h << "); /* " << n.name << ": vector map row */\n";
+    } else if (n.op == ir::OpKind::Concat) {
+      int64_t offset = 0;
+      for (const std::string& in : n.inputs) {
+        const int64_t part = ir::num_elements(ir::value_type(g_, in)->shape);
+        s << "  memcpy(" << l2(n.name) << " + " << offset << ", " << l2(in) << ", " << part << "); /* " << n.name
+          << " <- " << in << " */\n";
+        offset += part;
+      }
+    } else {
+      s << "  " << P << "_layer_" << ident_.at(n.name) << "();\n";
+    }
+    s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n  " << P << "_checksum(\"" << n.name << "\", " << l2(n.name) << ", " << bytes
+      << ");\n#endif\n";
   }
   s << "}\n\n" << api_tables(g_, P);
   s << "int " << P << "_init(void) {\n  struct pi_cluster_conf conf;\n";

@@ -148,6 +148,22 @@ void emit_q_dense_common(Ctx& c, const Node& n, const std::string& bias) {
 
 void emit_q_dense(Ctx& c, const Node& n) { emit_q_dense_common(c, n, c.w(n.inputs[2])); }
 
+// The quantised vector map's table is stored in its output's quantisation; a concat's
+// inputs share its quantisation: both are byte copies.
+void emit_q_vector_map(Ctx& c, const Node& n) {
+  const int64_t h = c.g.find_constant(n.inputs[1])->shape[1];
+  c.body << "  memcpy(" << c.buf(n.name) << ", " << c.w(n.inputs[1]) << " + (long)instruction_id * " << h << ", " << h
+         << ");\n";
+}
+
+void emit_q_concat(Ctx& c, const Node& n) {
+  int64_t offset = 0;
+  for (const std::string& in : n.inputs) {
+    c.body << "  memcpy(" << c.buf(n.name) << " + " << offset << ", " << c.buf(in) << ", " << c.size(in) << ");\n";
+    offset += c.size(in);
+  }
+}
+
 void emit_q_dense_bias_table(Ctx& c, const Node& n) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
   emit_q_dense_common(c, n, c.w(n.inputs[2]) + " + (long)instruction_id * " + std::to_string(w[0]));
@@ -168,9 +184,9 @@ constexpr Emitters kEmitters[] = {
     {emit_relu, emit_q_relu},                        // relu
     {emit_maxpool2d, emit_q_maxpool2d},              // maxpool2d
     {emit_flatten, emit_flatten},                    // flatten (a view either way)
-    {emit_concat, nullptr},                          // concat: fold removes it before quantize
+    {emit_concat, emit_q_concat},                    // concat
     {emit_dense, emit_q_dense},                      // dense
-    {emit_vector_map, nullptr},                      // vector_map: fold removes it before quantize
+    {emit_vector_map, emit_q_vector_map},            // vector_map
     {emit_dense_bias_table, emit_q_dense_bias_table},  // dense_bias_table
 };
 static_assert(sizeof(kEmitters) / sizeof(kEmitters[0]) == static_cast<size_t>(ir::kNumOps),
@@ -197,7 +213,8 @@ void check_deployable(const ir::Graph& g, bool q8) {
   }
   for (const auto& [name, t] : g.constants) {
     if (t.elided) user_error("x86 backend: constant " + quote(name) + " has no data (elided IR text)");
-    const bool ok = q8 ? (t.dtype == ir::DType::I8 || t.dtype == ir::DType::I32) : t.dtype == ir::DType::F32;
+    const bool ok = q8 ? (t.dtype == ir::DType::I8 || t.dtype == ir::DType::I32 || t.dtype == ir::DType::U8)
+                       : t.dtype == ir::DType::F32;
     if (!ok) user_error("x86 backend: constant " + quote(name) + " is " + ir::dtype_name(t.dtype) + " in a " + (q8 ? "quantised" : "float") + " graph");
   }
   int images = 0;

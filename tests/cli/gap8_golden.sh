@@ -35,6 +35,13 @@ grep -q "per-layer checksums compared with the reference interpreter, all equal"
 grep -q "all equal" "$m/sum32.txt"
 grep -q "weights from L3" "$work/paper-129x97/c/policy.c" && grep -q "pi_cl_ram_read(" "$work/paper-129x97/c/policy.c" \
   || { echo "FAIL: paper 129x97 should stream FC1 from L3"; exit 1; }
+# The paper's deployment keeps the vector map as FC1's input (--fold never): a quantised
+# concat of the image features and the table row, still bit-exact, on the host and rv32.
+m="$work/paper-64x48"
+for t in gap8 rv32; do
+  "$glider" golden "$m/model.json" --target $t --quant int8 --fold never --target-desc "$target" --inputs 3 --quiet \
+    | grep -E "^golden: [0-9]+/[0-9]+ cases pass \(target $t, quant int8, bit-exact" || { echo "FAIL: $t --fold never"; exit 1; }
+done
 # The emitted GAP8 code compiles strictly on its own against the host PMSIS headers.
 cc -std=c99 -Wall -Wextra -Werror -pedantic -I "$work/paper-64x48/c" -I "$work/paper-64x48/rv32/.golden/pmsis_host" \
   -c "$work/paper-64x48/c/policy.c" -o "$work/policy.o"

@@ -50,4 +50,7 @@ for layer in conv1 conv2 conv3 fc1 logits; do grep -qE "^$layer +[0-9]+ " "$m/si
 grep -qE "^fc1 .* 9[0-9]%" "$m/sim.txt" || { echo "FAIL: FC1 should keep the HyperBus busy"; exit 1; }
 check_report "$m/r.json"
 check_vcd "$m/t.vcd"
+# The paper's deployment (no fold, heuristic tiles) against glider's, side by side.
+"$glider" sim "$m/model.json" --target-desc "$target" --calib-synthetic 2 --compare-baseline | tee "$m/baseline.txt" | tail -6
+grep -qE "^latency_ms +[0-9.]+ +[0-9.]+ +[0-9.]+x" "$m/baseline.txt" && grep -q "550 ms" "$m/baseline.txt"
 echo "PASS"

@@ -86,16 +86,28 @@ TEST(Quantize, PercentileNarrowsTheRange) {
 }
 
 TEST(Quantize, RefusesWhatHasNoIntegerForm) {
-  passes::PipelineOptions no_fold;
-  no_fold.fold.policy = passes::FoldPolicy::Never;
-  const ir::Graph d = passes::run_pipeline(testing::small_paper_model(), no_fold);
-  testing::expect_user_error([&] { passes::quantize(d, int8(d)); }, {"no integer form", "--fold always"});
   const ir::Graph raw = testing::small_paper_model();
   testing::expect_user_error([&] { passes::quantize(raw, int8(raw)); }, {"no integer form", "embed"});
   passes::QuantizeOptions empty;
   empty.enabled = true;
   const ir::Graph ok = passes::run_pipeline(testing::small_paper_model(), {});
   testing::expect_user_error([&] { passes::quantize(ok, empty); }, {"no calibration images"});
+}
+
+// --fold never: the concat of the image features and the table row shares one
+// quantisation, imposed on both producers; the result still matches float closely.
+TEST(Quantize, KeptVectorMapSharesTheConcatQuantisation) {
+  passes::PipelineOptions no_fold;
+  no_fold.fold.policy = passes::FoldPolicy::Never;
+  const ir::Graph d = passes::run_pipeline(testing::small_paper_model(), no_fold);
+  const ir::Graph q = passes::quantize(d, int8(d, 8, 700));
+  const ir::Node* cat = q.find_node("concat");
+  ASSERT_NE(cat, nullptr);
+  EXPECT_TRUE(*q.find_node("conv3")->quant == *cat->quant);
+  EXPECT_TRUE(*q.find_node("gru")->quant == *cat->quant);
+  EXPECT_EQ(q.find_constant("gru.table")->dtype, ir::DType::U8);
+  const tools::AccuracyReport r = tools::compare_float_int8(d, q, calibration(d, 10, 1));
+  EXPECT_GE(r.logits_sqnr_db, 25.0) << tools::format_accuracy(r);
 }
 
 // Calibration from the same distribution as the test inputs, on different images.

@@ -398,6 +398,44 @@ int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace
   return 0;
 }
 
+int cmd_sim_baseline(CommonOptions c, std::ostream& out) {
+  const std::string work = make_temp_dir("glider-baseline");
+  struct Run {
+    const char* label;
+    std::string fold, tuner;
+    nlohmann::json report;
+  };
+  std::vector<Run> runs = {{"paper's deployment (no fold, heuristic tiles)", "never", "heuristic", {}},
+                           {"glider (vector map folded into FC1, nlopt tiles)", c.fold, c.tuner, {}}};
+  for (size_t i = 0; i < runs.size(); ++i) {
+    CommonOptions o = c;
+    o.fold = runs[i].fold;
+    o.tuner = runs[i].tuner;
+    o.tiles.clear();
+    std::ostringstream log;
+    const std::string path = work + "/run" + std::to_string(i) + ".json";
+    cmd_sim(o, path, "", log);
+    out << "== " << runs[i].label << " ==\n" << log.str();
+    runs[i].report = nlohmann::json::parse(read_text_file(path, 1 << 24));
+  }
+  const nlohmann::json& b = runs[0].report;
+  const nlohmann::json& g = runs[1].report;
+  char line[256];
+  out << "\n== side by side (simulated, " << g["target"].get<std::string>() << ") ==\n";
+  std::snprintf(line, sizeof line, "%-34s %12s %12s %8s\n", "", "paper deploy", "glider", "ratio");
+  out << line;
+  for (const char* key : {"latency_ms", "energy_mj", "average_power_w"}) {
+    std::snprintf(line, sizeof line, "%-34s %12.3f %12.3f %7.2fx\n", key, b[key].get<double>(), g[key].get<double>(),
+                  b[key].get<double>() / g[key].get<double>());
+    out << line;
+  }
+  out << "The paper's measured figures for its 259x195 / text-128 model on a GAP8 board: 550 ms, 1.8 inferences/s, "
+         "0.36 W, 198 mJ (Table 2). The two columns above are simulated from targets/gap8.json, not measured.\n";
+  std::error_code ec;
+  std::filesystem::remove_all(work, ec);
+  return 0;
+}
+
 int cmd_sweep(CommonOptions base, const std::string& images, const std::string& text_dims, const std::string& out_dir,
               std::ostream& out) {
   if (base.target_desc.empty()) user_error("sweep needs --target-desc FILE (e.g. targets/gap8.json)");

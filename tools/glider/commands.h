@@ -42,6 +42,11 @@ int cmd_tune(CommonOptions common, const std::string& out_file, std::ostream& ou
 // bytes, utilisation against the cost model, and the latency, energy and memory totals;
 // writes the report (JSON) and the VCD trace when asked.
 int cmd_sim(CommonOptions common, const std::string& report, const std::string& trace, std::ostream& out);
+// The same model simulated with the paper's deployment (the vector-map table kept as FC1's
+// input vector: --fold never; heuristic tiles; blocking DMA) and with glider's pipeline,
+// side by side with the ratios and the paper's measured GAP8 figures.
+int cmd_sim_baseline(CommonOptions common, std::ostream& out);
+
 // The paper's Figure 4(c): `init-model --arch paper` at every image size x text width,
 // tuned and simulated; writes sweep.csv, sweep.txt (the table and, per model, what lives
 // outside L2 and how busy each DMA engine is) and energy.png (gnuplot) under `out_dir`.

@@ -115,6 +115,9 @@ int main(int argc, char** argv) {
   add_common(simc, common);
   simc->add_option("--report", sim_report, "Write the JSON report here");
   simc->add_option("--trace", sim_trace, "Write the VCD trace here");
+  bool sim_baseline = false;
+  simc->add_flag("--compare-baseline", sim_baseline,
+                 "Also simulate the paper's deployment (no fold, heuristic tiles) and print both with the ratio");
 
   // sweep
   std::string sweep_images = "324x244,259x195,194x146,129x97,64x48", sweep_texts = "256,128,64,32", sweep_out;
@@ -177,6 +180,7 @@ int main(int argc, char** argv) {
     }
     if (*simc) {
       if (simc->get_option("--quant")->count() == 0) common.quant = "int8";
+      if (sim_baseline) return tools::cmd_sim_baseline(common, std::cout);
       return tools::cmd_sim(common, sim_report, sim_trace, std::cout);
     }
     if (*sweep) return tools::cmd_sweep(common, sweep_images, sweep_texts, sweep_out, std::cout);
