@@ -578,7 +578,7 @@ std::vector<EmittedFile> Emitter::run() {
   }
   files.push_back({P + "_weights.c", w.str()});
   if (l3) {
-    // The L3 image as a binary file and a two-line assembler stub that includes it: a
+    // The L3 image as a binary file and a two-line assembler file that includes it: a
     // multi-megabyte C initialiser takes the compiler tens of seconds; .incbin takes none.
     files.push_back({P + "_l3.bin", l3_image_});
     std::ostringstream a;

@@ -10,7 +10,7 @@
 //                      split (rows or channels, as the tiler chose) and stores the output
 //   PREFIX_weights.c   L2-resident weights as const arrays
 //   PREFIX_l3.bin/.S   the L3 image (weights the memory plan streams from HyperRAM, dense
-//                      tiles laid out tile-major) and the .incbin stub that links it
+//                      tiles laid out tile-major) and the .incbin file that links it
 //   glider_q8.{h,c}, glider_types.h, glider_gap8.h   the runtime it calls
 //
 // Builds with the GAP SDK (pmsis.h), or with glider's host PMSIS (runtime/pmsis_host)

@@ -246,16 +246,37 @@ int cmd_golden(CommonOptions c, GoldenOptions golden, std::ostream& out) {
   return r.failures == 0 ? 0 : 1;
 }
 
-int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
-  apply_fold(c);
-  if (c.target_desc.empty()) user_error("tune needs --target-desc FILE (e.g. targets/gap8.json)");
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, out);
-  const std::unique_ptr<ir::Target> target = configure_tiles(c, g);
+namespace {
+
+// What tune and sim share: the model, its target, and where the tile pass reports.
+struct TiledSetup {
+  ir::Graph model;
+  std::unique_ptr<ir::Target> target;
   std::vector<passes::LayerTuning> rows;
   passes::MemoryPlan plan;
-  c.pipeline.tile.report = &rows;
-  c.pipeline.tile.plan = &plan;
+};
+
+// Loads the model, configures quantisation and tiles, and points the pipeline's tile
+// report and memory plan at `s` (which must outlive the pipeline run).
+void prepare_tiled(CommonOptions& c, const std::string& command, TiledSetup& s, std::ostream& out) {
+  apply_fold(c);
+  if (c.target_desc.empty()) user_error(command + " needs --target-desc FILE (e.g. targets/gap8.json)");
+  s.model = frontend::load_model(c.model);
+  configure_quant(c, s.model, out);
+  s.target = configure_tiles(c, s.model);
+  c.pipeline.tile.report = &s.rows;
+  c.pipeline.tile.plan = &s.plan;
+}
+
+}  // namespace
+
+int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
+  TiledSetup setup;
+  prepare_tiled(c, "tune", setup, out);
+  const ir::Graph& g = setup.model;
+  const std::unique_ptr<ir::Target>& target = setup.target;
+  const std::vector<passes::LayerTuning>& rows = setup.rows;
+  const passes::MemoryPlan& plan = setup.plan;
   if (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) c.pipeline.log = &out;
   const ir::Graph tiled = passes::run_pipeline(g, c.pipeline);
   passes::verify_tiling(tiled, *target);
@@ -272,16 +293,13 @@ int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
 }
 
 int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace, std::ostream& out) {
-  apply_fold(c);
-  if (c.target_desc.empty()) user_error("sim needs --target-desc FILE (e.g. targets/gap8.json)");
   if (c.quant != "int8") user_error("sim runs the GAP8 code: integer-only (--quant int8)");
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, out);
-  const std::unique_ptr<ir::Target> target = configure_tiles(c, g);
-  std::vector<passes::LayerTuning> rows;
-  passes::MemoryPlan plan;
-  c.pipeline.tile.report = &rows;
-  c.pipeline.tile.plan = &plan;
+  TiledSetup setup;
+  prepare_tiled(c, "sim", setup, out);
+  const ir::Graph& g = setup.model;
+  const std::unique_ptr<ir::Target>& target = setup.target;
+  const std::vector<passes::LayerTuning>& rows = setup.rows;
+  const passes::MemoryPlan& plan = setup.plan;
 
   GoldenOptions run;
   run.target = "sim";
