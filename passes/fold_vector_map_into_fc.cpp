@@ -1,5 +1,7 @@
 #include "passes/fold_vector_map_into_fc.h"
 
+#include <cmath>
+
 #include "ir/support.h"
 #include "passes/graph_rewrite.h"
 
@@ -101,6 +103,10 @@ ir::Graph fold_vector_map_into_fc(const ir::Graph& g, const FoldVectorMapOptions
           acc += static_cast<double>(w.f32[static_cast<size_t>(o * k + offset[t] + j)]) *
                  table.f32[static_cast<size_t>(r * h + j)];
         }
+      }
+      if (!std::isfinite(static_cast<float>(acc))) {
+        user_error("fold_vector_map_into_fc: the bias table of " + quote(m->dense->name) + " overflows float for instruction " +
+                   quote(g.instructions[static_cast<size_t>(r)]) + "; its weights are out of range");
       }
       bias_table[static_cast<size_t>(r * n + o)] = static_cast<float>(acc);
     }

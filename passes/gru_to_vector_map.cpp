@@ -1,5 +1,7 @@
 #include "passes/gru_to_vector_map.h"
 
+#include <cmath>
+
 #include "ir/interpreter.h"
 #include "ir/support.h"
 #include "passes/graph_rewrite.h"
@@ -32,6 +34,13 @@ ir::Tensor evaluate_table(const ir::Graph& graph, const std::string& gru) {
   for (int64_t k = 0; k < rows; ++k) {
     const ir::Values out = ir::evaluate(sub, ir::make_feeds(sub, {}, static_cast<int>(k)));
     const std::vector<float>& h = out.at(gru).f32;
+    for (float v : h) {
+      if (!std::isfinite(v)) {
+        user_error("gru_to_vector_map: GRU " + quote(gru) + " gives a non-finite state for instruction " +
+                   quote(graph.instructions[static_cast<size_t>(k)]) +
+                   "; its weights or embedding are out of range (overflow); retrain or re-export the model");
+      }
+    }
     table.insert(table.end(), h.begin(), h.end());
   }
   return ir::Tensor::from_f32({rows, width}, std::move(table));

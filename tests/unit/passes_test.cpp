@@ -176,6 +176,13 @@ TEST(PassVectorMap, NeedsDeclaredInstructions) {
   testing::expect_user_error([&] { passes::gru_to_vector_map(g, {}); }, {"declares no instructions", "gru"});
 }
 
+// Found by mutating the fixture's weights: finite but huge weights overflow the GRU.
+TEST(PassVectorMap, OverflowingWeightsAreAUserError) {
+  ir::Graph g = testing::small_paper_model();
+  for (float& v : g.constants.at("gru.w_ih").f32) v = 3e38f;
+  testing::expect_user_error([&] { passes::run_pipeline(g, {}); }, {"gru_to_vector_map", "non-finite", "\"gru\""});
+}
+
 TEST(PassVectorMap, DeclinesWithoutAGru) {
   const ir::Graph d = passes::run_pipeline(testing::small_paper_model(), {});
   std::string why;
