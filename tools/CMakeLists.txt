@@ -7,6 +7,7 @@ add_library(glider_driver STATIC
   glider/tiles_file.cpp
 )
 target_include_directories(glider_driver PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(glider_driver PRIVATE GLIDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_frontend glider_ir
                                      PRIVATE nlohmann_json::nlohmann_json glider_runtime_embedded)
 

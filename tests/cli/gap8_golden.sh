@@ -42,6 +42,9 @@ for t in gap8 rv32; do
   "$glider" golden "$m/model.json" --target $t --quant int8 --fold never --target-desc "$target" --inputs 3 --quiet \
     | grep -E "^golden: [0-9]+/[0-9]+ cases pass \(target $t, quant int8, bit-exact" || { echo "FAIL: $t --fold never"; exit 1; }
 done
+# The issue's own form: the GAP8 targets default to int8 and targets/gap8.json (tuning the tiles).
+"$glider" golden "$work/paper-64x48/model.json" --target gap8 --inputs 2 --quiet | grep -q "cases pass (target gap8, quant int8, bit-exact"
+"$glider" golden "$work/paper-64x48/model.json" --target rv32 --inputs 1 --quiet | grep -q "cases pass (target rv32, quant int8, bit-exact"
 # The emitted GAP8 code compiles strictly on its own against the host PMSIS headers.
 cc -std=c99 -Wall -Wextra -Werror -pedantic -I "$work/paper-64x48/c" -I "$work/paper-64x48/rv32/.golden/pmsis_host" \
   -c "$work/paper-64x48/c/policy.c" -o "$work/policy.o"

@@ -45,7 +45,8 @@ done
 # The acceptance command on the paper's model.
 m="$work/paper-259x195"
 "$glider" init-model --arch paper --image 259x195 --text-dim 128 -o "$m" > /dev/null
-"$glider" sim "$m/model.json" --target-desc "$target" --calib-synthetic 2 --report "$m/r.json" --trace "$m/t.vcd" | tee "$m/sim.txt"
+# As the issue writes it: the target defaults to targets/gap8.json, the quantisation to int8.
+"$glider" sim "$m/model.json" --report "$m/r.json" --trace "$m/t.vcd" | tee "$m/sim.txt"
 for layer in conv1 conv2 conv3 fc1 logits; do grep -qE "^$layer +[0-9]+ " "$m/sim.txt"; done
 grep -qE "^fc1 .* 9[0-9]%" "$m/sim.txt" || { echo "FAIL: FC1 should keep the HyperBus busy"; exit 1; }
 check_report "$m/r.json"

@@ -6,7 +6,7 @@ glider="$1"; work="$2"
 src="$(cd "$(dirname "$0")/../.." && pwd)"
 rm -rf "$work" && mkdir -p "$work"
 start=$(date +%s)
-"$glider" sweep --target-desc "$src/targets/gap8.json" -o "$work/sweep" | tail -25
+"$glider" sweep -o "$work/sweep" | tail -25  # the target defaults to targets/gap8.json
 echo "sweep took $(( $(date +%s) - start )) s"
 rows=$(tail -n +2 "$work/sweep/sweep.csv" | wc -l)
 [ "$rows" -eq 20 ] || { echo "FAIL: $rows rows in sweep.csv, expected 20"; exit 1; }

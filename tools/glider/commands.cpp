@@ -89,6 +89,14 @@ std::unique_ptr<ir::Target> configure_tiles(CommonOptions& c, const ir::Graph& s
 
 }  // namespace
 
+std::string default_target_desc() {
+  for (const std::string& path : {std::string(GLIDER_SOURCE_DIR) + "/targets/gap8.json", std::string("targets/gap8.json")}) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(path, ec)) return path;
+  }
+  user_error("no target description given and targets/gap8.json not found; pass --target-desc FILE");
+}
+
 void parse_image_size(const std::string& text, int64_t* width, int64_t* height) {
   const size_t x = text.find('x');
   auto parse = [&](std::string_view s, int64_t* v) {

@@ -59,6 +59,10 @@ int cmd_make_image(const std::string& model, const std::string& out_file, uint64
 // docs/quantisation.md; distinct from golden's default image seeds).
 constexpr uint64_t kSyntheticCalibSeed = 51739;
 
+// targets/gap8.json of this glider's source tree, else of the current directory;
+// UserError if neither exists (pass --target-desc).
+std::string default_target_desc();
+
 // "259x195" -> width 259, height 195; UserError naming the option otherwise.
 void parse_image_size(const std::string& text, int64_t* width, int64_t* height);
 

@@ -124,7 +124,7 @@ int main(int argc, char** argv) {
   auto* sweep = app.add_subcommand("sweep", "Tune and simulate the paper's 20 models: latency, energy, L3 traffic");
   sweep->add_option("--images", sweep_images, "Image sizes, comma-separated (default the paper's five)");
   sweep->add_option("--text-dims", sweep_texts, "Text widths, comma-separated (default 256,128,64,32)");
-  sweep->add_option("--target-desc", common.target_desc, "Target description (targets/gap8.json)")->required();
+  sweep->add_option("--target-desc", common.target_desc, "Target description (default targets/gap8.json)");
   sweep->add_option("--tuner", common.tuner, "nlopt (default), exhaustive, heuristic");
   sweep->add_option("--calib-synthetic", common.calib_synthetic, "Synthetic calibration images per model (default 16)");
   sweep->add_option("-o,--output", sweep_out, "Output directory")->required();
@@ -162,27 +162,37 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 2;
   }
 
+  // The GAP8 targets default to integer-only code and to glider's own GAP8 description.
+  auto gap8_defaults = [&](CLI::App* cmd, bool tiled) {
+    if (!tiled) return;
+    if (cmd->get_option("--quant")->count() == 0) common.quant = "int8";  // GAP8's cluster has no FPU
+    if (common.target_desc.empty()) common.target_desc = tools::default_target_desc();
+  };
+
   try {
     if (*init) return tools::cmd_init_model(arch, image_size, instructions_file, out_dir, std::cout);
     if (*inspect) return tools::cmd_inspect(common, std::cout);
     if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout);
     if (*compile) {
+      gap8_defaults(compile, target == "gap8");
       emit.embed_limit_bytes = embed_limit_mb << 20;
       return tools::cmd_compile(common, target, out_dir, emit, std::cout);
     }
     if (*gold) {
+      gap8_defaults(gold, golden.target != "x86");
       golden.emit.embed_limit_bytes = embed_limit_mb << 20;
       return tools::cmd_golden(common, golden, std::cout);
     }
     if (*tune) {
-      if (tune->get_option("--quant")->count() == 0) common.quant = "int8";  // GAP8's cluster has no FPU
+      gap8_defaults(tune, true);
       return tools::cmd_tune(common, tiles_out, std::cout);
     }
     if (*simc) {
-      if (simc->get_option("--quant")->count() == 0) common.quant = "int8";
+      gap8_defaults(simc, true);
       if (sim_baseline) return tools::cmd_sim_baseline(common, std::cout);
       return tools::cmd_sim(common, sim_report, sim_trace, std::cout);
     }
+    if (*sweep && common.target_desc.empty()) common.target_desc = tools::default_target_desc();
     if (*sweep) return tools::cmd_sweep(common, sweep_images, sweep_texts, sweep_out, std::cout);
     if (*mk) return tools::cmd_make_image(model_for_image, png_out, image_seed, image_count, std::cout);
   } catch (const UserError& e) {
