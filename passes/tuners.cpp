@@ -104,25 +104,24 @@ void polish(Search& s, std::vector<int64_t> v, LoopOrder order, const std::vecto
   for (int round = 0; round < 200; ++round) {
     std::vector<int64_t> best = v;
     double best_cost = cur;
+    auto consider = [&](const std::vector<int64_t>& point) {
+      const double c = s.objective(from_vector(s.layer, point.data(), order));
+      if (c < best_cost) {
+        best_cost = c;
+        best = point;
+      }
+    };
     for (size_t i = 0; i < n; ++i) {
       for (int64_t a : neighbours(v[i], hi[i])) {
         std::vector<int64_t> w = v;
         w[i] = a;
-        const double c1 = s.objective(from_vector(s.layer, w.data(), order));
-        if (c1 < best_cost) {
-          best_cost = c1;
-          best = w;
-        }
+        consider(w);
         for (size_t j = 0; j < n; ++j) {
           if (j == i) continue;
           for (int64_t b : neighbours(v[j], hi[j])) {
             std::vector<int64_t> u = w;
             u[j] = b;
-            const double c2 = s.objective(from_vector(s.layer, u.data(), order));
-            if (c2 < best_cost) {
-              best_cost = c2;
-              best = u;
-            }
+            consider(u);
           }
         }
       }
