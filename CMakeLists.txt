@@ -37,6 +37,7 @@ add_subdirectory(ir)
 add_subdirectory(frontend)
 add_subdirectory(passes)
 add_subdirectory(backends)
+add_subdirectory(models/envs)
 add_subdirectory(tools)
 add_subdirectory(bench)
 

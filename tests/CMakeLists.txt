@@ -24,6 +24,11 @@ target_compile_definitions(glider_unit_tests PRIVATE
 add_dependencies(glider_unit_tests glider)
 gtest_discover_tests(glider_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
+# The training environments: their own binary, as they depend on nothing of the compiler.
+add_executable(glider_envs_tests envs/envs_test.cpp)
+target_link_libraries(glider_envs_tests PRIVATE glider_envs GTest::gtest_main)
+gtest_discover_tests(glider_envs_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
 # CLI tests: each script gets the glider binary and a scratch directory.
 foreach(script IN ITEMS
     acceptance_int8

@@ -14,3 +14,8 @@ target_link_libraries(glider_driver PUBLIC glider_backends glider_passes glider_
 add_executable(glider glider/main.cpp)
 target_link_libraries(glider PRIVATE glider_driver CLI11::CLI11)
 target_compile_definitions(glider PRIVATE GLIDER_VERSION="${PROJECT_VERSION}")
+
+# glider-rl: the companion module's driver (environments; depends on models/ only).
+add_executable(glider-rl glider-rl/main.cpp glider-rl/render.cpp)
+target_include_directories(glider-rl PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(glider-rl PRIVATE glider_envs CLI11::CLI11)

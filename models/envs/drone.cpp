@@ -1,0 +1,288 @@
+#include "models/envs/drone.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "models/envs/planner.h"
+
+namespace glider::envs {
+namespace {
+
+constexpr float kPi = 3.14159265358979f;
+constexpr float kYawRate = 60.0f * kPi / 180.0f;
+constexpr float kClimb = 0.5f;
+constexpr float kSpeeds[4] = {0.0f, 0.5f, 1.0f, 2.0f};
+
+float wrap_angle(float a) {
+  while (a > kPi) a -= 2 * kPi;
+  while (a < -kPi) a += 2 * kPi;
+  return a;
+}
+
+Rgb jitter(Rng& rng, Rgb c, float lo) {
+  auto ch = [&](uint8_t v) { return static_cast<uint8_t>(v * rng.uniform(lo, 1.0f)); };
+  return {ch(c.r), ch(c.g), ch(c.b)};
+}
+
+// Horizontal distance from (x, y) to a solid's footprint (0 inside).
+float footprint_distance(const Solid& s, float x, float y) {
+  const float px = x - s.cx, py = y - s.cy;
+  if (s.shape == Solid::Cylinder) return std::max(0.0f, std::hypot(px, py) - s.radius);
+  const float cs = std::cos(s.yaw), sn = std::sin(s.yaw);
+  const float lx = std::fabs(cs * px + sn * py) - s.hx, ly = std::fabs(-sn * px + cs * py) - s.hy;
+  return std::hypot(std::max(lx, 0.0f), std::max(ly, 0.0f));
+}
+
+float extent(const Solid& s) { return s.shape == Solid::Cylinder ? s.radius : std::hypot(s.hx, s.hy); }
+
+const Rgb kSphereColors[4] = {{220, 40, 40}, {40, 190, 60}, {40, 70, 220}, {230, 210, 40}};
+
+}  // namespace
+
+Drone::Drone(const EnvOptions& options, bool obstacles) : with_obstacles_(obstacles) {
+  options_ = options;
+  info_.name = obstacles ? "drone-obstacles" : "drone";
+  info_.action_names = {"hover", "forward_0.5", "forward_1.0", "forward_2.0", "yaw_left", "yaw_right", "up", "down"};
+  info_.max_steps = options.max_steps > 0 ? options.max_steps : 200;
+  info_.instructions = &drone_instructions();
+  resolve_rgb_size(324, 244);
+  scene_.x0 = scene_.y0 = 0;
+  scene_.x1 = scene_.y1 = kArena;
+  scene_.wall_height = kCeiling;
+  scene_.ceiling = false;
+}
+
+void Drone::reset(uint64_t seed) {
+  rng_.reseed(seed);
+  begin_episode();
+  trail_.clear();
+  plan_.clear();
+  plan_next_ = 0;
+
+  Scene& sc = scene_;
+  sc.wall = {150, 155, 160};
+  sc.wall_stripe = {120, 125, 130};
+  sc.floor_a = {70, 110, 60};
+  sc.floor_b = {85, 125, 70};
+  sc.floor_tile = 1.0f;
+  sc.sky_horizon = {190, 215, 235};
+  sc.sky_top = {90, 140, 210};
+  sc.light = {0.4f, 0.3f, 0.866f};
+  sc.ambient = 0.45f;
+  Rgb sphere_rgb[4] = {kSphereColors[0], kSphereColors[1], kSphereColors[2], kSphereColors[3]};
+  Rgb pillar_rgb{120, 110, 100}, box_rgb{150, 120, 80};
+  if (options_.domain_randomization) {
+    sc.wall = jitter(rng_, {200, 205, 210}, 0.5f);
+    sc.wall_stripe = jitter(rng_, sc.wall, 0.75f);
+    sc.floor_a = jitter(rng_, {120, 150, 110}, 0.4f);
+    sc.floor_b = jitter(rng_, sc.floor_a, 0.8f);
+    sc.floor_tile = rng_.uniform(0.5f, 2.0f);
+    sc.sky_horizon = jitter(rng_, {220, 230, 240}, 0.7f);
+    sc.sky_top = jitter(rng_, {110, 160, 230}, 0.6f);
+    const float az = rng_.uniform(0, 2 * kPi), el = rng_.uniform(0.5f, 1.4f);
+    sc.light = {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
+    sc.ambient = rng_.uniform(0.3f, 0.6f);
+    for (Rgb& c : sphere_rgb) c = jitter(rng_, c, 0.75f);
+    pillar_rgb = jitter(rng_, {170, 160, 150}, 0.5f);
+    box_rgb = jitter(rng_, {200, 160, 110}, 0.5f);
+  }
+
+  // The drone's start.
+  s_ = State{};
+  s_.x = rng_.uniform(1.0f, kArena - 1.0f);
+  s_.y = rng_.uniform(1.0f, kArena - 1.0f);
+  s_.z = rng_.uniform(0.8f, 1.6f);
+  s_.yaw = rng_.uniform(-kPi, kPi);
+
+  // Three spheres of distinct colours, apart from each other and from the start.
+  int colors[3];
+  for (int i = 0; i < 3; ++i) {
+    int c;
+    do {
+      c = rng_.uniform_int(0, 4);
+    } while (std::find(colors, colors + i, c) != colors + i);
+    colors[i] = c;
+  }
+  sc.spheres.assign(3, Sphere{});
+  for (int i = 0; i < 3; ++i) {
+    Sphere& s = sc.spheres[i];
+    s.r = kSphereRadius;
+    s.color = sphere_rgb[colors[i]];
+    bool ok;
+    do {
+      s.x = rng_.uniform(0.8f, kArena - 0.8f);
+      s.y = rng_.uniform(0.8f, kArena - 0.8f);
+      ok = std::hypot(s.x - s_.x, s.y - s_.y) >= 2.5f;
+      for (int j = 0; j < i && ok; ++j) ok = std::hypot(s.x - sc.spheres[j].x, s.y - sc.spheres[j].y) >= 2.0f;
+    } while (!ok);
+    s.z = rng_.uniform(0.6f, 2.2f);
+  }
+  target_ = rng_.uniform_int(0, 3);
+  target_color_ = colors[target_];
+
+  // Obstacles, redrawn until the oracle's planner finds a path to the target.
+  sc.solids.clear();
+  if (with_obstacles_) {
+    std::vector<Vec3> path;
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      sc.solids.clear();
+      for (int i = 0; i < 6; ++i) {
+        Solid o;
+        if (i < 4) {
+          o.shape = Solid::Cylinder;
+          o.radius = rng_.uniform(0.2f, 0.35f);
+          o.z1 = kCeiling;
+          o.color = pillar_rgb;
+        } else {
+          o.shape = Solid::Box;
+          o.hx = rng_.uniform(0.3f, 0.6f);
+          o.hy = rng_.uniform(0.3f, 0.6f);
+          o.yaw = rng_.uniform(0, kPi / 2);
+          o.z1 = rng_.uniform(1.0f, kCeiling);
+          o.color = box_rgb;
+        }
+        bool ok;
+        int tries = 0;
+        do {
+          o.cx = rng_.uniform(0.6f, kArena - 0.6f);
+          o.cy = rng_.uniform(0.6f, kArena - 0.6f);
+          ok = footprint_distance(o, s_.x, s_.y) >= 1.0f;
+          for (const Sphere& s : sc.spheres) ok = ok && footprint_distance(o, s.x, s.y) >= 0.9f;
+          for (const Solid& p : sc.solids) ok = ok && std::hypot(o.cx - p.cx, o.cy - p.cy) >= extent(o) + extent(p) + 0.2f;
+        } while (!ok && ++tries < 200);
+        if (ok) sc.solids.push_back(o);
+      }
+      if (plan(s_.x, s_.y, path)) break;
+    }
+  }
+  instruction_ = info_.instructions->sample(rng_, options_.split, target_color_);
+  trail_.push_back({s_.x, s_.y, s_.z});
+  observe();
+}
+
+void Drone::set_state(const State& s) {
+  s_ = s;
+  plan_.clear();
+  plan_next_ = 0;
+  observe();
+}
+
+int Drone::contact(float x, float y, float z) const {
+  const float r = kBodyRadius;
+  if (x - r < 0 || y - r < 0 || x + r > kArena || y + r > kArena || z - r < 0 || z + r > kCeiling) return 0;
+  for (const Solid& o : scene_.solids)
+    if (z - r < o.z1 && z + r > o.z0 && footprint_distance(o, x, y) < r) return 1;
+  for (int i = 0; i < static_cast<int>(scene_.spheres.size()); ++i) {
+    if (i == target_) continue;
+    const Sphere& s = scene_.spheres[i];
+    if (std::hypot(std::hypot(x - s.x, y - s.y), z - s.z) < s.r + r) return 2;
+  }
+  return -1;
+}
+
+StepResult Drone::step(int action) {
+  check_action(action);
+  StepResult r;
+  r.truncated = count_step();
+  float cmd_forward = 0, cmd_up = 0, cmd_yaw = 0;
+  if (action >= Slow && action <= Fast) cmd_forward = kSpeeds[action];
+  if (action == YawLeft) cmd_yaw = kYawRate;
+  if (action == YawRight) cmd_yaw = -kYawRate;
+  if (action == Up) cmd_up = kClimb;
+  if (action == Down) cmd_up = -kClimb;
+  const float h = kDt / kSubsteps;
+  const float alpha = 1.0f - std::exp(-h / kTau);
+  const Sphere& target = scene_.spheres[target_];
+  for (int k = 0; k < kSubsteps; ++k) {
+    s_.v_forward += alpha * (cmd_forward - s_.v_forward);
+    s_.v_up += alpha * (cmd_up - s_.v_up);
+    s_.yaw_rate += alpha * (cmd_yaw - s_.yaw_rate);
+    s_.yaw = wrap_angle(s_.yaw + s_.yaw_rate * h);
+    s_.x += s_.v_forward * std::cos(s_.yaw) * h;
+    s_.y += s_.v_forward * std::sin(s_.yaw) * h;
+    s_.z += s_.v_up * h;
+    if (std::hypot(std::hypot(s_.x - target.x, s_.y - target.y), s_.z - target.z) < kSuccessDistance) {
+      r.success = r.terminated = true;
+      r.reward = success_reward();
+      break;
+    }
+    if (contact(s_.x, s_.y, s_.z) >= 0) {
+      r.terminated = true;
+      break;
+    }
+  }
+  trail_.push_back({s_.x, s_.y, s_.z});
+  finish(r);
+  observe();
+  return r;
+}
+
+void Drone::observe() {
+  if (!options_.render) {
+    obs_.pixels.clear();
+    return;
+  }
+  if (obs_.width != info_.obs_width || obs_.empty()) obs_.resize(info_.obs_width, info_.obs_height, 3);
+  Camera cam;
+  cam.x = s_.x;
+  cam.y = s_.y;
+  cam.z = s_.z;
+  cam.yaw = s_.yaw;
+  renderer_.render(scene_, cam, obs_);
+}
+
+Image Drone::render_map() const {
+  MapMarker agent;
+  agent.x = s_.x;
+  agent.y = s_.y;
+  agent.yaw = s_.yaw;
+  agent.radius = 0.2f;
+  agent.color = {250, 250, 250};
+  return render_top_down(scene_, agent, trail_, 32, target_, -1);
+}
+
+bool Drone::plan(float from_x, float from_y, std::vector<Vec3>& path) const {
+  // Cells are blocked when closer than a safety margin to a wall, an obstacle or another
+  // sphere (taken as a cylinder, whatever its height): conservative, so the path is flyable.
+  const float wall_margin = kBodyRadius + 0.25f, obstacle_margin = kBodyRadius + 0.3f;
+  const float sphere_margin = kSphereRadius + kBodyRadius + 0.35f;
+  auto blocked = [&](float x, float y) {
+    if (x < wall_margin || y < wall_margin || x > kArena - wall_margin || y > kArena - wall_margin) return true;
+    for (const Solid& o : scene_.solids)
+      if (footprint_distance(o, x, y) < obstacle_margin) return true;
+    for (int i = 0; i < static_cast<int>(scene_.spheres.size()); ++i)
+      if (i != target_ && std::hypot(x - scene_.spheres[i].x, y - scene_.spheres[i].y) < sphere_margin) return true;
+    return false;
+  };
+  GridPlan grid;
+  grid.cell = 0.1f;
+  grid.nx = grid.ny = static_cast<int>(kArena / grid.cell);
+  const Sphere& t = scene_.spheres[target_];
+  return plan_path(grid, blocked, from_x, from_y, t.x, t.y, path);
+}
+
+int Drone::oracle_action() {
+  const Sphere& t = scene_.spheres[target_];
+  if (plan_.empty() || plan_next_ >= plan_.size()) {
+    if (!plan(s_.x, s_.y, plan_)) plan_ = {Vec3{t.x, t.y, 0}};
+    plan_next_ = 0;
+  }
+  // Advance past waypoints already reached (the last one is the target itself).
+  while (plan_next_ + 1 < plan_.size() && std::hypot(plan_[plan_next_].x - s_.x, plan_[plan_next_].y - s_.y) < 0.35f)
+    ++plan_next_;
+  const Vec3 wp = plan_[plan_next_];
+  const bool last = plan_next_ + 1 == plan_.size();
+  // Decide on where the drone will be once its current motion has decayed (first order, tau).
+  const float z_err = t.z - (s_.z + s_.v_up * kTau);
+  const float yaw_err = wrap_angle(std::atan2(wp.y - s_.y, wp.x - s_.x) - (s_.yaw + s_.yaw_rate * kTau));
+  const float dist = std::hypot(wp.x - s_.x, wp.y - s_.y);
+  if (std::fabs(z_err) > 0.15f) return z_err > 0 ? Up : Down;
+  if (std::fabs(yaw_err) > 0.12f && dist > 0.3f) return yaw_err > 0 ? YawLeft : YawRight;
+  if (last && dist < kSuccessDistance * 0.5f) return Hover;
+  if (dist > 2.5f) return Fast;
+  if (dist > 1.0f) return Cruise;
+  return Slow;
+}
+
+}  // namespace glider::envs

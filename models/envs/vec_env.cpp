@@ -1,0 +1,78 @@
+#include "models/envs/vec_env.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "models/envs/rng.h"
+
+namespace glider::envs {
+
+VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed)
+    : run_seed_(run_seed) {
+  if (num_envs < 1 || num_envs > 4096)
+    throw std::invalid_argument("number of environments " + std::to_string(num_envs) + " out of range 1..4096");
+  for (int i = 0; i < num_envs; ++i) envs_.push_back(make_env(name, options));
+  max_tokens_ = info().instructions->max_tokens();
+  const size_t n = envs_.size();
+  episode_.assign(n, 0);
+  returns_.assign(n, 0);
+  obs_.assign(n * obs_size(), 0);
+  tokens_.assign(n * max_tokens_, 0);
+  token_counts_.assign(n, 0);
+  instruction_index_.assign(n, 0);
+  target_.assign(n, 0);
+  rewards_.assign(n, 0);
+  terminated_.assign(n, 0);
+  truncated_.assign(n, 0);
+  success_.assign(n, 0);
+  reset();
+}
+
+size_t VecEnv::obs_size() const {
+  const EnvInfo& in = info();
+  return static_cast<size_t>(in.obs_width) * in.obs_height * in.obs_channels;
+}
+
+void VecEnv::reset() {
+  std::fill(episode_.begin(), episode_.end(), 0);
+  finished_.clear();
+  for (int i = 0; i < size(); ++i) start_episode(i);
+}
+
+void VecEnv::start_episode(int i) {
+  envs_[i]->reset(derive_seed(run_seed_, static_cast<uint64_t>(i), episode_[i]));
+  returns_[i] = 0;
+  copy_out(i);
+}
+
+void VecEnv::copy_out(int i) {
+  const Image& o = envs_[i]->observation();
+  if (!o.empty()) std::copy(o.pixels.begin(), o.pixels.end(), obs_.begin() + i * obs_size());
+  const Instruction& ins = envs_[i]->instruction();
+  int32_t* t = &tokens_[static_cast<size_t>(i) * max_tokens_];
+  std::fill(t, t + max_tokens_, 0);
+  std::copy(ins.tokens.begin(), ins.tokens.end(), t);
+  token_counts_[i] = static_cast<int32_t>(ins.tokens.size());
+  instruction_index_[i] = ins.index;
+  target_[i] = ins.target;
+}
+
+void VecEnv::step(const int* actions) {
+  for (int i = 0; i < size(); ++i) {
+    const StepResult r = envs_[i]->step(actions[i]);
+    rewards_[i] = r.reward;
+    terminated_[i] = r.terminated;
+    truncated_[i] = r.truncated;
+    success_[i] = r.success;
+    returns_[i] += r.reward;
+    if (r.terminated || r.truncated) {
+      finished_.push_back({i, envs_[i]->step_count(), returns_[i], r.success, envs_[i]->instruction().index});
+      ++episode_[i];
+      start_episode(i);
+    } else {
+      copy_out(i);
+    }
+  }
+}
+
+}  // namespace glider::envs

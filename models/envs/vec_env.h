@@ -1,0 +1,73 @@
+// A batch of environments of one kind, stepped together, with automatic reset.
+//
+// Observations, rewards and flags live in contiguous arrays (environment-major), ready to be
+// wrapped as tensors without copying. When an episode ends, the environment is reset at once
+// with its next seed; the arrays then hold the new episode's first observation and
+// instruction, while rewards and flags describe the step that ended the old one, and the
+// finished episode's statistics are appended to `finished()`. Episode k of environment i is
+// seeded with derive_seed(run_seed, i, k): a run is reproducible from its seed alone.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "models/envs/env.h"
+
+namespace glider::envs {
+
+struct EpisodeStats {
+  int env = 0;
+  int length = 0;
+  float episode_return = 0;
+  bool success = false;
+  int instruction = -1;  // Instruction::index of the episode
+};
+
+class VecEnv {
+ public:
+  VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed);
+
+  int size() const { return static_cast<int>(envs_.size()); }
+  const EnvInfo& info() const { return envs_[0]->info(); }
+  size_t obs_size() const;           // bytes of one observation
+  int max_tokens() const { return max_tokens_; }
+
+  // Resets every environment to episode 0 (done by the constructor too).
+  void reset();
+  // One action per environment.
+  void step(const int* actions);
+
+  const uint8_t* observations() const { return obs_.data(); }       // size() x obs_size()
+  const int32_t* tokens() const { return tokens_.data(); }          // size() x max_tokens(), 0-padded
+  const int32_t* token_counts() const { return token_counts_.data(); }
+  const int32_t* instruction_index() const { return instruction_index_.data(); }
+  const int32_t* target() const { return target_.data(); }
+  const float* rewards() const { return rewards_.data(); }
+  const uint8_t* terminated() const { return terminated_.data(); }
+  const uint8_t* truncated() const { return truncated_.data(); }
+  const uint8_t* success() const { return success_.data(); }
+  Env& env(int i) { return *envs_[i]; }
+
+  // Episodes finished since the last clear_finished().
+  const std::vector<EpisodeStats>& finished() const { return finished_; }
+  void clear_finished() { finished_.clear(); }
+
+ private:
+  void start_episode(int i);
+  void copy_out(int i);
+
+  std::vector<std::unique_ptr<Env>> envs_;
+  uint64_t run_seed_;
+  int max_tokens_ = 0;
+  std::vector<uint64_t> episode_;
+  std::vector<float> returns_;
+  std::vector<uint8_t> obs_;
+  std::vector<int32_t> tokens_, token_counts_, instruction_index_, target_;
+  std::vector<float> rewards_;
+  std::vector<uint8_t> terminated_, truncated_, success_;
+  std::vector<EpisodeStats> finished_;
+};
+
+}  // namespace glider::envs
