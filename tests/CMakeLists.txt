@@ -47,6 +47,10 @@ foreach(script IN ITEMS
   set_tests_properties(cli.${script} PROPERTIES LABELS cli TIMEOUT 600)
 endforeach()
 
+add_test(NAME cli.rl_render
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_render.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_render)
+set_tests_properties(cli.rl_render PROPERTIES LABELS cli TIMEOUT 300)
+
 add_test(NAME torch.regenerate_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)
 set_tests_properties(torch.regenerate_fixture PROPERTIES LABELS torch TIMEOUT 600)

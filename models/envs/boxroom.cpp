@@ -92,7 +92,7 @@ void BoxRoom::reset(uint64_t seed) {
            std::hypot(ax_ - s.solids[1].cx, ay_ - s.solids[1].cy) < clear);
   yaw_ = rng_.uniform(-kPi, kPi);
   target_ = rng_.uniform_int(0, 2);
-  instruction_ = info_.instructions->sample(rng_, options_.split, target_);
+  instruction_ = &info_.instructions->sample(rng_, options_.split, target_);
   trail_.push_back({ax_, ay_, kCamHeight});
   observe();
 }

@@ -156,7 +156,7 @@ void Drone::reset(uint64_t seed) {
       if (plan(s_.x, s_.y, path)) break;
     }
   }
-  instruction_ = info_.instructions->sample(rng_, options_.split, target_color_);
+  instruction_ = &info_.instructions->sample(rng_, options_.split, target_color_);
   trail_.push_back({s_.x, s_.y, s_.z});
   observe();
 }

@@ -8,6 +8,8 @@
 
 namespace glider::envs {
 
+const Instruction Env::kNoInstruction{};
+
 float Env::success_reward() const {
   const float frac = static_cast<float>(steps_) / static_cast<float>(info_.max_steps);
   return options_.reward == RewardFormula::Paper ? 1.0f - 0.2f * frac : 1.0f - 0.9f * frac;

@@ -63,7 +63,7 @@ class Env {
 
   // The current observation (empty when EnvOptions::render is false).
   const Image& observation() const { return obs_; }
-  const Instruction& instruction() const { return instruction_; }
+  const Instruction& instruction() const { return *instruction_; }
   int step_count() const { return steps_; }
 
   // A scripted expert that reads the environment's privileged state (positions, the target):
@@ -86,7 +86,8 @@ class Env {
   EnvInfo info_;
   EnvOptions options_;
   Image obs_;
-  Instruction instruction_;
+  const Instruction* instruction_ = &kNoInstruction;  // points into the InstructionSet
+  static const Instruction kNoInstruction;
   int steps_ = 0;
   bool done_ = true;
 };

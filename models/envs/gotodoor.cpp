@@ -62,13 +62,14 @@ GoToDoor::GoToDoor(const EnvOptions& options) {
     build_tiles();
   }
   info_.obs_channels = 3;
-  grid_.resize(static_cast<size_t>(size_) * size_);
+  stride_ = size_ + 2 * kPad;
+  grid_.assign(static_cast<size_t>(stride_) * stride_, Cell{Wall, 0, 0});  // the border stays walls
 }
 
 void GoToDoor::reset(uint64_t seed) {
   rng_.reseed(seed);
   begin_episode();
-  std::fill(grid_.begin(), grid_.end(), Cell{});
+  for (int y = 0; y < size_; ++y) std::fill_n(&cell_mut(0, y), size_, Cell{});
   room_w_ = rng_.uniform_int(5, size_ + 1);
   room_h_ = rng_.uniform_int(5, size_ + 1);
   for (int x = 0; x < room_w_; ++x) cell_mut(x, 0).object = cell_mut(x, room_h_ - 1).object = Wall;
@@ -90,7 +91,7 @@ void GoToDoor::reset(uint64_t seed) {
   ay_ = rng_.uniform_int(1, room_h_ - 1);
   dir_ = rng_.uniform_int(0, 4);
   target_ = rng_.uniform_int(0, 4);
-  instruction_ = info_.instructions->sample(rng_, options_.split, door_colors_[target_]);
+  instruction_ = &info_.instructions->sample(rng_, options_.split, door_colors_[target_]);
   observe();
 }
 
@@ -145,8 +146,7 @@ GoToDoor::Cell GoToDoor::view_cell(int vx, int vy) const {
   const int ahead = kView - 1 - vy, side = vx - kView / 2;
   const int x = ax_ + kDirX[dir_] * ahead - kDirY[dir_] * side;
   const int y = ay_ + kDirY[dir_] * ahead + kDirX[dir_] * side;
-  if (x < 0 || y < 0 || x >= size_ || y >= size_) return Cell{Wall, 0, 0};
-  return cell(x, y);
+  return cell(x, y);  // off the grid: the wall border, as Minigrid reads it
 }
 
 void GoToDoor::observe() {
@@ -156,14 +156,22 @@ void GoToDoor::observe() {
   }
   if (obs_.width != info_.obs_width) obs_.resize(info_.obs_width, info_.obs_height, 3);
   if (options_.symbolic) {
+    // Walk the view row by row in world coordinates: forward (fx, fy), right (rx, ry).
+    const int fx = kDirX[dir_], fy = kDirY[dir_], rx = -fy, ry = fx;
     uint8_t* p = obs_.pixels.data();
-    for (int vy = 0; vy < kView; ++vy)
-      for (int vx = 0; vx < kView; ++vx, p += 3) {
-        const Cell c = view_cell(vx, vy);
-        p[0] = c.object;
-        p[1] = c.color;
-        p[2] = c.state;
+    for (int vy = 0; vy < kView; ++vy) {
+      const int ahead = kView - 1 - vy;
+      const Cell* c = &cell(ax_ + fx * ahead - rx * (kView / 2), ay_ + fy * ahead - ry * (kView / 2));
+      const int step = ry * stride_ + rx;
+      for (int vx = 0; vx < kView; ++vx, c += step, p += 3) {
+        p[0] = c->object;
+        p[1] = c->color;
+        p[2] = c->state;
       }
+    }
+    p = obs_.at(kView / 2, kView - 1);  // the agent's own cell reads as empty
+    p[0] = Empty;
+    p[1] = p[2] = 0;
     return;
   }
   const size_t row_bytes = static_cast<size_t>(tile_) * 3;

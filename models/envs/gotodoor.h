@@ -54,20 +54,22 @@ class GoToDoor final : public Env {
   std::array<int, 2> door(int i) const { return doors_[i]; }  // doors: top, bottom, left, right
   int door_color(int i) const { return door_colors_[i]; }
   int target_door() const { return target_; }
-  const Cell& cell(int x, int y) const { return grid_[y * size_ + x]; }
+  const Cell& cell(int x, int y) const { return grid_[(y + kPad) * stride_ + x + kPad]; }
   // Test hook: places the agent (on a free cell) and direction.
   void set_agent(int x, int y, int dir);
   // True when (x, y) is 4-adjacent to the target door: Minigrid's success condition for done.
   bool next_to_target(int x, int y) const;
 
  private:
-  Cell& cell_mut(int x, int y) { return grid_[y * size_ + x]; }
+  // The grid is stored with a border of kPad wall cells, so the 7x7 view never leaves it.
+  static constexpr int kPad = 6;
+  Cell& cell_mut(int x, int y) { return grid_[(y + kPad) * stride_ + x + kPad]; }
   Cell view_cell(int vx, int vy) const;  // egocentric view cell -> world cell contents
   void observe();
   void build_tiles();
   void draw_tile(Image& img, int px, int py, const Cell& c, int tile, bool agent, int agent_dir) const;
 
-  int size_ = 8, room_w_ = 0, room_h_ = 0;
+  int size_ = 8, stride_ = 8 + 2 * kPad, room_w_ = 0, room_h_ = 0;
   int ax_ = 0, ay_ = 0, dir_ = 0, target_ = 0;
   std::vector<Cell> grid_;
   std::array<std::array<int, 2>, 4> doors_{};

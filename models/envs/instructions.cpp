@@ -45,6 +45,18 @@ InstructionSet::InstructionSet(std::vector<std::string> colors, std::vector<std:
   words.erase(std::unique(words.begin(), words.end()), words.end());
   vocabulary_.push_back("<pad>");
   vocabulary_.insert(vocabulary_.end(), words.begin(), words.end());
+  for (InstructionSplit split : {InstructionSplit::Train, InstructionSplit::Heldout}) {
+    const auto& ts = templates(split);
+    for (size_t t = 0; t < ts.size(); ++t)
+      for (size_t c = 0; c < colors_.size(); ++c) {
+        Instruction ins;
+        ins.text = fill(ts[t], colors_[c]);
+        ins.target = static_cast<int>(c);
+        ins.index = static_cast<int>(t * colors_.size() + c);
+        ins.tokens = tokenize(ins.text);
+        made_[static_cast<int>(split)].push_back(std::move(ins));
+      }
+  }
 }
 
 std::vector<std::string> InstructionSet::enumerate(InstructionSplit split) const {
@@ -54,20 +66,15 @@ std::vector<std::string> InstructionSet::enumerate(InstructionSplit split) const
   return out;
 }
 
-Instruction InstructionSet::make(InstructionSplit split, int template_index, int color) const {
+const Instruction& InstructionSet::make(InstructionSplit split, int template_index, int color) const {
   const auto& ts = templates(split);
   if (template_index < 0 || template_index >= static_cast<int>(ts.size()) || color < 0 ||
       color >= static_cast<int>(colors_.size()))
     throw std::out_of_range("instruction template or colour index out of range");
-  Instruction ins;
-  ins.text = fill(ts[template_index], colors_[color]);
-  ins.target = color;
-  ins.index = template_index * static_cast<int>(colors_.size()) + color;
-  ins.tokens = tokenize(ins.text);
-  return ins;
+  return made_[static_cast<int>(split)][template_index * colors_.size() + color];
 }
 
-Instruction InstructionSet::sample(Rng& rng, InstructionSplit split, int color) const {
+const Instruction& InstructionSet::sample(Rng& rng, InstructionSplit split, int color) const {
   return make(split, rng.uniform_int(0, static_cast<int>(templates(split).size())), color);
 }
 

@@ -39,14 +39,16 @@ class InstructionSet {
 
   // Every instruction of a split, template-major: enumerate(s)[t * colors + c].
   std::vector<std::string> enumerate(InstructionSplit split) const;
-  Instruction make(InstructionSplit split, int template_index, int color) const;
+  // Instruction `template_index` of `split` naming colour `color` (precomputed: no allocation).
+  const Instruction& make(InstructionSplit split, int template_index, int color) const;
   // A uniformly drawn template of `split` naming colour `color`.
-  Instruction sample(Rng& rng, InstructionSplit split, int color) const;
+  const Instruction& sample(Rng& rng, InstructionSplit split, int color) const;
   // Lower-cases and splits on spaces; throws std::invalid_argument naming an unknown word.
   std::vector<int> tokenize(const std::string& text) const;
 
  private:
   std::vector<std::string> colors_, train_, heldout_, vocabulary_;
+  std::vector<Instruction> made_[2];  // every instruction of each split, in enumerate() order
   int max_tokens_ = 0;
 };
 
