@@ -29,6 +29,13 @@ add_executable(glider_envs_tests envs/envs_test.cpp)
 target_link_libraries(glider_envs_tests PRIVATE glider_envs GTest::gtest_main)
 gtest_discover_tests(glider_envs_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
+# The PPO trainer (needs libtorch): GAE, export against the compiler, smoke, resume, learning.
+if(TARGET glider_rl)
+  add_executable(glider_rl_tests rl/rl_test.cpp)
+  target_link_libraries(glider_rl_tests PRIVATE glider_rl glider_passes glider_frontend GTest::gtest_main)
+  gtest_discover_tests(glider_rl_tests PROPERTIES LABELS "unit;rl" DISCOVERY_TIMEOUT 120)
+endif()
+
 # CLI tests: each script gets the glider binary and a scratch directory.
 foreach(script IN ITEMS
     acceptance_int8

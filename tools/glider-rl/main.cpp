@@ -5,6 +5,11 @@
 #include <stdexcept>
 
 #include "tools/glider-rl/render.h"
+#include "ir/support.h"
+#include "tools/glider-rl/eval.h"
+#ifdef GLIDER_HAVE_RL
+#include "models/rl/ppo.h"
+#endif
 
 namespace {
 
@@ -43,18 +48,97 @@ int main(int argc, char** argv) {
 
   app.add_subcommand("list", "List the environments, their observations, actions and instructions");
 
+  rl_tools::RecordOptions rec;
+  std::string rec_size, rec_split = "train";
+  auto* rc = app.add_subcommand("record", "Record observations (oracle with random actions mixed in) for int8 calibration");
+  rc->add_option("--env", rec.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  rc->add_option("--episodes", rec.episodes, "Episodes to record (default 64)");
+  rc->add_option("--max-frames", rec.max_frames, "At most this many frames (default 2048)");
+  rc->add_option("--seed", rec.seed, "Seed (default 0)");
+  rc->add_option("-o,--output", rec.out_file, "Output .npy (N x H x W x C uint8)")->required();
+  add_env_options(rc, rec.env_options, rec_size, rec_split);
+
+  rl_tools::EvalOptions ev;
+  std::string ev_split = "train";
+  auto* e = app.add_subcommand("eval", "Closed-loop success rate of a model in an environment");
+  e->add_option("model", ev.model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
+  e->add_option("--env", ev.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  e->add_option("--episodes", ev.episodes, "Episodes (default 500)");
+  e->add_option("--policy", ev.policy, "float (reference interpreter), int8 (integer reference) or compiled (emitted x86 int8 code)")
+      ->check(CLI::IsMember({"float", "int8", "compiled"}));
+  e->add_option("--code", ev.code_dir, "compiled: directory of emitted x86 int8 code (default: compile now)");
+  e->add_option("--calib", ev.calib, "int8/compiled: calibration .npy (default: 512 frames recorded from the environment)");
+  e->add_option("--instructions", ev_split, "train (default) or heldout paraphrases")->check(CLI::IsMember({"train", "heldout"}));
+  e->add_option("--seed", ev.seed, "Evaluation seed (default 1000)");
+  e->add_flag("--domain-randomization", ev.domain_randomization, "Evaluate under domain randomisation");
+  e->add_flag("--sample", ev.sample, "Sample actions from the policy's softmax (default: argmax, as the emitted code does)");
+
+#ifdef GLIDER_HAVE_RL
+  rl::PpoConfig ppo;
+  std::string train_size;
+  auto* t = app.add_subcommand("train", "Train a policy with PPO; resumes when DIR holds a checkpoint of the same run");
+  t->add_option("--env", ppo.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  t->add_option("--steps", ppo.total_steps, "Environment steps (default 2000000)");
+  t->add_option("--seed", ppo.seed, "Run seed (default 1)");
+  t->add_option("--image", train_size, "Observation size WIDTHxHEIGHT (default: 7x7 symbolic for gotodoor, 64x48 otherwise)");
+  t->add_flag("--rgb", "gotodoor: train on the RGB view instead of the symbolic one");
+  t->add_option("--text-dim", ppo.text_dim, "GRU hidden width (default 128)");
+  t->add_option("--word-dim", ppo.word_dim, "Word-embedding width (default 32)");
+  t->add_flag("--no-language", "Train without the instruction (the paper's baseline)");
+  t->add_option("--envs", ppo.num_envs, "Environments stepped together (default 16)");
+  t->add_option("--rollout", ppo.num_steps, "Rollout length per environment (default 128)");
+  t->add_option("--minibatches", ppo.num_minibatches, "Minibatches per epoch (default 4)");
+  t->add_option("--epochs", ppo.update_epochs, "Epochs per update (default 4)");
+  t->add_option("--lr", ppo.learning_rate, "Initial learning rate (default 2.5e-4)");
+  t->add_option("--ent-coef", ppo.ent_coef, "Entropy bonus (default 0.01)");
+  t->add_option("--gamma", ppo.gamma, "Discount (default 0.99)");
+  t->add_option("--threads", ppo.threads, "libtorch threads (default 2)");
+  t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
+  t->add_flag("--quiet", ppo.quiet, "No progress lines");
+  t->add_option("--stop-after", ppo.stop_after, "Stop after this many updates (resume later with the same command)");
+  t->add_option("-o,--output", ppo.out_dir, "Run directory")->required();
+#endif
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (r->parsed()) {
       apply_env_options(render.env_options, size, split);
       return rl_tools::render(render);
     }
+    if (rc->parsed()) {
+      apply_env_options(rec.env_options, rec_size, rec_split);
+      rl_tools::record(rec, std::cout);
+      return 0;
+    }
+    if (e->parsed()) {
+      ev.split = ev_split == "heldout" ? envs::InstructionSplit::Heldout : envs::InstructionSplit::Train;
+      return rl_tools::eval(ev, std::cout);
+    }
+#ifdef GLIDER_HAVE_RL
+    if (t->parsed()) {
+      if (!train_size.empty()) rl_tools::parse_size(train_size, "--image", ppo.width, ppo.height);
+      if (t->count("--rgb")) ppo.symbolic = false;
+      if (t->count("--no-language")) ppo.language = false;
+      if (ppo.env == "gotodoor" && ppo.symbolic && !train_size.empty() && (ppo.width != 7 || ppo.height != 7))
+        ppo.symbolic = false;  // an explicit RGB size
+      const rl::TrainResult res = rl::train(ppo);
+      std::cout << "trained " << res.steps << " steps in " << res.seconds << " s; success rate (last 100 episodes) "
+                << res.success_rate << "; model in " << ppo.out_dir << "/model\n";
+      return 0;
+    }
+#endif
     return rl_tools::list_envs();
-  } catch (const std::invalid_argument& e) {
-    std::cerr << "glider-rl: error: " << e.what() << "\n";
+  } catch (const std::invalid_argument& err) {
+    std::cerr << "glider-rl: error: " << err.what() << "\n";
     return 2;
-  } catch (const std::exception& e) {
-    std::cerr << "glider-rl: error: " << e.what() << "\n";
+  } catch (const UserError& err) {
+    std::cerr << "glider-rl: error: " << err.what() << "\n";
+    return 2;
+  } catch (const InternalError& err) {
+    std::cerr << "glider-rl: internal error: " << err.what() << "\n";
+    return 3;
+  } catch (const std::exception& err) {
+    std::cerr << "glider-rl: error: " << err.what() << "\n";
     return 2;
   }
 }

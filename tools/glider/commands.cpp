@@ -158,6 +158,13 @@ int cmd_inspect(CommonOptions c, std::ostream& out) {
   return 0;
 }
 
+ir::Graph deploy_graph(CommonOptions c, std::ostream& log) {
+  apply_fold(c);
+  const ir::Graph g = frontend::load_model(c.model);
+  configure_quant(c, g, log);
+  return passes::run_pipeline(g, c.pipeline);
+}
+
 int cmd_run(CommonOptions c, const std::string& instruction, const std::string& image_file, bool any_instruction,
             std::ostream& out) {
   apply_fold(c);

@@ -27,6 +27,10 @@ struct CommonOptions {
   std::string tuner = "nlopt";       // --tuner nlopt|exhaustive|heuristic
 };
 
+// The graph `compile` would emit for `common` (fold, quantisation with its calibration):
+// the model loaded and run through the pass pipeline. Log lines (calibration notes) go to `log`.
+ir::Graph deploy_graph(CommonOptions common, std::ostream& log);
+
 int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, const std::string& instructions_file,
                    const std::string& out_dir, std::ostream& out);
 int cmd_inspect(CommonOptions common, std::ostream& out);

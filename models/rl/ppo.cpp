@@ -1,0 +1,498 @@
+#include "models/rl/ppo.h"
+
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+
+#include "models/envs/rng.h"
+#include "models/envs/vec_env.h"
+#include "models/rl/export.h"
+#include "models/rl/policy_net.h"
+
+extern char** environ;
+
+namespace glider::rl {
+namespace {
+
+using nlohmann::json;
+
+json config_json(const PpoConfig& c) {
+  return {{"env", c.env},
+          {"total_steps", c.total_steps},
+          {"seed", c.seed},
+          {"num_envs", c.num_envs},
+          {"num_steps", c.num_steps},
+          {"learning_rate", c.learning_rate},
+          {"anneal_lr", c.anneal_lr},
+          {"adam_eps", c.adam_eps},
+          {"gamma", c.gamma},
+          {"gae_lambda", c.gae_lambda},
+          {"num_minibatches", c.num_minibatches},
+          {"update_epochs", c.update_epochs},
+          {"norm_adv", c.norm_adv},
+          {"clip_coef", c.clip_coef},
+          {"clip_vloss", c.clip_vloss},
+          {"ent_coef", c.ent_coef},
+          {"vf_coef", c.vf_coef},
+          {"max_grad_norm", c.max_grad_norm},
+          {"width", c.width},
+          {"height", c.height},
+          {"symbolic", c.symbolic},
+          {"text_dim", c.text_dim},
+          {"word_dim", c.word_dim},
+          {"language", c.language},
+          {"checkpoint_every", c.checkpoint_every}};
+}
+
+void check_config(const PpoConfig& c) {
+  auto bad = [](const std::string& what) { throw std::invalid_argument(what); };
+  if (c.out_dir.empty()) bad("train: an output directory is required (-o DIR)");
+  if (c.num_envs < 1 || c.num_envs > 1024) bad("--envs must be in 1..1024");
+  if (c.num_steps < 1 || c.num_steps > 4096) bad("--rollout must be in 1..4096");
+  if (c.total_steps < 1 || c.total_steps > int64_t{1} << 40) bad("--steps must be in 1..2^40");
+  if (c.num_minibatches < 1 || (c.num_envs * c.num_steps) % c.num_minibatches != 0)
+    bad("--minibatches must divide envs x rollout (" + std::to_string(c.num_envs * c.num_steps) + ")");
+  if (c.update_epochs < 1 || c.update_epochs > 100) bad("--epochs must be in 1..100");
+  if (c.text_dim < 1 || c.text_dim > 1024) bad("--text-dim must be in 1..1024");
+  if (c.word_dim < 1 || c.word_dim > 1024) bad("--word-dim must be in 1..1024");
+  if (c.threads < 1 || c.threads > 64) bad("--threads must be in 1..64");
+  if (c.checkpoint_every < 1) bad("--checkpoint-every must be >= 1");
+  if (!(c.learning_rate > 0) || !(c.gamma > 0 && c.gamma <= 1) || !(c.gae_lambda >= 0 && c.gae_lambda <= 1))
+    bad("learning rate must be > 0, gamma in (0, 1], lambda in [0, 1]");
+}
+
+void make_dir(const std::string& dir) {
+  if (mkdir(dir.c_str(), 0777) != 0 && errno != EEXIST) throw std::runtime_error(dir + ": cannot create directory");
+}
+
+bool exists(const std::string& path) {
+  struct stat st;
+  return stat(path.c_str(), &st) == 0;
+}
+
+void remove_tree(const std::string& dir) {
+  for (const char* f : {"/net.pt", "/optim.pt", "/state.json"}) std::remove((dir + f).c_str());
+  rmdir(dir.c_str());
+}
+
+// Runs a program (no shell) and returns its exit status, or -1 when it cannot start.
+int run_program(const std::vector<std::string>& argv) {
+  std::vector<char*> args;
+  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  pid_t pid;
+  if (posix_spawnp(&pid, args[0], nullptr, nullptr, args.data(), environ) != 0) return -1;
+  int status = 0;
+  if (waitpid(pid, &status, 0) < 0) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+struct LogRow {
+  int64_t update = 0, steps = 0;
+  double seconds = 0, steps_per_second = 0, success_rate = 0, mean_return = 0, mean_length = 0;
+  double learning_rate = 0, value_loss = 0, policy_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0;
+  int64_t episodes = 0;
+};
+
+const char* kCsvHeader =
+    "update,steps,seconds,steps_per_second,episodes,success_rate,mean_return,mean_length,learning_rate,value_loss,"
+    "policy_loss,entropy,approx_kl,clip_fraction";
+
+std::string csv_of(const std::vector<LogRow>& rows) {
+  std::ostringstream os;
+  os << kCsvHeader << "\n" << std::setprecision(6);
+  for (const LogRow& r : rows)
+    os << r.update << "," << r.steps << "," << r.seconds << "," << r.steps_per_second << "," << r.episodes << ","
+       << r.success_rate << "," << r.mean_return << "," << r.mean_length << "," << r.learning_rate << ","
+       << r.value_loss << "," << r.policy_loss << "," << r.entropy << "," << r.approx_kl << "," << r.clip_fraction
+       << "\n";
+  return os.str();
+}
+
+std::vector<LogRow> read_csv(const std::string& path, int64_t up_to_update) {
+  std::vector<LogRow> rows;
+  std::ifstream f(path);
+  std::string line;
+  std::getline(f, line);  // header
+  while (std::getline(f, line)) {
+    std::istringstream is(line);
+    LogRow r;
+    char comma;
+    is >> r.update >> comma >> r.steps >> comma >> r.seconds >> comma >> r.steps_per_second >> comma >> r.episodes >>
+        comma >> r.success_rate >> comma >> r.mean_return >> comma >> r.mean_length >> comma >> r.learning_rate >>
+        comma >> r.value_loss >> comma >> r.policy_loss >> comma >> r.entropy >> comma >> r.approx_kl >> comma >>
+        r.clip_fraction;
+    if (is && r.update <= up_to_update) rows.push_back(r);
+  }
+  return rows;
+}
+
+void plot_curves(const std::string& dir, const std::string& title) {
+  const std::string script = dir + "/curves.gp";
+  std::ostringstream gp;
+  gp << "set terminal pngcairo size 1000,420 font ',10' noenhanced\n"
+     << "set output '" << dir << "/curves.png.tmp'\n"
+     << "set datafile separator ','\nset key off\nset grid\nset multiplot layout 1,2 title '" << title << "'\n"
+     << "set xlabel 'environment steps'\nset ylabel 'success rate (last 100 episodes)'\nset yrange [0:1]\n"
+     << "plot '" << dir << "/log.csv' using 2:6 every ::1 with lines lw 2\n"
+     << "set ylabel 'value loss'\nset autoscale y\n"
+     << "plot '" << dir << "/log.csv' using 2:10 every ::1 with lines lw 2\nunset multiplot\n";
+  write_file_atomic(script, gp.str());
+  if (run_program({"gnuplot", script}) == 0) {
+    std::rename((dir + "/curves.png.tmp").c_str(), (dir + "/curves.png").c_str());
+  } else {
+    std::remove((dir + "/curves.png.tmp").c_str());
+    std::cerr << "glider-rl: warning: gnuplot failed or is missing; " << dir << "/curves.png not drawn\n";
+  }
+}
+
+std::string format_duration(double seconds) {
+  const int64_t s = static_cast<int64_t>(seconds);
+  std::ostringstream os;
+  if (s >= 3600) os << s / 3600 << "h";
+  os << (s % 3600) / 60 << "m" << std::setw(2) << std::setfill('0') << s % 60 << "s";
+  return os.str();
+}
+
+}  // namespace
+
+envs::EnvOptions env_options(const PpoConfig& c) {
+  envs::EnvOptions o;
+  o.width = c.width;
+  o.height = c.height;
+  if (c.env == "gotodoor") {
+    o.symbolic = c.symbolic;
+  } else if (!c.width && !c.height) {
+    o.width = 64;  // small enough to train on two cores and to keep zoo files small
+    o.height = 48;
+  }
+  return o;
+}
+
+void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values, const std::vector<float>& dones,
+                 const std::vector<float>& next_value, const std::vector<float>& next_done, int steps, int envs,
+                 float gamma, float lambda, std::vector<float>& advantages, std::vector<float>& returns) {
+  advantages.assign(static_cast<size_t>(steps) * envs, 0.0f);
+  returns.assign(advantages.size(), 0.0f);
+  for (int e = 0; e < envs; ++e) {
+    float last = 0;
+    for (int t = steps - 1; t >= 0; --t) {
+      const size_t i = static_cast<size_t>(t) * envs + e;
+      const float next_nonterminal = 1.0f - (t == steps - 1 ? next_done[e] : dones[i + envs]);
+      const float next_v = t == steps - 1 ? next_value[e] : values[i + envs];
+      const float delta = rewards[i] + gamma * next_v * next_nonterminal - values[i];
+      last = delta + gamma * lambda * next_nonterminal * last;
+      advantages[i] = last;
+      returns[i] = last + values[i];
+    }
+  }
+}
+
+TrainResult train(const PpoConfig& cfg) {
+  check_config(cfg);
+  torch::set_num_threads(cfg.threads);
+  const envs::EnvOptions eo = env_options(cfg);
+  const int N = cfg.num_envs, S = cfg.num_steps, B = N * S, M = B / cfg.num_minibatches;
+  const int64_t num_updates = std::max<int64_t>(1, cfg.total_steps / B);
+  const std::string dir = cfg.out_dir;
+  make_dir(dir);
+
+  // The environments decide the network's input and output sizes.
+  auto probe = envs::make_env(cfg.env, eo);
+  const envs::EnvInfo info = probe->info();
+  const envs::InstructionSet& ins = *info.instructions;
+  const int T = ins.max_tokens();
+  const size_t obs_bytes = static_cast<size_t>(info.obs_width) * info.obs_height * info.obs_channels;
+  NetConfig nc = default_net(cfg.env, info.obs_width, info.obs_height, info.obs_channels,
+                             static_cast<int>(ins.vocabulary().size()), static_cast<int>(info.action_names.size()),
+                             cfg.text_dim);
+  nc.word_dim = cfg.word_dim;
+  nc.language = cfg.language;
+  torch::manual_seed(cfg.seed);
+  PolicyNet net(nc);
+  orthogonal_init(net, cfg.seed);
+  torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(cfg.learning_rate).eps(cfg.adam_eps));
+
+  ExportInfo ex;
+  ex.name = cfg.env + (cfg.language ? "" : "-nolang") + "-" + std::to_string(info.obs_width) + "x" +
+            std::to_string(info.obs_height) + "-t" + std::to_string(cfg.text_dim);
+  ex.vocabulary = ins.vocabulary();
+  ex.instructions = ins.enumerate(envs::InstructionSplit::Train);
+  for (const std::string& h : ins.enumerate(envs::InstructionSplit::Heldout)) ex.instructions.push_back(h);
+  ex.actions = info.action_names;
+
+  // Resume from a checkpoint of the same configuration, if there is one.
+  const json cfg_json = config_json(cfg);
+  const std::string ckpt = dir + "/checkpoint";
+  if (!exists(ckpt) && exists(ckpt + ".old")) std::rename((ckpt + ".old").c_str(), ckpt.c_str());
+  int64_t update = 0, global_step = 0;
+  double seconds_before = 0;
+  std::vector<LogRow> rows;
+  std::deque<std::pair<bool, float>> window;  // the last 100 episodes: success, return
+  std::deque<int> window_length;
+  if (exists(ckpt + "/state.json")) {
+    std::ifstream f(ckpt + "/state.json");
+    const json st = json::parse(f);
+    if (st.at("config") != cfg_json)
+      throw std::invalid_argument(dir + ": holds a checkpoint of a different configuration; use a new directory");
+    torch::load(net, ckpt + "/net.pt");
+    torch::load(optimizer, ckpt + "/optim.pt");
+    update = st.at("update");
+    global_step = st.at("steps");
+    seconds_before = st.at("seconds");
+    for (const auto& e : st.at("window")) {
+      window.push_back({e.at(0).get<bool>(), e.at(1).get<float>()});
+      window_length.push_back(e.at(2).get<int>());
+    }
+    rows = read_csv(dir + "/log.csv", update);
+    if (!cfg.quiet) std::cout << "resuming " << dir << " at update " << update << " (" << global_step << " steps)\n";
+  } else {
+    write_file_atomic(dir + "/config.json", cfg_json.dump(2) + "\n");
+  }
+
+  // Every training instruction, tokenised: the GRU encodes this table once per batch.
+  const auto train_text = ins.enumerate(envs::InstructionSplit::Train);
+  const int I = static_cast<int>(train_text.size());
+  torch::Tensor all_tokens = torch::zeros({I, T}, torch::kInt64), all_lengths = torch::empty({I}, torch::kInt64);
+  for (int i = 0; i < I; ++i) {
+    const std::vector<int> tk = ins.tokenize(train_text[i]);
+    for (size_t k = 0; k < tk.size(); ++k) all_tokens[i][k] = tk[k];
+    all_lengths[i] = static_cast<int64_t>(tk.size());
+  }
+
+  std::unique_ptr<envs::VecEnv> vec;
+  envs::Rng sampler;
+  torch::Tensor obs_buf = torch::empty({S, N, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
+  torch::Tensor id_buf = torch::empty({S, N}, torch::kInt64);  // instruction ids into the table
+  std::vector<float> rewards(B), values(B), dones(B), logprobs(B), next_done(N), next_value(N);
+  std::vector<int64_t> actions(B);
+  std::vector<int> step_actions(N);
+
+  auto load_obs = [&](uint8_t* obs, int64_t* ids) {
+    std::memcpy(obs, vec->observations(), obs_bytes * N);
+    for (int e = 0; e < N; ++e) ids[e] = vec->instruction_index()[e];
+  };
+
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] {
+    return seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  };
+  const int64_t first_update = update;
+  TrainResult result;
+  for (; update < num_updates; ++update) {
+    // A new segment: environments and sampler re-seeded from (seed, update).
+    if (update % cfg.checkpoint_every == 0 || !vec) {
+      vec = std::make_unique<envs::VecEnv>(cfg.env, N, eo, envs::derive_seed(cfg.seed, 0xE5, update));
+      sampler.reseed(envs::derive_seed(cfg.seed, 0x5A, update));
+      std::fill(next_done.begin(), next_done.end(), 0.0f);
+    }
+    const float lr = cfg.anneal_lr ? cfg.learning_rate * (1.0f - static_cast<float>(update) / num_updates)
+                                   : cfg.learning_rate;
+    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+
+    // ---- rollout ----
+    int64_t episodes_this_update = 0;
+    const auto t_rollout = std::chrono::steady_clock::now();
+    {
+      torch::NoGradGuard no_grad;
+      const torch::Tensor table = net->encode_text(all_tokens, all_lengths);  // fixed during the rollout
+      for (int t = 0; t < S; ++t) {
+        torch::Tensor o = obs_buf[t], k = id_buf[t];
+        load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>());
+        for (int e = 0; e < N; ++e) dones[t * N + e] = next_done[e];
+        const auto out = net->forward_encoded(o, table.index_select(0, k));
+        const torch::Tensor logp = torch::log_softmax(out.logits, 1).contiguous();
+        const float* lp = logp.data_ptr<float>();
+        const torch::Tensor v = out.value.contiguous();
+        const int A = nc.actions;
+        for (int e = 0; e < N; ++e) {
+          // Inverse-CDF sampling with the run's own generator (reproducible, checkpointed).
+          const double u = sampler.uniform01();
+          double acc = 0;
+          int a = A - 1;
+          for (int j = 0; j < A; ++j) {
+            acc += std::exp(static_cast<double>(lp[e * A + j]));
+            if (u < acc) {
+              a = j;
+              break;
+            }
+          }
+          step_actions[e] = a;
+          actions[t * N + e] = a;
+          logprobs[t * N + e] = lp[e * A + a];
+          values[t * N + e] = v.data_ptr<float>()[e];
+        }
+        vec->step(step_actions.data());
+        for (int e = 0; e < N; ++e) {
+          rewards[t * N + e] = vec->rewards()[e];
+          next_done[e] = (vec->terminated()[e] || vec->truncated()[e]) ? 1.0f : 0.0f;
+        }
+        for (const envs::EpisodeStats& ep : vec->finished()) {
+          window.push_back({ep.success, ep.episode_return});
+          window_length.push_back(ep.length);
+          if (window.size() > 100) {
+            window.pop_front();
+            window_length.pop_front();
+          }
+          ++episodes_this_update;
+        }
+        vec->clear_finished();
+      }
+      torch::Tensor o = torch::empty({N, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
+      torch::Tensor k = torch::empty({N}, torch::kInt64);
+      load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>());
+      const torch::Tensor v = net->forward_encoded(o, table.index_select(0, k)).value.contiguous();
+      for (int e = 0; e < N; ++e) next_value[e] = v.data_ptr<float>()[e];
+    }
+    global_step += B;
+    const auto t_update = std::chrono::steady_clock::now();
+
+    // ---- GAE ----
+    std::vector<float> advantages, returns;
+    compute_gae(rewards, values, dones, next_value, next_done, S, N, cfg.gamma, cfg.gae_lambda, advantages, returns);
+
+    // ---- update ----
+    const torch::Tensor b_obs = obs_buf.view({B, info.obs_height, info.obs_width, info.obs_channels});
+    const torch::Tensor b_ids = id_buf.view({B});
+    const torch::Tensor b_act = torch::from_blob(actions.data(), {B}, torch::kInt64);
+    const torch::Tensor b_logp = torch::from_blob(logprobs.data(), {B}, torch::kFloat32);
+    const torch::Tensor b_adv = torch::from_blob(advantages.data(), {B}, torch::kFloat32);
+    const torch::Tensor b_ret = torch::from_blob(returns.data(), {B}, torch::kFloat32);
+    const torch::Tensor b_val = torch::from_blob(values.data(), {B}, torch::kFloat32);
+    std::vector<int64_t> order(B);
+    double v_loss_sum = 0, pg_loss_sum = 0, ent_sum = 0, kl_sum = 0, clip_sum = 0;
+    int batches = 0;
+    for (int epoch = 0; epoch < cfg.update_epochs; ++epoch) {
+      for (int i = 0; i < B; ++i) order[i] = i;
+      for (int i = B - 1; i > 0; --i) std::swap(order[i], order[sampler.uniform_int(0, i + 1)]);  // Fisher-Yates
+      for (int mb = 0; mb < B; mb += M) {
+        const torch::Tensor idx = torch::from_blob(order.data() + mb, {M}, torch::kInt64);
+        const torch::Tensor text = net->encode_text(all_tokens, all_lengths).index_select(0, b_ids.index_select(0, idx));
+        const auto out = net->forward_encoded(b_obs.index_select(0, idx), text);
+        const torch::Tensor logp_all = torch::log_softmax(out.logits, 1);
+        const torch::Tensor act = b_act.index_select(0, idx);
+        const torch::Tensor new_logp = logp_all.gather(1, act.unsqueeze(1)).squeeze(1);
+        const torch::Tensor entropy = -(logp_all.exp() * logp_all).sum(1).mean();
+        const torch::Tensor logratio = new_logp - b_logp.index_select(0, idx);
+        const torch::Tensor ratio = logratio.exp();
+        {
+          torch::NoGradGuard no_grad;
+          kl_sum += ((ratio - 1) - logratio).mean().item<double>();  // the k3 estimator
+          clip_sum += ((ratio - 1).abs() > cfg.clip_coef).to(torch::kFloat32).mean().item<double>();
+        }
+        torch::Tensor adv = b_adv.index_select(0, idx);
+        if (cfg.norm_adv) adv = (adv - adv.mean()) / (adv.std() + 1e-8);
+        const torch::Tensor pg_loss =
+            torch::max(-adv * ratio, -adv * torch::clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean();
+        const torch::Tensor ret = b_ret.index_select(0, idx);
+        torch::Tensor v_loss;
+        if (cfg.clip_vloss) {
+          const torch::Tensor old_v = b_val.index_select(0, idx);
+          const torch::Tensor v_clipped = old_v + torch::clamp(out.value - old_v, -cfg.clip_coef, cfg.clip_coef);
+          v_loss = 0.5 * torch::max((out.value - ret).pow(2), (v_clipped - ret).pow(2)).mean();
+        } else {
+          v_loss = 0.5 * (out.value - ret).pow(2).mean();
+        }
+        const torch::Tensor loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss;
+        optimizer.zero_grad();
+        loss.backward();
+        torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
+        optimizer.step();
+        v_loss_sum += v_loss.item<double>();
+        pg_loss_sum += pg_loss.item<double>();
+        ent_sum += entropy.item<double>();
+        ++batches;
+      }
+    }
+
+    // ---- logging ----
+    const auto t_done = std::chrono::steady_clock::now();
+    if (std::getenv("GLIDER_RL_PROFILE"))
+      std::cerr << "rollout " << std::chrono::duration<double>(t_update - t_rollout).count() << " s, update "
+                << std::chrono::duration<double>(t_done - t_update).count() << " s\n";
+    LogRow row;
+    row.update = update + 1;
+    row.steps = global_step;
+    row.seconds = elapsed();
+    row.steps_per_second = (global_step - first_update * B) / std::max(1e-9, row.seconds - seconds_before);
+    row.episodes = episodes_this_update;
+    double succ = 0, ret = 0, len = 0;
+    for (size_t i = 0; i < window.size(); ++i) {
+      succ += window[i].first;
+      ret += window[i].second;
+      len += window_length[i];
+    }
+    const double w = std::max<size_t>(1, window.size());
+    row.success_rate = succ / w;
+    row.mean_return = ret / w;
+    row.mean_length = len / w;
+    row.learning_rate = lr;
+    row.value_loss = v_loss_sum / batches;
+    row.policy_loss = pg_loss_sum / batches;
+    row.entropy = ent_sum / batches;
+    row.approx_kl = kl_sum / batches;
+    row.clip_fraction = clip_sum / batches;
+    rows.push_back(row);
+    write_file_atomic(dir + "/log.csv", csv_of(rows));
+    if (!cfg.quiet) {
+      const double eta = (num_updates - update - 1) * B / std::max(1.0, row.steps_per_second);
+      std::cout << "[" << cfg.env << "] step " << global_step << "/" << num_updates * B << "  " << std::fixed
+                << std::setprecision(0) << row.steps_per_second << " steps/s  success " << std::setprecision(2)
+                << row.success_rate << "  return " << row.mean_return << "  value loss " << std::setprecision(4)
+                << row.value_loss << "  ETA " << format_duration(eta) << std::defaultfloat << "\n"
+                << std::flush;
+    }
+
+    // ---- checkpoint ----
+    const bool last = update + 1 == num_updates;
+    if ((update + 1) % cfg.checkpoint_every == 0 || last) {
+      const std::string fresh = ckpt + ".new";
+      remove_tree(fresh);
+      make_dir(fresh);
+      torch::save(net, fresh + "/net.pt");
+      torch::save(optimizer, fresh + "/optim.pt");
+      json win = json::array();
+      for (size_t i = 0; i < window.size(); ++i) win.push_back({window[i].first, window[i].second, window_length[i]});
+      const json st = {{"config", cfg_json}, {"update", update + 1}, {"steps", global_step},
+                       {"seconds", row.seconds}, {"window", win}};
+      write_file_atomic(fresh + "/state.json", st.dump(2) + "\n");
+      remove_tree(ckpt + ".old");
+      if (exists(ckpt)) std::rename(ckpt.c_str(), (ckpt + ".old").c_str());
+      std::rename(fresh.c_str(), ckpt.c_str());
+      remove_tree(ckpt + ".old");
+      make_dir(dir + "/model");
+      export_model(net, ex, dir + "/model");
+      plot_curves(dir, ex.name);
+    }
+    result.success_rate = row.success_rate;
+    if (cfg.stop_after > 0 && update + 1 - first_update >= cfg.stop_after) {
+      ++update;
+      break;
+    }
+  }
+  result.steps = global_step;
+  result.seconds = elapsed();
+  result.updates = static_cast<int>(update);
+  if (rows.empty() || update == first_update) {  // nothing left to do: the run was complete
+    make_dir(dir + "/model");
+    export_model(net, ex, dir + "/model");
+    if (!rows.empty()) result.success_rate = rows.back().success_rate;
+  }
+  return result;
+}
+
+}  // namespace glider::rl

@@ -1,0 +1,76 @@
+// Proximal Policy Optimisation (Schulman et al. 2017, arXiv:1707.06347) on libtorch, after
+// cleanrl's ppo.py: vectorised environments, GAE(lambda) (arXiv:1506.02438), the clipped
+// surrogate, value clipping, advantage normalisation, an entropy bonus, gradient-norm
+// clipping, Adam with linear learning-rate annealing, orthogonal initialisation.
+//
+// A run lives in one directory: config.json, log.csv (one row per update), curves.png
+// (success rate and value loss against steps), checkpoint/ (network, optimiser, counters
+// and the sampler's random state) and model/ (the latest policy in glider's model format).
+// Environments are re-seeded from (seed, update) at every checkpoint boundary, so a run
+// resumed from a checkpoint continues exactly as the uninterrupted run would have.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "models/envs/env.h"
+
+namespace glider::rl {
+
+struct PpoConfig {
+  std::string env = "gotodoor";    // environment name (models/envs)
+  int64_t total_steps = 2000000;   // environment steps to train for (all environments together)
+  uint64_t seed = 1;               // seeds environments, initialisation and action sampling
+  int num_envs = 16;               // environments stepped together
+  int num_steps = 128;             // rollout length per environment per update
+  float learning_rate = 2.5e-4f;   // Adam's step size at the start
+  bool anneal_lr = true;           // decay the learning rate linearly to 0 over the run
+  float adam_eps = 1e-5f;          // Adam's epsilon (cleanrl's value)
+  float gamma = 0.99f;             // discount factor
+  float gae_lambda = 0.95f;        // GAE's bias/variance trade-off
+  int num_minibatches = 4;         // minibatches per epoch
+  int update_epochs = 4;           // passes over each rollout
+  bool norm_adv = true;            // normalise advantages per minibatch
+  float clip_coef = 0.2f;          // surrogate clipping range
+  bool clip_vloss = true;          // clip the value update like the policy's
+  float ent_coef = 0.01f;          // entropy bonus weight
+  float vf_coef = 0.5f;            // value loss weight
+  float max_grad_norm = 0.5f;      // global gradient-norm clip
+  int threads = 2;                 // libtorch intra-op threads (this machine has 2 cores)
+  int width = 0, height = 0;       // observation size; 0 = the environment's training default
+  bool symbolic = true;            // gotodoor: train on the 7x7x3 symbolic view
+  int text_dim = 128;              // GRU hidden width (the paper's text size)
+  int word_dim = 32;               // word-embedding width
+  bool language = true;            // false: the paper's no-language baseline
+  int checkpoint_every = 20;       // updates between checkpoints (and environment re-seeding)
+  std::string out_dir;             // the run directory
+  bool quiet = false;              // no progress lines
+  int64_t stop_after = 0;          // stop after this many updates in this invocation (0: run to the end);
+                                   // not part of the run's identity: a later call resumes
+};
+
+struct TrainResult {
+  int64_t steps = 0;
+  double seconds = 0;
+  double success_rate = 0;  // over the last 100 finished episodes
+  int updates = 0;
+};
+
+// Trains (or resumes, when out_dir holds a checkpoint of the same config) and exports the
+// policy to out_dir/model. Throws std::invalid_argument on a bad config.
+TrainResult train(const PpoConfig& config);
+
+// The observation size a config trains on (its defaults resolved), and the environment
+// options that produce it.
+envs::EnvOptions env_options(const PpoConfig& config);
+
+// GAE(lambda) over a rollout of T steps x N environments, time-major. dones[t] says the
+// observation at t began a new episode (so nothing bootstraps across it); next_value and
+// next_done describe the observation after the rollout. Fills advantages and returns
+// (= advantages + values), each T x N.
+void compute_gae(const std::vector<float>& rewards, const std::vector<float>& values, const std::vector<float>& dones,
+                 const std::vector<float>& next_value, const std::vector<float>& next_done, int steps, int envs,
+                 float gamma, float lambda, std::vector<float>& advantages, std::vector<float>& returns);
+
+}  // namespace glider::rl

@@ -1,0 +1,218 @@
+// Tests of the PPO trainer: GAE by hand, export to glider's format checked against the
+// compiler's reference interpreter, a smoke run per environment, a short gotodoor training
+// that must learn, and resume-from-checkpoint equivalence.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "frontend/load.h"
+#include "ir/interpreter.h"
+#include "models/envs/env.h"
+#include "models/rl/export.h"
+#include "models/rl/policy_net.h"
+#include "models/rl/ppo.h"
+#include "passes/pipeline.h"
+
+namespace glider::rl {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string scratch(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("glider_rl_test_" + name);
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+TEST(Gae, MatchesHandComputedValues) {
+  // One environment, three steps; the episode ends after step 1 (dones[2] = 1: the
+  // observation at t = 2 starts a new episode), so step 1 does not bootstrap from step 2.
+  const float g = 0.9f, l = 0.5f;
+  const std::vector<float> rewards = {1, 2, 3}, values = {0.5f, 1.0f, 1.5f}, dones = {0, 0, 1};
+  const std::vector<float> next_value = {2.0f}, next_done = {0};
+  std::vector<float> adv, ret;
+  compute_gae(rewards, values, dones, next_value, next_done, 3, 1, g, l, adv, ret);
+  const float d2 = 3 + g * 2.0f - 1.5f;       // 3.3
+  const float d1 = 2 + 0 - 1.0f;              // 1.0 (episode boundary)
+  const float d0 = 1 + g * 1.0f - 0.5f;       // 1.4
+  const float a2 = d2, a1 = d1, a0 = d0 + g * l * a1;
+  EXPECT_NEAR(adv[2], a2, 1e-6);
+  EXPECT_NEAR(adv[1], a1, 1e-6);
+  EXPECT_NEAR(adv[0], a0, 1e-6);
+  EXPECT_NEAR(ret[0], a0 + 0.5f, 1e-6);
+  // Two environments interleaved time-major give each its own answer.
+  std::vector<float> r2 = {1, 0, 2, 0, 3, 0}, v2 = {0.5f, 0, 1.0f, 0, 1.5f, 0}, dn2 = {0, 0, 0, 0, 1, 0};
+  compute_gae(r2, v2, dn2, {2.0f, 0.0f}, {0, 1}, 3, 2, g, l, adv, ret);
+  EXPECT_NEAR(adv[0], a0, 1e-6);
+  EXPECT_NEAR(adv[4], a2, 1e-6);
+  EXPECT_NEAR(adv[5], 0.0f, 1e-6);
+}
+
+// Exported models reproduce libtorch's logits in glider's float reference interpreter, for
+// every declared instruction: through the GRU (the graph as trained) and through the
+// vector map (the deployed graph).
+void check_export(const std::string& env_name, int width, int height, bool language) {
+  auto env = envs::make_env(env_name, [&] {
+    envs::EnvOptions o;
+    o.width = width;
+    o.height = height;
+    o.symbolic = env_name == "gotodoor" && width == 7;
+    return o;
+  }());
+  const envs::EnvInfo& info = env->info();
+  const envs::InstructionSet& ins = *info.instructions;
+  NetConfig nc = default_net(env_name, info.obs_width, info.obs_height, 3, static_cast<int>(ins.vocabulary().size()),
+                             static_cast<int>(info.action_names.size()), 32);
+  nc.language = language;
+  torch::manual_seed(3);
+  PolicyNet net(nc);
+  orthogonal_init(net, 3);
+  {
+    torch::NoGradGuard g;  // a trained-looking actor head, not orthogonal(0.01)'s tiny one
+    net->actor->weight.normal_(0, 0.1);
+  }
+  ExportInfo ex;
+  ex.name = "export-test";
+  ex.vocabulary = ins.vocabulary();
+  ex.instructions = ins.enumerate(envs::InstructionSplit::Train);
+  ex.actions = info.action_names;
+  const std::string dir = scratch(env_name + std::to_string(width) + (language ? "" : "nolang"));
+  export_model(net, ex, dir);
+
+  const ir::Graph g = frontend::load_model(dir + "/model.json");
+  const ir::Graph deployed = passes::run_pipeline(g, passes::PipelineOptions{});
+  float worst = 0;
+  for (uint64_t seed = 0; seed < 3; ++seed) {
+    env->reset(seed);
+    const std::vector<uint8_t>& img = env->observation().pixels;
+    for (size_t i = 0; i < ex.instructions.size(); ++i) {
+      const std::vector<int> tk = ins.tokenize(ex.instructions[i]);
+      torch::Tensor tokens = torch::zeros({1, static_cast<int64_t>(tk.size())}, torch::kInt64);
+      for (size_t k = 0; k < tk.size(); ++k) tokens[0][static_cast<int64_t>(k)] = tk[k];
+      torch::Tensor image = torch::from_blob(const_cast<uint8_t*>(img.data()), {1, info.obs_height, info.obs_width, 3},
+                                             torch::kUInt8);
+      torch::NoGradGuard guard;
+      const torch::Tensor expect =
+          net->forward(image, tokens, torch::tensor({static_cast<int64_t>(tk.size())})).logits[0].contiguous();
+      const std::vector<float> through_gru =
+          ir::evaluate(g, ir::make_feeds_text(g, img, ex.instructions[i]), {"logits"}).at("logits").f32;
+      const std::string out = deployed.outputs[0].name;
+      const std::vector<float> through_map =
+          ir::evaluate(deployed, ir::make_feeds(deployed, img, static_cast<int>(i)), {out}).at(out).f32;
+      ASSERT_EQ(through_gru.size(), static_cast<size_t>(expect.numel()));
+      for (int64_t a = 0; a < expect.numel(); ++a) {
+        worst = std::max(worst, std::fabs(through_gru[a] - expect[a].item<float>()));
+        worst = std::max(worst, std::fabs(through_map[a] - expect[a].item<float>()));
+      }
+    }
+  }
+  std::printf("%s %dx%d%s: max abs logit difference %.3g\n", env_name.c_str(), width, height, language ? "" : " no-language", worst);
+  EXPECT_LT(worst, 1e-5f) << env_name << " " << width << "x" << height;
+  // Exporting again gives the same bytes.
+  const std::string again = scratch(env_name + "again");
+  export_model(net, ex, again);
+  EXPECT_EQ(slurp(dir + "/model.safetensors"), slurp(again + "/model.safetensors"));
+}
+
+TEST(Export, GliderReproducesLibtorchForEveryInstruction) {
+  check_export("gotodoor", 7, 7, true);
+  check_export("gotodoor", 56, 56, true);
+  check_export("boxroom", 64, 48, true);
+  check_export("drone", 80, 60, true);
+  check_export("drone", 32, 24, false);
+}
+
+PpoConfig small(const std::string& env, const std::string& dir) {
+  PpoConfig c;
+  c.env = env;
+  c.out_dir = dir;
+  c.num_envs = 4;
+  c.num_steps = 32;
+  c.total_steps = 4 * 32 * 3;
+  c.num_minibatches = 2;
+  c.update_epochs = 2;
+  c.text_dim = 16;
+  c.checkpoint_every = 2;
+  c.threads = 1;
+  c.quiet = true;
+  c.width = env == "gotodoor" ? 0 : 32;
+  c.height = env == "gotodoor" ? 0 : 24;
+  return c;
+}
+
+TEST(Ppo, SmokeRunOnEveryEnvironment) {
+  for (const std::string& env : envs::env_names()) {
+    const std::string dir = scratch("smoke_" + env);
+    const TrainResult r = train(small(env, dir));
+    EXPECT_EQ(r.steps, 4 * 32 * 3) << env;
+    EXPECT_TRUE(fs::exists(dir + "/model/model.json"));
+    EXPECT_TRUE(fs::exists(dir + "/checkpoint/state.json"));
+    std::ifstream log(dir + "/log.csv");
+    int lines = 0;
+    for (std::string l; std::getline(log, l);) ++lines;
+    EXPECT_EQ(lines, 1 + 3) << env;  // header + one row per update
+    EXPECT_NO_THROW(frontend::load_model(dir + "/model/model.json"));
+  }
+}
+
+TEST(Ppo, ResumeContinuesTheSameRun) {
+  const std::string a = scratch("resume_a"), b = scratch("resume_b");
+  PpoConfig ca = small("gotodoor", a);
+  ca.total_steps = 4 * 32 * 6;
+  train(ca);
+  PpoConfig cb = ca;
+  cb.out_dir = b;
+  cb.stop_after = 3;  // interrupted after update 3: the checkpoint holds update 2
+  train(cb);
+  cb.stop_after = 0;
+  train(cb);
+  EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
+  // The logs agree on everything but wall-clock columns.
+  auto learning_columns = [](const std::string& path) {
+    std::ifstream f(path);
+    std::vector<std::string> out;
+    for (std::string line; std::getline(f, line);) {
+      std::stringstream ss(line);
+      std::string cell, kept;
+      for (int col = 0; std::getline(ss, cell, ','); ++col)
+        if (col != 2 && col != 3) kept += cell + ",";
+      out.push_back(kept);
+    }
+    return out;
+  };
+  EXPECT_EQ(learning_columns(a + "/log.csv"), learning_columns(b + "/log.csv"));
+  // A different configuration in the same directory is refused.
+  PpoConfig other = ca;
+  other.seed = 99;
+  EXPECT_THROW(train(other), std::invalid_argument);
+}
+
+TEST(Ppo, ShortGoToDoorTrainingLearns) {
+  // The zoo's gotodoor configuration, cut short: a random policy succeeds in about 1% of
+  // episodes; after 160k steps PPO must be far above that.
+  PpoConfig c;
+  c.env = "gotodoor";
+  c.out_dir = scratch("learns");
+  c.total_steps = 160000;
+  c.learning_rate = 1e-3f;
+  c.num_minibatches = 8;
+  c.quiet = true;
+  const TrainResult r = train(c);
+  std::printf("gotodoor after %lld steps (%.0f s): success rate %.2f\n", static_cast<long long>(r.steps), r.seconds,
+              r.success_rate);
+  EXPECT_GT(r.success_rate, 0.3);
+}
+
+}  // namespace
+}  // namespace glider::rl

@@ -1,0 +1,234 @@
+#include "tools/glider-rl/eval.h"
+
+#include <dlfcn.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+#include <stdexcept>
+
+#include "frontend/load.h"
+#include "ir/interpreter.h"
+#include "ir/support.h"
+#include "models/envs/rng.h"
+#include "tools/glider/commands.h"
+#include "tools/glider/process.h"
+
+namespace glider::rl_tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string npy_bytes(const std::vector<uint8_t>& data, int n, int h, int w, int c) {
+  std::ostringstream dict;
+  dict << "{'descr': '|u1', 'fortran_order': False, 'shape': (" << n << ", " << h << ", " << w << ", " << c << "), }";
+  std::string header = dict.str();
+  const size_t total = 10 + header.size() + 1;
+  header.append((64 - total % 64) % 64, ' ');
+  header += '\n';
+  std::string out = "\x93NUMPY";
+  out += '\x01';
+  out += '\x00';
+  out += static_cast<char>(header.size() & 0xff);
+  out += static_cast<char>(header.size() >> 8);
+  out += header;
+  out.append(reinterpret_cast<const char*>(data.data()), data.size());
+  return out;
+}
+
+// The environment options that produce the model's image input.
+envs::EnvOptions options_for(const ir::Graph& g, const std::string& env, const std::string& model) {
+  const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
+  if (!image || image->shape.size() != 3) throw std::invalid_argument(model + ": the model has no HWC image input");
+  envs::EnvOptions o;
+  o.height = static_cast<int>(image->shape[0]);
+  o.width = static_cast<int>(image->shape[1]);
+  if (image->shape[2] != 3) throw std::invalid_argument(model + ": the environments give 3-channel images");
+  if (env == "gotodoor" && o.width == 7 && o.height == 7) o.symbolic = true;
+  return o;
+}
+
+// The emitted x86 code as a shared library.
+class CompiledPolicy {
+ public:
+  explicit CompiledPolicy(const std::string& dir) {
+    std::vector<std::string> cmd = {"cc", "-std=c99", "-O2", "-shared", "-fPIC", "-I", dir, "-o", dir + "/libpolicy.so"};
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().extension() == ".c") cmd.push_back(e.path().string());
+    if (fs::exists(dir + "/policy_weights.bin"))
+      throw std::invalid_argument(dir + ": the weights are in a separate .bin; eval needs them embedded (compile with a larger --embed-limit-mb)");
+    if (tools::run_process(cmd) != 0) throw std::runtime_error("building the emitted code failed: " + tools::join_command(cmd));
+    handle_ = dlopen((dir + "/libpolicy.so").c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (!handle_) throw std::runtime_error(dir + "/libpolicy.so: " + dlerror());
+    init_ = reinterpret_cast<int (*)()>(dlsym(handle_, "policy_init"));
+    run_ = reinterpret_cast<int (*)(const uint8_t*, int, int32_t*)>(dlsym(handle_, "policy_run"));
+    if (!init_ || !run_) throw std::runtime_error(dir + ": policy_init/policy_run not found (not int8 x86 code?)");
+    if (init_() != 0) throw std::runtime_error(dir + ": policy_init failed");
+  }
+  ~CompiledPolicy() {
+    if (handle_) dlclose(handle_);
+  }
+  int act(const uint8_t* image, int id, std::vector<int32_t>& logits) { return run_(image, id, logits.data()); }
+
+ private:
+  void* handle_ = nullptr;
+  int (*init_)() = nullptr;
+  int (*run_)(const uint8_t*, int, int32_t*) = nullptr;
+};
+
+}  // namespace
+
+int record(const RecordOptions& o, std::ostream& log) {
+  if (o.episodes < 1 || o.max_frames < 1 || o.max_frames > 65536)
+    throw std::invalid_argument("record: --episodes must be >= 1 and --max-frames in 1..65536");
+  if (o.out_file.empty()) throw std::invalid_argument("record: -o FILE.npy is required");
+  auto env = envs::make_env(o.env, o.env_options);
+  const envs::EnvInfo& in = env->info();
+  const size_t frame = static_cast<size_t>(in.obs_width) * in.obs_height * in.obs_channels;
+  std::vector<uint8_t> data;
+  envs::Rng rng(o.seed ^ 0xCA11B);
+  int frames = 0;
+  for (int ep = 0; ep < o.episodes && frames < o.max_frames; ++ep) {
+    env->reset(envs::derive_seed(o.seed, 0, static_cast<uint64_t>(ep)));
+    for (;;) {
+      data.insert(data.end(), env->observation().pixels.begin(), env->observation().pixels.end());
+      if (++frames >= o.max_frames) break;
+      const int a = rng.uniform01() < o.random_actions
+                        ? rng.uniform_int(0, static_cast<int>(in.action_names.size()))
+                        : env->oracle_action();
+      const envs::StepResult r = env->step(a);
+      if (r.terminated || r.truncated) break;
+    }
+  }
+  (void)frame;
+  write_file_atomic(o.out_file, npy_bytes(data, frames, in.obs_height, in.obs_width, in.obs_channels));
+  log << "recorded " << frames << " frames (" << in.obs_width << "x" << in.obs_height << "x" << in.obs_channels
+      << ") from " << o.env << " into " << o.out_file << "\n";
+  return frames;
+}
+
+EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
+  if (o.policy != "float" && o.policy != "int8" && o.policy != "compiled")
+    throw std::invalid_argument("--policy \"" + o.policy + "\": expected float, int8 or compiled");
+  if (o.episodes < 1 || o.episodes > 1000000) throw std::invalid_argument("--episodes must be in 1..1000000");
+  const ir::Graph source = frontend::load_model(o.model);
+  envs::EnvOptions eo = options_for(source, o.env, o.model);
+  eo.split = o.split;
+  eo.domain_randomization = o.domain_randomization;
+  auto env = envs::make_env(o.env, eo);
+  if (source.actions.size() != env->info().action_names.size())
+    throw std::invalid_argument(o.model + ": " + std::to_string(source.actions.size()) + " actions, but " + o.env +
+                                " has " + std::to_string(env->info().action_names.size()));
+
+  tools::CommonOptions common;
+  common.model = o.model;
+  common.quant = o.policy == "float" ? "float" : "int8";
+  std::string scratch;
+  if (o.policy != "float") {
+    common.calib = o.calib;
+    if (common.calib.empty()) {
+      scratch = tools::make_temp_dir("glider-rl-eval");
+      RecordOptions r;
+      r.env = o.env;
+      r.env_options = eo;
+      r.episodes = 256;
+      r.max_frames = 512;
+      r.seed = 7;  // not the evaluation's seeds
+      r.out_file = scratch + "/calib.npy";
+      record(r, log);
+      common.calib = r.out_file;
+    }
+  }
+  const ir::Graph deployed = tools::deploy_graph(common, log);
+  const std::string out_name = deployed.outputs.at(0).name;
+
+  std::unique_ptr<CompiledPolicy> compiled;
+  if (o.policy == "compiled") {
+    std::string dir = o.code_dir;
+    if (dir.empty()) {
+      if (scratch.empty()) scratch = tools::make_temp_dir("glider-rl-eval");
+      dir = scratch + "/code";
+      backends::EmitOptions emit;
+      std::ostringstream quiet;
+      tools::cmd_compile(common, "x86", dir, emit, quiet);
+    }
+    compiled = std::make_unique<CompiledPolicy>(dir);
+    log << "eval: running the emitted x86 int8 code from " << dir << "\n";
+  }
+
+  // int8 logits are integers in units of the output's scale.
+  float logit_scale = 1.0f;
+  if (const ir::QuantInfo* q = ir::value_quant(deployed, out_name)) logit_scale = q->scale;
+
+  EvalResult res;
+  std::vector<int32_t> ilogits(source.actions.size());
+  std::vector<float> logits;
+  envs::Rng sampler;
+  for (int ep = 0; ep < o.episodes; ++ep) {
+    env->reset(envs::derive_seed(o.seed, 0, static_cast<uint64_t>(ep)));
+    const int id = ir::instruction_index(source, env->instruction().text);
+    sampler.reseed(envs::derive_seed(o.seed, 1, static_cast<uint64_t>(ep)));
+    float ret = 0;
+    for (;;) {
+      const std::vector<uint8_t>& img = env->observation().pixels;
+      int action;
+      if (compiled) {
+        action = compiled->act(img.data(), id, ilogits);  // the emitted code's own argmax
+        logits.assign(ilogits.begin(), ilogits.end());
+        for (float& v : logits) v *= logit_scale;
+      } else {
+        const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, img, id), {out_name}).at(out_name);
+        logits = t.f32;
+        if (logits.empty())
+          for (int32_t v : t.i32) logits.push_back(static_cast<float>(v) * logit_scale);
+        action = ir::argmax(logits);
+      }
+      if (o.sample) {
+        const float top = logits[static_cast<size_t>(ir::argmax(logits))];
+        double total = 0;
+        for (float v : logits) total += std::exp(static_cast<double>(v - top));
+        double u = sampler.uniform01() * total;
+        action = static_cast<int>(logits.size()) - 1;
+        for (size_t a = 0; a < logits.size(); ++a) {
+          u -= std::exp(static_cast<double>(logits[a] - top));
+          if (u < 0) {
+            action = static_cast<int>(a);
+            break;
+          }
+        }
+      }
+      const envs::StepResult r = env->step(action);
+      ret += r.reward;
+      if (r.terminated || r.truncated) {
+        res.successes += r.success;
+        res.mean_length += env->step_count();
+        break;
+      }
+    }
+    res.mean_reward += ret;
+    ++res.episodes;
+  }
+  res.mean_reward /= res.episodes;
+  res.mean_length /= res.episodes;
+  if (!scratch.empty() && o.code_dir.empty()) {
+    std::error_code ec;
+    fs::remove_all(scratch, ec);
+  }
+  return res;
+}
+
+int eval(const EvalOptions& o, std::ostream& out) {
+  const EvalResult r = evaluate_policy(o, out);
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f\n",
+                o.model.c_str(), o.env.c_str(), o.split == envs::InstructionSplit::Train ? "train" : "heldout",
+                o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
+                r.mean_length);
+  out << line;
+  return 0;
+}
+
+}  // namespace glider::rl_tools

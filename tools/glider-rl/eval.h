@@ -1,0 +1,48 @@
+// glider-rl record and eval: calibration frames from an environment, and the closed-loop
+// success rate of a model — as float, as the int8 reference, or as the emitted x86 int8
+// code itself — inside the environment.
+#pragma once
+
+#include <cstdint>
+#include <iosfwd>
+#include <string>
+
+#include "models/envs/env.h"
+
+namespace glider::rl_tools {
+
+struct RecordOptions {
+  std::string env = "gotodoor";
+  int episodes = 64;
+  int max_frames = 2048;      // cap on the frames written
+  float random_actions = 0.3f;  // share of random actions mixed into the oracle's (covers more states)
+  uint64_t seed = 0;
+  envs::EnvOptions env_options;
+  std::string out_file;       // .npy, N x H x W x C uint8
+};
+
+// Writes observations of `episodes` episodes; returns the number of frames written.
+int record(const RecordOptions& o, std::ostream& log);
+
+struct EvalOptions {
+  std::string model;           // model.json in glider's format
+  std::string env = "gotodoor";
+  int episodes = 500;
+  std::string policy = "float";  // float | int8 | compiled
+  std::string code_dir;        // compiled: emitted x86 int8 code (default: compile into a temporary directory)
+  std::string calib;           // int8/compiled: calibration .npy (default: record 512 frames from the environment)
+  envs::InstructionSplit split = envs::InstructionSplit::Train;
+  uint64_t seed = 1000;        // episode k is seeded with derive_seed(seed, 0, k)
+  bool domain_randomization = false;
+  bool sample = false;         // sample actions from softmax(logits) instead of taking the argmax
+};
+
+struct EvalResult {
+  int episodes = 0, successes = 0;
+  double mean_reward = 0, mean_length = 0;
+};
+
+EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log);
+int eval(const EvalOptions& o, std::ostream& out);
+
+}  // namespace glider::rl_tools
