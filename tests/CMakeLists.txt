@@ -33,7 +33,7 @@ gtest_discover_tests(glider_envs_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 if(TARGET glider_rl)
   add_executable(glider_rl_tests rl/rl_test.cpp)
   target_link_libraries(glider_rl_tests PRIVATE glider_rl glider_passes glider_frontend GTest::gtest_main)
-  gtest_discover_tests(glider_rl_tests PROPERTIES LABELS "unit;rl" DISCOVERY_TIMEOUT 120)
+  gtest_discover_tests(glider_rl_tests PROPERTIES LABELS "unit;rl" TIMEOUT 900 DISCOVERY_TIMEOUT 120)
 endif()
 
 # CLI tests: each script gets the glider binary and a scratch directory.
@@ -57,6 +57,12 @@ endforeach()
 add_test(NAME cli.rl_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_render.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_render)
 set_tests_properties(cli.rl_render PROPERTIES LABELS cli TIMEOUT 300)
+
+if(TARGET glider_rl)
+  add_test(NAME cli.rl_train_eval
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_train_eval.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_train_eval)
+  set_tests_properties(cli.rl_train_eval PROPERTIES LABELS "cli;rl" TIMEOUT 600)
+endif()
 
 add_test(NAME torch.regenerate_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)

@@ -155,7 +155,8 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       tools::cmd_compile(common, "x86", dir, emit, quiet);
     }
     compiled = std::make_unique<CompiledPolicy>(dir);
-    log << "eval: running the emitted x86 int8 code from " << dir << "\n";
+    log << "eval: running the emitted x86 int8 code" << (o.code_dir.empty() ? " (compiled for this run)" : " from " + dir)
+        << "\n";
   }
 
   // int8 logits are integers in units of the output's scale.

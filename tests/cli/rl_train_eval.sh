@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# glider-rl train (a tiny run), record, and eval with the float, int8 and compiled policies;
+# errors for mismatched models and bad options (exit 2 with a message).
+set -euo pipefail
+rl="$1"; work="$2"
+rm -rf "$work" && mkdir -p "$work"
+"$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --checkpoint-every 2 -o "$work/run" | tee "$work/train.txt"
+grep -q "^\[drone\] step 128/512 " "$work/train.txt"
+grep -q "ETA" "$work/train.txt"
+for f in config.json log.csv model/model.json model/model.safetensors checkpoint/state.json; do
+  [ -s "$work/run/$f" ] || { echo "FAIL: missing $f"; exit 1; }
+done
+[ "$(wc -l < "$work/run/log.csv")" -eq 5 ] || { echo "FAIL: log.csv should hold a header and 4 rows"; exit 1; }
+# Running the same command again finds the finished run and changes nothing.
+"$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --checkpoint-every 2 -o "$work/run" | grep -q "resuming"
+[ "$(wc -l < "$work/run/log.csv")" -eq 5 ] || { echo "FAIL: a re-run changed the log"; exit 1; }
+
+"$rl" record --env drone --size 32x24 --episodes 4 --max-frames 100 -o "$work/calib.npy" | grep -q "recorded"
+head -c 6 "$work/calib.npy" | od -An -c | grep -q "N   U   M   P   Y"
+m="$work/run/model/model.json"
+for p in float int8 compiled; do
+  "$rl" eval "$m" --env drone --episodes 5 --policy "$p" --calib "$work/calib.npy" | tee "$work/eval_$p.txt"
+  grep -qE "success [0-9.]+% \([0-9]+/5\)" "$work/eval_$p.txt"
+done
+# The int8 reference and the emitted code take the same actions: identical results.
+[ "$(grep -o 'success.*' "$work/eval_int8.txt")" = "$(grep -o 'success.*' "$work/eval_compiled.txt")" ] || {
+  echo "FAIL: compiled and int8 reference disagree"; exit 1; }
+"$rl" eval "$m" --env drone --episodes 3 --instructions heldout --sample | grep -q "heldout instructions, float policy, sampled actions"
+
+expect_error() {  # expect_error SUBSTRING -- command...
+  local want="$1"; shift 2
+  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
+  cat "$work/err.txt"
+  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
+  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
+}
+expect_error "8 actions, but boxroom has 3" -- "$rl" eval "$m" --env boxroom --episodes 1
+expect_error "holds a checkpoint of a different configuration" -- \
+  "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --checkpoint-every 2 --seed 5 -o "$work/run"
+expect_error "--minibatches must divide" -- "$rl" train --env drone --minibatches 3 -o "$work/x"
+expect_error "no such file" -- "$rl" eval "$work/nope.json" --env drone
+echo "PASS"
