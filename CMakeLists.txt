@@ -31,6 +31,8 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PNG REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(ONNX REQUIRED)
 
 # Layers, in dependency order: runtime depends on nothing; frontend -> ir <- passes <- backends.
 add_subdirectory(runtime)

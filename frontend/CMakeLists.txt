@@ -1,5 +1,6 @@
 # glider_frontend: readers and writers of model files (native JSON + safetensors), image
-# files, and the randomly initialised reference architectures. Depends on glider_ir.
+# files, the ONNX importer (Debian libonnx-dev + protobuf), and the randomly initialised
+# reference architectures. Depends on glider_ir.
 add_library(glider_frontend STATIC
   architectures.cpp
   image_io.cpp
@@ -7,6 +8,7 @@ add_library(glider_frontend STATIC
   native/model_io.cpp
   npy.cpp
   native/safetensors.cpp
+  onnx/onnx_import.cpp
   target_desc.cpp
 )
-target_link_libraries(glider_frontend PUBLIC glider_ir PRIVATE nlohmann_json::nlohmann_json PNG::PNG)
+target_link_libraries(glider_frontend PUBLIC glider_ir PRIVATE nlohmann_json::nlohmann_json PNG::PNG onnx_proto protobuf::libprotobuf)

@@ -7,7 +7,8 @@
 
 namespace glider::frontend {
 
-// `.json`: the native format (docs/model-format.md). UserError for anything else.
+// `.json`: the native format (docs/model-format.md); `.onnx`: ONNX (docs/onnx.md).
+// UserError for anything else.
 ir::Graph load_model(const std::string& path);
 
 }  // namespace glider::frontend

@@ -12,6 +12,7 @@ add_executable(glider_unit_tests
   unit/int8_kernels_test.cpp
   unit/interpreter_torch_test.cpp
   unit/ir_test.cpp
+  unit/onnx_test.cpp
   unit/passes_test.cpp
   unit/quantize_test.cpp
   unit/test_util.cpp
@@ -45,6 +46,7 @@ foreach(script IN ITEMS
     gap8_golden
     gap8_runtime_checks
     int8_no_float
+    onnx_golden
     run_and_errors
     sim_report
     sweep
@@ -63,6 +65,10 @@ if(TARGET glider_rl)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_train_eval.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_train_eval)
   set_tests_properties(cli.rl_train_eval PROPERTIES LABELS "cli;rl" TIMEOUT 600)
 endif()
+
+add_test(NAME torch.regenerate_onnx_fixtures
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/onnx/check_fixtures_regenerate.sh ${CMAKE_CURRENT_BINARY_DIR}/onnx_regen)
+set_tests_properties(torch.regenerate_onnx_fixtures PROPERTIES LABELS torch TIMEOUT 600)
 
 add_test(NAME torch.regenerate_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)
