@@ -18,7 +18,7 @@ add_executable(glider_unit_tests
   unit/test_util.cpp
   unit/tiling_test.cpp
 )
-target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime nlohmann_json::nlohmann_json GTest::gtest_main)
+target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime nlohmann_json::nlohmann_json onnx_proto GTest::gtest_main)
 target_compile_definitions(glider_unit_tests PRIVATE
   GLIDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GLIDER_BINARY="$<TARGET_FILE:glider>")

@@ -81,3 +81,128 @@ TEST(OnnxErrors, NotAnOnnxFile) {
 
 }  // namespace
 }  // namespace glider
+
+// ---- mutated copies of a fixture: metadata, opset, attributes ----
+#include <onnx/onnx_pb.h>
+
+namespace glider {
+namespace {
+
+onnx::ModelProto load_proto(const std::string& path) {
+  const std::vector<uint8_t> bytes = read_file(path, 1 << 26);
+  onnx::ModelProto m;
+  EXPECT_TRUE(m.ParseFromArray(bytes.data(), static_cast<int>(bytes.size())));
+  return m;
+}
+
+std::string save_proto(const onnx::ModelProto& m, const std::string& name) {
+  const std::string path = testing::scratch_dir("onnx_mutated_" + name) + "/" + name + ".onnx";
+  write_file_atomic(path, m.SerializeAsString());
+  return path;
+}
+
+onnx::NodeProto* first_node(onnx::ModelProto& m, const std::string& op) {
+  for (auto& n : *m.mutable_graph()->mutable_node())
+    if (n.op_type() == op) return &n;
+  return nullptr;
+}
+
+void set_int_attr(onnx::NodeProto* n, const std::string& name, int64_t v) {
+  for (auto& a : *n->mutable_attribute())
+    if (a.name() == name) {
+      a.set_i(v);
+      return;
+    }
+  auto* a = n->add_attribute();
+  a->set_name(name);
+  a->set_type(onnx::AttributeProto::INT);
+  a->set_i(v);
+}
+
+const char* kFixture = "tests/onnx/pool_pad_op13.onnx";
+
+TEST(OnnxMetadata, SideFileReplacesMissingMetadataProps) {
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  m.clear_metadata_props();
+  const std::string path = save_proto(m, "nometa");
+  expect_user_error([&] { frontend::load_model(path); }, {"nometa.onnx", "no vocabulary", "glider.vocabulary", "nometa.glider.json"});
+  const ir::Graph original = frontend::load_model(source_path(kFixture));
+  nlohmann::json side = {{"vocabulary", original.vocabulary}, {"instructions", original.instructions},
+                         {"actions", original.actions}, {"image_scale", 1.0 / 255}};
+  write_file_atomic(path.substr(0, path.size() - 5) + ".glider.json", side.dump());
+  const ir::Graph g = frontend::load_model(path);
+  EXPECT_EQ(g.instructions, original.instructions);
+  EXPECT_EQ(g.vocabulary, original.vocabulary);
+  write_file_atomic(path.substr(0, path.size() - 5) + ".glider.json", R"({"vocabulary": "fly", "instructions": [], "actions": []})");
+  expect_user_error([&] { frontend::load_model(path); }, {"vocabulary", "must be a JSON array of strings"});
+}
+
+TEST(OnnxMetadata, VocabularyMustMatchTheEmbedding) {
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  for (auto& p : *m.mutable_metadata_props())
+    if (p.key() == "glider.vocabulary") p.set_value(R"(["<unk>", "fly"])");
+  expect_user_error([&] { frontend::load_model(save_proto(m, "vocab")); },
+                    {"(Gather)", "the embedding has 12 rows but the vocabulary 2 words"});
+}
+
+TEST(OnnxErrors, OpsetOutsideTheSupportedRange) {
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  for (auto& o : *m.mutable_opset_import())
+    if (o.domain().empty()) o.set_version(11);
+  expect_user_error([&] { frontend::load_model(save_proto(m, "opset11")); },
+                    {"opset 11 is not supported", "opsets 13..17", "opset_version"});
+}
+
+TEST(OnnxErrors, UnsupportedAttributeValuesNameTheNode) {
+  struct Case {
+    const char* op;
+    const char* attr;
+    int64_t value;
+    const char* message;
+  };
+  const Case cases[] = {
+      {"Conv", "group", 2, "group = 2 (grouped or depthwise convolution) is not supported"},
+      {"GRU", "linear_before_reset", 0, "linear_before_reset = 0 is not supported"},
+      {"MaxPool", "ceil_mode", 1, "ceil_mode = 1 is not supported"},
+      {"Gemm", "transA", 1, "transA = 1 is not supported"},
+  };
+  for (const Case& c : cases) {
+    onnx::ModelProto m = load_proto(source_path(kFixture));
+    onnx::NodeProto* n = first_node(m, c.op);
+    ASSERT_NE(n, nullptr) << c.op;
+    set_int_attr(n, c.attr, c.value);
+    const std::string label = "node \"" + n->name() + "\" (" + c.op + ")";
+    expect_user_error([&] { frontend::load_model(save_proto(m, std::string("attr_") + c.attr)); },
+                      {label.c_str(), c.message});
+  }
+  // Dilations and auto_pad modes.
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  onnx::NodeProto* conv = first_node(m, "Conv");
+  for (auto& a : *conv->mutable_attribute())
+    if (a.name() == "dilations") {
+      a.clear_ints();
+      a.add_ints(2);
+      a.add_ints(2);
+    }
+  expect_user_error([&] { frontend::load_model(save_proto(m, "dilations")); }, {"(Conv)", "dilations other than 1"});
+  m = load_proto(source_path(kFixture));
+  conv = first_node(m, "Conv");
+  auto* a = conv->add_attribute();
+  a->set_name("auto_pad");
+  a->set_type(onnx::AttributeProto::STRING);
+  a->set_s("SAME_UPPER");
+  expect_user_error([&] { frontend::load_model(save_proto(m, "autopad")); }, {"(Conv)", "auto_pad SAME_UPPER is not supported"});
+}
+
+TEST(OnnxErrors, ExternalDataAndCorruptInitializers) {
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  onnx::TensorProto* t = m.mutable_graph()->mutable_initializer(0);
+  t->mutable_raw_data()->resize(t->raw_data().size() / 2);
+  expect_user_error([&] { frontend::load_model(save_proto(m, "short")); }, {"initializer", "bytes of data, its shape needs"});
+  m = load_proto(source_path(kFixture));
+  m.mutable_graph()->mutable_initializer(0)->set_data_location(onnx::TensorProto::EXTERNAL);
+  expect_user_error([&] { frontend::load_model(save_proto(m, "external")); }, {"external file"});
+}
+
+}  // namespace
+}  // namespace glider
