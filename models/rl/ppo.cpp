@@ -146,7 +146,7 @@ void plot_curves(const std::string& dir, const std::string& title) {
   std::ostringstream gp;
   gp << "set terminal pngcairo size 1000,420 font ',10' noenhanced\n"
      << "set output '" << dir << "/curves.png.tmp'\n"
-     << "set datafile separator ','\nset key off\nset grid\nset multiplot layout 1,2 title '" << title << "'\n"
+     << "set datafile separator ','\nset key off\nset grid\nset format x '%.1s%c'\nset multiplot layout 1,2 title '" << title << "'\n"
      << "set xlabel 'environment steps'\nset ylabel 'success rate (last 100 episodes)'\nset yrange [0:1]\n"
      << "plot '" << dir << "/log.csv' using 2:6 every ::1 with lines lw 2\n"
      << "set ylabel 'value loss'\nset autoscale y\n"
@@ -490,6 +490,7 @@ TrainResult train(const PpoConfig& cfg) {
   if (rows.empty() || update == first_update) {  // nothing left to do: the run was complete
     make_dir(dir + "/model");
     export_model(net, ex, dir + "/model");
+    if (!rows.empty()) plot_curves(dir, ex.name);
     if (!rows.empty()) result.success_rate = rows.back().success_rate;
   }
   return result;

@@ -122,11 +122,12 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
     throw std::invalid_argument(o.model + ": " + std::to_string(source.actions.size()) + " actions, but " + o.env +
                                 " has " + std::to_string(env->info().action_names.size()));
 
+  const bool prebuilt = o.policy == "compiled" && !o.code_dir.empty();
   tools::CommonOptions common;
   common.model = o.model;
   common.quant = o.policy == "float" ? "float" : "int8";
   std::string scratch;
-  if (o.policy != "float") {
+  if (o.policy != "float" && !prebuilt) {
     common.calib = o.calib;
     if (common.calib.empty()) {
       scratch = tools::make_temp_dir("glider-rl-eval");
@@ -141,13 +142,25 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       common.calib = r.out_file;
     }
   }
-  const ir::Graph deployed = tools::deploy_graph(common, log);
-  const std::string out_name = deployed.outputs.at(0).name;
+  ir::Graph deployed;
+  std::string out_name;
+  float logit_scale = 1.0f;  // int8 logits are integers in units of the output's scale
+  if (!prebuilt) {
+    deployed = tools::deploy_graph(common, log);
+    out_name = deployed.outputs.at(0).name;
+    if (const ir::QuantInfo* q = ir::value_quant(deployed, out_name)) logit_scale = q->scale;
+  }
 
   std::unique_ptr<CompiledPolicy> compiled;
   if (o.policy == "compiled") {
     std::string dir = o.code_dir;
-    if (dir.empty()) {
+    if (prebuilt) {
+      // The code's own logit scale, from its header ("real = logit * S").
+      const std::string header = read_text_file(dir + "/policy.h", 1 << 20);
+      const size_t at = header.find("real = logit * ");
+      if (at == std::string::npos) throw std::invalid_argument(dir + "/policy.h: not int8 x86 code (no logit scale)");
+      logit_scale = std::stof(header.substr(at + 15));
+    } else {
       if (scratch.empty()) scratch = tools::make_temp_dir("glider-rl-eval");
       dir = scratch + "/code";
       backends::EmitOptions emit;
@@ -155,13 +168,9 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       tools::cmd_compile(common, "x86", dir, emit, quiet);
     }
     compiled = std::make_unique<CompiledPolicy>(dir);
-    log << "eval: running the emitted x86 int8 code" << (o.code_dir.empty() ? " (compiled for this run)" : " from " + dir)
+    log << "eval: running the emitted x86 int8 code" << (prebuilt ? " from " + dir : std::string(" (compiled for this run)"))
         << "\n";
   }
-
-  // int8 logits are integers in units of the output's scale.
-  float logit_scale = 1.0f;
-  if (const ir::QuantInfo* q = ir::value_quant(deployed, out_name)) logit_scale = q->scale;
 
   EvalResult res;
   std::vector<int32_t> ilogits(source.actions.size());
