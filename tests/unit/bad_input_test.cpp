@@ -703,10 +703,13 @@ TEST(BadInput, ModelBadVocabularyWord) {
 
 TEST(BadInput, LoadModelUnknownExtension) {
   const std::string dir = scratch_dir("bad-input-ext");
+  const std::string tflite = dir + "/policy.tflite";
+  write_file_atomic(tflite, std::string("tflite bytes"));
+  expect_user_error([&] { frontend::load_model(tflite); },
+                    {tflite.c_str(), "unrecognised model file extension \".tflite\"", ".json + .safetensors", "ONNX (.onnx)"});
   const std::string onnx = dir + "/policy.onnx";
   write_file_atomic(onnx, std::string("onnx bytes"));
-  expect_user_error([&] { frontend::load_model(onnx); },
-                    {onnx.c_str(), "unrecognised model file extension \".onnx\"", ".json + .safetensors"});
+  expect_user_error([&] { frontend::load_model(onnx); }, {onnx.c_str(), "not a readable ONNX model"});
   expect_user_error([&] { frontend::load_model(dir + "/policy"); }, {"policy", "extension \"\""});
 }
 
@@ -922,9 +925,9 @@ TEST(BadInputCli, InspectMissingModel) {
 
 TEST(BadInputCli, InspectUnknownExtension) {
   const std::string dir = scratch_dir("bad-input-cli-ext");
-  write_file_atomic(dir + "/policy.onnx", std::string("x"));
-  expect_cli_error(run_glider("inspect " + sh_quote(dir + "/policy.onnx"), dir),
-                   {"glider: error: ", "policy.onnx", "unrecognised model file extension \".onnx\""});
+  write_file_atomic(dir + "/policy.tflite", std::string("x"));
+  expect_cli_error(run_glider("inspect " + sh_quote(dir + "/policy.tflite"), dir),
+                   {"glider: error: ", "policy.tflite", "unrecognised model file extension \".tflite\""});
 }
 
 TEST(BadInputCli, InspectWrongVersionAndCorruptWeights) {
