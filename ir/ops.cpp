@@ -522,7 +522,8 @@ constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
 // "tile" = [rows, cols, channels, loop order, core split] and "mem" = [weights, input,
 // output in L3] are written by the tile pass (passes/tile.h).
 constexpr OpInfo::AttrSpec kConvAttrs[] = {{"mem", 3}, {"pad", 4}, {"relu", 1}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
-constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3}, {"relu", 1}, {"tile", 5}, {nullptr, 0}};
+// "sparse" = [1]: the weights were pruned (passes/sparsify.h); backends store them compressed.
+constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3}, {"relu", 1}, {"sparse", 1}, {"tile", 5}, {nullptr, 0}};
 constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"mem", 3}, {"pad", 4}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
 
 // Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.

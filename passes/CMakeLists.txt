@@ -10,8 +10,10 @@ add_library(glider_passes STATIC
   pipeline.cpp
   prune_outputs.cpp
   quantize.cpp
+  sparsify.cpp
   tile.cpp
   tuners.cpp
 )
 find_package(NLopt REQUIRED)
-target_link_libraries(glider_passes PUBLIC glider_ir PRIVATE NLopt::nlopt)
+find_library(CXSPARSE_LIBRARY NAMES cxsparse REQUIRED)  # SuiteSparse's CXSparse (Debian libsuitesparse-dev)
+target_link_libraries(glider_passes PUBLIC glider_ir PRIVATE NLopt::nlopt ${CXSPARSE_LIBRARY})

@@ -26,6 +26,7 @@ const std::vector<Pass>& passes() {
       {"fold_vector_map_into_fc",
        [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return fold_vector_map_into_fc(g, o.fold, w); }},
       {"fuse", [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return fuse(g, o.fuse, w); }},
+      {"sparsify", [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return sparsify(g, o.sparsify, w); }},
       {"quantize", [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return quantize(g, o.quantize, w); }},
       {"tile", [](const ir::Graph& g, const PipelineOptions& o, std::string* w) { return tile(g, o.tile, w); }},
   };

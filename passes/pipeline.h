@@ -16,6 +16,7 @@
 #include "passes/gru_to_vector_map.h"
 #include "passes/prune_outputs.h"
 #include "passes/quantize.h"
+#include "passes/sparsify.h"
 #include "passes/tile.h"
 
 namespace glider::passes {
@@ -25,6 +26,7 @@ struct PipelineOptions {
   GruToVectorMapOptions vector_map;
   FoldVectorMapOptions fold;
   FuseOptions fuse;
+  SparsifyOptions sparsify;
   QuantizeOptions quantize;
   TileOptions tile;
   bool print_after_all = false;

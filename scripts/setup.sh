@@ -10,7 +10,7 @@ packages=(
   build-essential cmake pkg-config git
   libeigen3-dev nlohmann-json3-dev libcli11-dev libnlopt-dev libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libpng-dev zlib1g-dev libonnx-dev libprotobuf-dev protobuf-compiler python3-onnx
+  libpng-dev zlib1g-dev libsuitesparse-dev libonnx-dev libprotobuf-dev protobuf-compiler python3-onnx
   python3 python3-numpy python3-torch libtorch-dev
   gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc perl gnuplot-nox
 )

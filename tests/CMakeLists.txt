@@ -15,6 +15,7 @@ add_executable(glider_unit_tests
   unit/onnx_test.cpp
   unit/passes_test.cpp
   unit/quantize_test.cpp
+  unit/sparsify_test.cpp
   unit/test_util.cpp
   unit/tiling_test.cpp
 )
@@ -49,6 +50,7 @@ foreach(script IN ITEMS
     onnx_golden
     run_and_errors
     sim_report
+    sparse_x86
     sweep
     tune_paper_sizes)
   add_test(NAME cli.${script}

@@ -603,6 +603,10 @@ std::vector<EmittedFile> Emitter::run() {
 
 std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   if (!opt.target) user_error("gap8 backend: needs a target description (--target-desc targets/gap8.json)");
+  for (const ir::Node& n : g.nodes)
+    if (ir::attr_or(n, "sparse", {0})[0] == 1)
+      user_error("gap8 backend: layer " + quote(n.name) + " is pruned (--fc-density), and the GAP8 code does not yet "
+                 "stream compressed weights; compile pruned models for x86, or drop --fc-density");
   return Emitter(g, opt, *opt.target).run();
 }
 

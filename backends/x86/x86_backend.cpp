@@ -10,6 +10,7 @@
 #include "ir/ops.h"
 #include "ir/printer.h"
 #include "ir/support.h"
+#include "passes/sparsify.h"
 #include "runtime/embedded.h"
 
 namespace glider::backends::x86 {
@@ -137,10 +138,36 @@ void emit_q_relu(Ctx& c, const Node& n) {
          << n.quant->zero_point << ");\n";
 }
 
+template <typename T>
+void emit_int_array(std::ostream& os, const char* type, const std::string& name, const std::vector<T>& v) {
+  os << "static const " << type << " " << name << "[" << std::max<size_t>(1, v.size()) << "] = {";
+  for (size_t i = 0; i < v.size(); ++i) os << (i % 16 == 0 ? "\n  " : " ") << static_cast<int64_t>(v[i]) << ",";
+  if (v.empty()) os << "0";
+  os << "\n};\n";
+}
+
+// A pruned layer (sparse=[1]): its int8 weights as compressed rows (passes/sparsify.h).
+void emit_q_dense_csr(Ctx& c, const Node& n, const std::string& bias) {
+  const passes::CsrI8 csr = passes::compress_rows_i8(*c.g.find_constant(n.inputs[1]), n.name);
+  const std::string stem = c.opt.prefix + "_csr_" + c.id(n.name);
+  c.params << "/* " << n.name << ": " << csr.nnz() << " of " << csr.rows * csr.cols << " weights nonzero ("
+           << csr.bytes() << " bytes compressed, " << csr.rows * csr.cols << " dense) */\n";
+  emit_int_array(c.params, "int32_t", stem + "_row_ptr", csr.row_ptr);
+  emit_int_array(c.params, "uint16_t", stem + "_col", csr.col);
+  emit_int_array(c.params, "int8_t", stem + "_val", csr.val);
+  const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_csr_i32_ref" : "glider_q8_dense_csr_ref";
+  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << stem << "_row_ptr, " << stem << "_col, " << stem
+         << "_val, " << bias << ", " << c.buf(n.name) << ", " << csr.rows << ", " << requant_ref(c, n) << ");\n";
+}
+
 // dense and dense_bias_table; `bias` is the expression of the bias row.
 void emit_q_dense_common(Ctx& c, const Node& n, const std::string& bias) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
   emit_requant(c, n);
+  if (ir::attr_or(n, "sparse", {0})[0] == 1) {
+    emit_q_dense_csr(c, n, bias);
+    return;
+  }
   const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_i32_ref" : "glider_q8_dense_ref";
   c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << bias << ", "
          << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ", " << requant_ref(c, n) << ");\n";
@@ -260,7 +287,11 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   }
   const bool q8 = ir::is_quantized(g);
   check_deployable(g, q8);
-  const std::map<std::string, ir::Tensor> consts = code_constants(g);
+  std::map<std::string, ir::Tensor> consts = code_constants(g);
+  if (q8) {  // pruned layers carry their weights compressed (emit_q_dense_csr), not dense
+    for (const Node& n : g.nodes)
+      if (ir::attr_or(n, "sparse", {0})[0] == 1) consts.erase(n.inputs[1]);
+  }
   const std::string P = opt.prefix, PU = upper(opt.prefix);
   Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, {}, {}};
 

@@ -86,6 +86,29 @@ void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int3
   for (i = 0; i < n; ++i) out[i] = glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
+static int32_t dot_q8_csr(const uint8_t *in, const uint16_t *col, const int8_t *val, int32_t j0, int32_t j1,
+                          int32_t in_zp, int32_t acc) {
+  int32_t j;
+  for (j = j0; j < j1; ++j) acc += ((int32_t)in[col[j]] - in_zp) * val[j];
+  return acc;
+}
+
+void glider_q8_dense_csr_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                             const int32_t *bias, uint8_t *out, int32_t n, const glider_q8_requant *q) {
+  int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n], 1, n);
+  for (i = 0; i < n; ++i)
+    out[i] = (uint8_t)glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
+}
+
+void glider_q8_dense_csr_i32_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                                 const int32_t *bias, int32_t *out, int32_t n, const glider_q8_requant *q) {
+  int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n], 1, n);
+  for (i = 0; i < n; ++i)
+    out[i] = glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
+}
+
 void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
                                   int32_t row1, int32_t ch0, int32_t ch1) {
   int32_t oy, ox, c, ky, kx;

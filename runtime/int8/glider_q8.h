@@ -51,6 +51,14 @@ void glider_q8_dense_ref(const uint8_t *in, const int8_t *weight, const int32_t 
 void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *out, int32_t k,
                              int32_t n, const glider_q8_requant *q);
 
+/* A pruned dense layer in compressed sparse rows (passes/sparsify.h): row i's nonzero
+ * weights are val[row_ptr[i] .. row_ptr[i+1]) at input columns col[...]. Bit-exact with the
+ * dense kernels on the same (zero-filled) weights: the int32 sums skip only zero terms. */
+void glider_q8_dense_csr_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                             const int32_t *bias, uint8_t *out, int32_t n, const glider_q8_requant *q);
+void glider_q8_dense_csr_i32_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                                 const int32_t *bias, int32_t *out, int32_t n, const glider_q8_requant *q);
+
 /* The part of a convolution's output with rows [row0, row1) and channels [ch0, ch1):
  * what one core computes when a tile is split across cores. The _ref kernel is the whole
  * range. */

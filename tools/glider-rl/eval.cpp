@@ -213,6 +213,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       ret += r.reward;
       if (r.terminated || r.truncated) {
         res.successes += r.success;
+        if (!r.success) ++(r.terminated ? res.ended_early : res.timed_out);
         res.mean_length += env->step_count();
         break;
       }
@@ -231,12 +232,13 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
 
 int eval(const EvalOptions& o, std::ostream& out) {
   const EvalResult r = evaluate_policy(o, out);
-  char line[256];
+  char line[512];
   std::snprintf(line, sizeof line,
-                "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f\n",
+                "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "
+                "failures: %d ended by the rules, %d timed out\n",
                 o.model.c_str(), o.env.c_str(), o.split == envs::InstructionSplit::Train ? "train" : "heldout",
                 o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
-                r.mean_length);
+                r.mean_length, r.ended_early, r.timed_out);
   out << line;
   return 0;
 }

@@ -39,6 +39,8 @@ struct EvalOptions {
 
 struct EvalResult {
   int episodes = 0, successes = 0;
+  int ended_early = 0;  // failures the task's rules ended (wrong object, toggle, collision)
+  int timed_out = 0;    // failures that reached the step limit
   double mean_reward = 0, mean_length = 0;
 };
 

@@ -31,6 +31,7 @@ void apply_fold(CommonOptions& c) {
   else if (c.fold == "always") c.pipeline.fold.policy = passes::FoldPolicy::Always;
   else if (c.fold == "never") c.pipeline.fold.policy = passes::FoldPolicy::Never;
   else user_error("--fold must be cost, always or never, not " + quote(c.fold));
+  if (!c.fc_density.empty()) c.pipeline.sparsify = passes::parse_fc_density(c.fc_density);
 }
 
 // Validates --quant and, for int8, loads the calibration images into the pipeline options

@@ -18,6 +18,7 @@ struct CommonOptions {
   std::string command_line;          // recorded in emitted headers
   passes::PipelineOptions pipeline;  // --print-after-all, --fold, ...
   std::string fold = "cost";
+  std::string fc_density;            // --fc-density 0.25 | fc1=0.25,...: the sparsify pass
   std::string quant = "float";       // float | int8
   std::string calib;                 // --calib FILE.npy (N x H x W x C uint8)
   double calib_percentile = 100.0;   // --calib-percentile

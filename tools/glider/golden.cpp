@@ -286,9 +286,14 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
         for (size_t a = 0; a < actions; ++a) diff = std::max(diff, std::fabs(double(logits[a]) - double(ref[a])));
         pass = logits == ref && action == ref_action;
       } else {
+        // A pruned model (--fc-density) computes a different function by design: its
+        // reference is the pruned float graph the passes produced.
+        const bool pruned = opt.pipeline.sparsify.density < 1.0 || !opt.pipeline.sparsify.layers.empty();
+        const ir::Graph& ref_graph = pruned ? deployed : source;
+        const std::string ref_name = pruned ? deployed.outputs[0].name : logits_out->name;
         const ir::Values ref_values =
-            ir::evaluate(source, ir::make_feeds(source, images[i], static_cast<int>(k)), {logits_out->name});
-        const std::vector<float>& ref = ref_values.at(logits_out->name).f32;
+            ir::evaluate(ref_graph, ir::make_feeds(ref_graph, images[i], static_cast<int>(k)), {ref_name});
+        const std::vector<float>& ref = ref_values.at(ref_name).f32;
         std::vector<float> logits(actions);
         std::memcpy(logits.data(), rec + 4, 4 * actions);
         double scale = 1;

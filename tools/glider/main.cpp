@@ -19,6 +19,8 @@ void add_common(CLI::App* cmd, tools::CommonOptions& c) {
   cmd->add_flag("--time-passes", c.pipeline.time_passes, "Report each pass's time");
   cmd->add_option("--fold", c.fold, "Fold the vector map into FC1: cost (default), always, never")
       ->check(CLI::IsMember({"cost", "always", "never"}));
+  cmd->add_option("--fc-density", c.fc_density,
+                  "Prune FC layers to this density before quantising (0.25, or fc1=0.25,dense2=0.5); x86 stores them compressed");
   cmd->add_option("--print-limit", c.pipeline.print.inline_limit,
                   "Constants with more elements print as a hash (default 16)");
   cmd->add_option("--quant", c.quant, "float (default) or int8");
