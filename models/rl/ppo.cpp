@@ -55,7 +55,9 @@ json config_json(const PpoConfig& c) {
           {"text_dim", c.text_dim},
           {"word_dim", c.word_dim},
           {"language", c.language},
-          {"checkpoint_every", c.checkpoint_every}};
+          {"checkpoint_every", c.checkpoint_every},
+          {"init_from", c.init_from},
+          {"fc_density", c.fc_density}};
 }
 
 void check_config(const PpoConfig& c) {
@@ -71,6 +73,7 @@ void check_config(const PpoConfig& c) {
   if (c.word_dim < 1 || c.word_dim > 1024) bad("--word-dim must be in 1..1024");
   if (c.threads < 1 || c.threads > 64) bad("--threads must be in 1..64");
   if (c.checkpoint_every < 1) bad("--checkpoint-every must be >= 1");
+  if (!(c.fc_density > 0 && c.fc_density <= 1)) bad("--fc-density must be in (0, 1]");
   if (!(c.learning_rate > 0) || !(c.gamma > 0 && c.gamma <= 1) || !(c.gae_lambda >= 0 && c.gae_lambda <= 1))
     bad("learning rate must be > 0, gamma in (0, 1], lambda in [0, 1]");
 }
@@ -225,10 +228,36 @@ TrainResult train(const PpoConfig& cfg) {
   torch::manual_seed(cfg.seed);
   PolicyNet net(nc);
   orthogonal_init(net, cfg.seed);
+  if (!cfg.init_from.empty()) {
+    const std::string from = cfg.init_from + "/checkpoint/net.pt";
+    if (!exists(from)) throw std::invalid_argument("--init-from " + cfg.init_from + ": no checkpoint/net.pt there");
+    try {
+      torch::load(net, from);
+    } catch (const c10::Error& e) {
+      throw std::invalid_argument("--init-from " + from + ": not a network of this shape (same --env, --image, "
+                                  "--text-dim, --word-dim needed)");
+    }
+  }
+  // Pruning FC1's image columns (the part glider's sparsify prunes after folding the text
+  // branch): the mask keeps the largest magnitudes and is re-applied after every step.
+  torch::Tensor fc1_mask;
+  auto make_mask = [&] {
+    torch::NoGradGuard g;
+    const torch::Tensor img = net->fc1->weight.narrow(1, 0, net->image_features());
+    const int64_t keep = std::max<int64_t>(1, std::llround(cfg.fc_density * static_cast<double>(img.numel())));
+    const torch::Tensor flat = img.abs().flatten();
+    const torch::Tensor idx = std::get<1>(flat.topk(keep));
+    torch::Tensor m = torch::zeros_like(flat);
+    m.index_fill_(0, idx, 1.0);
+    fc1_mask = torch::ones_like(net->fc1->weight);
+    fc1_mask.narrow(1, 0, net->image_features()).copy_(m.view_as(img));
+    net->fc1->weight.mul_(fc1_mask);
+  };
+  if (cfg.fc_density < 1.0) make_mask();
   torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(cfg.learning_rate).eps(cfg.adam_eps));
 
   ExportInfo ex;
-  ex.name = cfg.env + (cfg.language ? "" : "-nolang") + "-" + std::to_string(info.obs_width) + "x" +
+  ex.name = cfg.env + (cfg.language ? "" : "-nolang") + (cfg.fc_density < 1 ? "-pruned" : "") + "-" + std::to_string(info.obs_width) + "x" +
             std::to_string(info.obs_height) + "-t" + std::to_string(cfg.text_dim);
   ex.vocabulary = ins.vocabulary();
   ex.instructions = ins.enumerate(envs::InstructionSplit::Train);
@@ -251,6 +280,7 @@ TrainResult train(const PpoConfig& cfg) {
       throw std::invalid_argument(dir + ": holds a checkpoint of a different configuration; use a new directory");
     torch::load(net, ckpt + "/net.pt");
     torch::load(optimizer, ckpt + "/optim.pt");
+    if (cfg.fc_density < 1.0) make_mask();  // the pruned weights are the zeros: the same mask
     update = st.at("update");
     global_step = st.at("steps");
     seconds_before = st.at("seconds");
@@ -412,6 +442,10 @@ TrainResult train(const PpoConfig& cfg) {
         loss.backward();
         torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
         optimizer.step();
+        if (fc1_mask.defined()) {
+          torch::NoGradGuard g;
+          net->fc1->weight.mul_(fc1_mask);
+        }
         v_loss_sum += v_loss.item<double>();
         pg_loss_sum += pg_loss.item<double>();
         ent_sum += entropy.item<double>();

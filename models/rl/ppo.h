@@ -44,6 +44,9 @@ struct PpoConfig {
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline
   int checkpoint_every = 20;       // updates between checkpoints (and environment re-seeding)
+  std::string init_from;           // a run directory whose checkpoint initialises the network (fine-tuning)
+  double fc_density = 1.0;         // keep this share of FC1's image weights (largest magnitudes), pruned
+                                   // at the start and held at zero through training (glider --fc-density)
   std::string out_dir;             // the run directory
   bool quiet = false;              // no progress lines
   int64_t stop_after = 0;          // stop after this many updates in this invocation (0: run to the end);

@@ -216,3 +216,39 @@ TEST(Ppo, ShortGoToDoorTrainingLearns) {
 
 }  // namespace
 }  // namespace glider::rl
+
+namespace glider::rl {
+namespace {
+
+TEST(Ppo, FineTunePrunedKeepsTheMaskAndMatchesTheCompilersPruning) {
+  const std::string base = scratch("prune_base"), tuned = scratch("prune_tuned");
+  PpoConfig c = small("boxroom", base);
+  train(c);
+  PpoConfig f = c;
+  f.out_dir = tuned;
+  f.init_from = base;
+  f.fc_density = 0.3;
+  train(f);
+  const ir::Graph g = frontend::load_model(tuned + "/model/model.json");
+  // glider's sparsify at the same density finds nothing more to remove: the trained zeros
+  // are exactly the pruned set.
+  passes::PipelineOptions dense_opts, pruned_opts;
+  pruned_opts.sparsify.density = 0.3;
+  const ir::Graph a = passes::run_pipeline(g, dense_opts), b = passes::run_pipeline(g, pruned_opts);
+  const ir::Node* fc1 = a.find_node("fc1");
+  ASSERT_NE(fc1, nullptr);
+  const ir::Tensor& wa = *a.find_constant(fc1->inputs[1]);
+  const ir::Tensor& wb = *b.find_constant(fc1->inputs[1]);
+  int64_t nnz = 0;
+  for (float v : wa.f32) nnz += v != 0.0f;
+  EXPECT_EQ(nnz, std::llround(0.3 * static_cast<double>(wa.f32.size())));
+  EXPECT_EQ(wa.f32, wb.f32);
+  // Bad fine-tuning sources are clear errors.
+  PpoConfig bad = f;
+  bad.out_dir = scratch("prune_bad");
+  bad.init_from = scratch("empty_run");
+  EXPECT_THROW(train(bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace glider::rl

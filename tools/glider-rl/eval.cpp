@@ -126,6 +126,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   tools::CommonOptions common;
   common.model = o.model;
   common.quant = o.policy == "float" ? "float" : "int8";
+  common.fc_density = o.fc_density;
   std::string scratch;
   if (o.policy != "float" && !prebuilt) {
     common.calib = o.calib;

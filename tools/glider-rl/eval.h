@@ -35,6 +35,7 @@ struct EvalOptions {
   uint64_t seed = 1000;        // episode k is seeded with derive_seed(seed, 0, k)
   bool domain_randomization = false;
   bool sample = false;         // sample actions from softmax(logits) instead of taking the argmax
+  std::string fc_density;      // passed to the compiler's sparsify pass (--fc-density)
 };
 
 struct EvalResult {

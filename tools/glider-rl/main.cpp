@@ -70,6 +70,7 @@ int main(int argc, char** argv) {
   e->add_option("--calib", ev.calib, "int8/compiled: calibration .npy (default: 512 frames recorded from the environment)");
   e->add_option("--instructions", ev_split, "train (default) or heldout paraphrases")->check(CLI::IsMember({"train", "heldout"}));
   e->add_option("--seed", ev.seed, "Evaluation seed (default 1000)");
+  e->add_option("--fc-density", ev.fc_density, "int8/compiled: compile with glider's --fc-density (a pruned model)");
   e->add_flag("--domain-randomization", ev.domain_randomization, "Evaluate under domain randomisation");
   e->add_flag("--sample", ev.sample, "Sample actions from the policy's softmax (default: argmax, as the emitted code does)");
 
@@ -95,6 +96,8 @@ int main(int argc, char** argv) {
   t->add_option("--threads", ppo.threads, "libtorch threads (default 2)");
   t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
+  t->add_option("--init-from", ppo.init_from, "Start from this run directory's checkpoint (fine-tuning)");
+  t->add_option("--fc-density", ppo.fc_density, "Prune FC1's image weights to this density and train with them held at zero");
   t->add_option("--stop-after", ppo.stop_after, "Stop after this many updates (resume later with the same command)");
   t->add_option("-o,--output", ppo.out_dir, "Run directory")->required();
 #endif
