@@ -7,6 +7,7 @@
 #include "backends/c_emit.h"
 #include "ir/ops.h"
 #include "ir/support.h"
+#include "passes/sparsify.h"
 #include "passes/plan_memory.h"
 #include "passes/tile.h"
 #include "runtime/embedded.h"
@@ -29,6 +30,12 @@ struct Layer {
   int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, end = 0;
   int64_t in_bytes = 0, w_bytes = 0, ch_bytes = 0, out_bytes = 0, acc_bytes = 0;
   int64_t l3_offset = -1;  // weights in the L3 image, or -1 when resident in L2
+  // A pruned dense layer (sparse=[1]): its weights as one blob of tiles, each either
+  // compressed rows (u16 row pointers, u16 columns, i8 values) or, where that would not be
+  // smaller, the dense block; `tiles` holds {offset, bytes, compressed} per tile, n-major.
+  bool sparse = false;
+  std::string blob;
+  std::vector<uint32_t> tiles;
 };
 
 Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tiling& t) {
@@ -84,6 +91,7 @@ class Emitter {
                   const std::string& size, const std::string& stride, const std::string& length, const std::string& indent);
   void emit_window_layer(const Layer& y);
   void emit_dense_layer(const Layer& y);
+  void build_sparse_blob(Layer& y) const;
   std::string weight_ref(const std::string& constant) const { return P + "_w_" + ident_.at(constant); }
 
   const ir::Graph& g_;
@@ -257,6 +265,37 @@ void Emitter::emit_window_layer(const Layer& y) {
       << ind << "  }\n" << ind << "}\n" << ind << "++tile;\n  }\n}\n\n";
 }
 
+void Emitter::build_sparse_blob(Layer& y) const {
+  const ir::Tensor& w = *g_.find_constant(y.node->inputs[1]);
+  const int64_t K = y.l.in_c, N = y.l.out_c;
+  y.sparse = true;
+  for (int64_t n0 = 0; n0 < N; n0 += y.t.channels) {
+    const int64_t nn = std::min(y.t.channels, N - n0);
+    for (int64_t k0 = 0; k0 < K; k0 += y.t.cols) {
+      const int64_t nk = std::min(y.t.cols, K - k0);
+      ir::Tensor block = ir::Tensor::zeros(ir::DType::I8, {nn, nk});
+      for (int64_t r = 0; r < nn; ++r)
+        std::copy_n(w.i8.begin() + (n0 + r) * K + k0, nk, block.i8.begin() + r * nk);
+      const passes::CsrI8 csr = passes::compress_rows_i8(block, y.node->name);
+      const int64_t csr_bytes = 2 * (nn + 1) + 3 * csr.nnz();
+      const bool compressed = csr_bytes < nn * nk && csr.nnz() < 65536;
+      std::string bytes;
+      if (compressed) {
+        for (int32_t v : csr.row_ptr) bytes.append(reinterpret_cast<const char*>(&v), 2);  // little-endian u16
+        for (uint16_t c : csr.col) bytes.append(reinterpret_cast<const char*>(&c), 2);
+        bytes.append(reinterpret_cast<const char*>(csr.val.data()), csr.val.size());
+      } else {
+        bytes.assign(reinterpret_cast<const char*>(block.i8.data()), block.i8.size());
+      }
+      y.tiles.push_back(static_cast<uint32_t>(y.blob.size()));
+      y.tiles.push_back(static_cast<uint32_t>(bytes.size()));
+      y.tiles.push_back(compressed ? 1u : 0u);
+      y.blob += bytes;
+      y.blob.resize(static_cast<size_t>(align4(static_cast<int64_t>(y.blob.size()))), '\0');
+    }
+  }
+}
+
 // dense and dense_bias_table: output-neuron tiles x input chunks, int32 partial sums in L1
 // when the input is chunked.
 void Emitter::emit_dense_layer(const Layer& y) {
@@ -294,7 +333,23 @@ void Emitter::emit_dense_layer(const Layer& y) {
       << dma(n.name + " input", "PI_CL_DMA_DIR_EXT2LOC", "(" + in + " + k0)", in, str(K), "(" + L1 + " + " + str(y.in_off) + ")",
              L1 + " + " + str(y.in_off), y.in_bytes, "nk", "", "nk", ind + "  ")
       << ind << "  loaded_in = kt;\n" << ind << "}\n";
-  if (y.l3_offset >= 0) {
+  if (y.sparse) {
+    const std::string tinfo = P + "_tiles_" + id;
+    fn_ << ind << "const uint32_t *ti = " << tinfo << " + 3 * (nt * " << ntk << " + kt); /* offset, bytes, compressed */\n";
+    if (y.l3_offset >= 0) {
+      fn_ << ind << "pi_cl_ram_read(&" << P << "_ram, " << P << "_l3_base + " << y.l3_offset << " + ti[0], " << P
+          << "_STAGE, ti[1], &req);\n"
+          << ind << "pi_cl_ram_read_wait(&req);\n"
+          << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", P + "_STAGE", P + "_STAGE", str(stage_bytes_),
+                 "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off), y.w_bytes, "ti[1]", "", "ti[1]", ind);
+    } else {
+      const std::string blob = P + "_sparse_" + id;
+      fn_ << dma(n.name + " weights", "PI_CL_DMA_DIR_EXT2LOC", "(" + blob + " + ti[0])", blob,
+                 str(static_cast<int64_t>(y.blob.size())), "(" + L1 + " + " + str(y.w_off) + ")", L1 + " + " + str(y.w_off),
+                 y.w_bytes, "ti[1]", "", "ti[1]", ind);
+    }
+    fn_ << ind << "job.csr = (int32_t)ti[2];\n";
+  } else if (y.l3_offset >= 0) {
     fn_ << ind << "pi_cl_ram_read(&" << P << "_ram, " << P << "_l3_base + " << y.l3_offset << " + (uint32_t)n0 * " << K
         << " + (uint32_t)nn * k0, " << P << "_STAGE, (uint32_t)(nn * nk), &req);\n"
         << ind << "pi_cl_ram_read_wait(&req);\n"
@@ -320,6 +375,7 @@ void Emitter::emit_dense_layer(const Layer& y) {
       << ind << "job.in = " << L1 << " + " << y.in_off << "; job.w = (const int8_t *)(" << L1 << " + " << y.w_off << ");\n"
       << ind << "job.bias = (const int32_t *)(" << L1 << " + " << y.bias_off << "); job.out = " << L1 << " + " << y.out_off << ";\n"
       << ind << "job.k = nk; job.n = nn; job.first = kt == 0; job.last = kt == " << ntk - 1 << "; job.i32 = " << (i32 ? 1 : 0) << ";\n";
+  if (!y.sparse) fn_ << ind << "job.csr = 0;\n";
   if (y.acc_bytes) {
     fn_ << ind << "job.acc = (int32_t *)(" << L1 << " + " << y.acc_off << ")"
         << (t.order == LoopOrder::InputsOuter ? " + n0" : "") << ";\n";
@@ -377,25 +433,53 @@ const char* kPoolWorker = R"(static void PREFIX_pool_worker(void *arg) {
 }
 
 )";
-const char* kDenseWorker = R"(static void PREFIX_dense_worker(void *arg) {
+const char* kDenseWorker = R"(/* Compressed tiles: rows split so that each core gets an equal share of the nonzeros. */
+static void PREFIX_share_nnz(const uint16_t *row_ptr, int32_t n, int32_t *lo, int32_t *hi) {
+  const int32_t total = row_ptr[n], id = pi_core_id();
+  const int32_t t0 = (int32_t)(((int64_t)total * id) / PREFIX_CORES);
+  const int32_t t1 = (int32_t)(((int64_t)total * (id + 1)) / PREFIX_CORES);
+  int32_t r = 0;
+  while (r < n && row_ptr[r] < t0) ++r;
+  *lo = id == 0 ? 0 : r;
+  while (r < n && row_ptr[r] < t1) ++r;
+  *hi = id == PREFIX_CORES - 1 ? n : r;
+}
+
+static void PREFIX_dense_worker(void *arg) {
   const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
   int32_t lo, hi, i;
-  PREFIX_share(j->n, &lo, &hi);
+  const uint16_t *row_ptr = (const uint16_t *)(const void *)j->w;
+  const uint16_t *col = row_ptr + j->n + 1;
+  const int8_t *val = (const int8_t *)(const void *)(col + (j->csr ? row_ptr[j->n] : 0));
+  if (j->csr) {
+    PREFIX_share_nnz(row_ptr, j->n, &lo, &hi);
+  } else {
+    PREFIX_share(j->n, &lo, &hi);
+  }
   if (lo < hi && j->acc == NULL) {
     /* One input chunk: the whole dot product and its requantisation at once. */
     glider_q8_requant q = j->q;
-    q.multiplier += lo;
-    q.shift += lo;
-    if (j->i32) {
-      glider_q8_dense_i32_ref(j->in, j->w + lo * j->k, j->bias + lo, (int32_t *)(void *)j->out + lo, j->k, hi - lo, &q);
+    if (j->csr) {
+      glider_q8_dense_csr_tile(j->in, row_ptr, col, val, j->bias, j->i32 ? NULL : j->out,
+                               j->i32 ? (int32_t *)(void *)j->out : NULL, lo, hi, &q);
     } else {
-      glider_q8_dense_ref(j->in, j->w + lo * j->k, j->bias + lo, j->out + lo, j->k, hi - lo, &q);
+      q.multiplier += lo;
+      q.shift += lo;
+      if (j->i32) {
+        glider_q8_dense_i32_ref(j->in, j->w + lo * j->k, j->bias + lo, (int32_t *)(void *)j->out + lo, j->k, hi - lo, &q);
+      } else {
+        glider_q8_dense_ref(j->in, j->w + lo * j->k, j->bias + lo, j->out + lo, j->k, hi - lo, &q);
+      }
     }
   } else if (lo < hi) {
     if (j->first) {
       for (i = lo; i < hi; ++i) j->acc[i] = j->bias[i];
     }
-    glider_q8_dense_acc(j->in, j->w, j->k, j->q.in_zp, lo, hi, j->acc);
+    if (j->csr) {
+      glider_q8_dense_csr_tile_acc(j->in, row_ptr, col, val, j->q.in_zp, lo, hi, j->acc);
+    } else {
+      glider_q8_dense_acc(j->in, j->w, j->k, j->q.in_zp, lo, hi, j->acc);
+    }
     if (j->last) {
       if (j->i32) {
         glider_q8_requant_i32(j->acc, (int32_t *)(void *)j->out, lo, hi, &j->q);
@@ -430,7 +514,15 @@ std::vector<EmittedFile> Emitter::run() {
     const auto shape = passes::placed_layer(g_, n, plan_);
     if (!shape) continue;
     Layer y = layout(n, *shape, *passes::tiling_of(n));
-    if (shape->weights_in_l3) {
+    if (shape->kind == LayerKind::Dense && ir::attr_or(n, "sparse", {0})[0] == 1) build_sparse_blob(y);
+    if (y.sparse) {
+      if (shape->weights_in_l3) {
+        y.l3_offset = static_cast<int64_t>(l3_image_.size());
+        l3_image_ += y.blob;
+        l3_image_.resize(static_cast<size_t>(align4(static_cast<int64_t>(l3_image_.size()))), '\0');
+        stage_bytes_ = std::max(stage_bytes_, y.w_bytes);
+      }
+    } else if (shape->weights_in_l3) {
       y.l3_offset = static_cast<int64_t>(l3_image_.size());
       const ir::Tensor& w = *g_.find_constant(n.inputs[1]);
       if (shape->kind == LayerKind::Dense) {
@@ -501,13 +593,22 @@ std::vector<EmittedFile> Emitter::run() {
   for (const auto& [name, t] : consts_) {
     if (name == "" ) continue;
     bool in_l3 = false;
-    for (const Layer& y : layers_) in_l3 = in_l3 || (y.l3_offset >= 0 && y.node->inputs[1] == name);
+    for (const Layer& y : layers_) in_l3 = in_l3 || ((y.l3_offset >= 0 || y.sparse) && y.node->inputs[1] == name);
     if (!in_l3) s << "extern PI_L2 const " << c_type(t.dtype) << " " << weight_ref(name) << "[" << t.size() << "];\n";
+  }
+  for (const Layer& y : layers_) {
+    if (!y.sparse) continue;
+    const std::string id = ident_.at(y.node->name);
+    s << "/* " << y.node->name << ": pruned, " << y.tiles.size() / 3 << " tiles in " << y.blob.size() << " bytes */\n"
+      << "static const uint32_t " << P << "_tiles_" << id << "[" << y.tiles.size() << "] = {";
+    for (size_t i = 0; i < y.tiles.size(); ++i) s << (i % 12 == 0 ? "\n  " : " ") << y.tiles[i] << "u,";
+    s << "\n};\n";
+    if (y.l3_offset < 0) s << "extern PI_L2 const uint8_t " << P << "_sparse_" << id << "[" << y.blob.size() << "];\n";
   }
   s << "\ntypedef struct {\n  glider_window_params p;\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n"
        "  const int32_t *bias;\n  uint8_t *out;\n  int32_t split_channels;\n} " << P << "_window_job;\n\n"
     << "typedef struct {\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n  const int32_t *bias;\n"
-       "  int32_t *acc;\n  uint8_t *out;\n  int32_t k, n, first, last, i32;\n} " << P << "_dense_job;\n\n"
+       "  int32_t *acc;\n  uint8_t *out;\n  int32_t k, n, first, last, i32, csr;\n} " << P << "_dense_job;\n\n"
     << replace_prefix(kShare, P);
   bool has[3] = {false, false, false};
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
@@ -571,10 +672,17 @@ std::vector<EmittedFile> Emitter::run() {
   w << file_header(g_, opt_, P + "_weights.c", target_label) << "#include <stdint.h>\n\n#include \"pmsis.h\"\n";
   for (const auto& [name, t] : consts_) {
     bool in_l3 = false;
-    for (const Layer& y : layers_) in_l3 = in_l3 || (y.l3_offset >= 0 && y.node->inputs[1] == name);
+    for (const Layer& y : layers_) in_l3 = in_l3 || ((y.l3_offset >= 0 || y.sparse) && y.node->inputs[1] == name);
     if (in_l3) continue;
     w << "\n/* " << name << ": " << ir::dtype_name(t.dtype) << ir::shape_str(t.shape) << " (L2) */\n"
       << const_array("PI_L2 ", weight_ref(name), t);
+  }
+  for (const Layer& y : layers_) {
+    if (!y.sparse || y.l3_offset >= 0) continue;
+    ir::Tensor blob = ir::Tensor::zeros(ir::DType::U8, {static_cast<int64_t>(y.blob.size())});
+    std::copy(y.blob.begin(), y.blob.end(), blob.u8.begin());
+    w << "\n/* " << y.node->name << ": pruned weights, tile by tile (L2) */\n"
+      << const_array("PI_L2 ", P + "_sparse_" + ident_.at(y.node->name), blob);
   }
   files.push_back({P + "_weights.c", w.str()});
   if (l3) {
@@ -603,10 +711,6 @@ std::vector<EmittedFile> Emitter::run() {
 
 std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   if (!opt.target) user_error("gap8 backend: needs a target description (--target-desc targets/gap8.json)");
-  for (const ir::Node& n : g.nodes)
-    if (ir::attr_or(n, "sparse", {0})[0] == 1)
-      user_error("gap8 backend: layer " + quote(n.name) + " is pruned (--fc-density), and the GAP8 code does not yet "
-                 "stream compressed weights; compile pruned models for x86, or drop --fc-density");
   return Emitter(g, opt, *opt.target).run();
 }
 

@@ -109,6 +109,28 @@ void glider_q8_dense_csr_i32_ref(const uint8_t *in, const int32_t *row_ptr, cons
     out[i] = glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
 }
 
+void glider_q8_dense_csr_tile(const uint8_t *in, const uint16_t *row_ptr, const uint16_t *col, const int8_t *val,
+                              const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n0, int32_t n1,
+                              const glider_q8_requant *q) {
+  int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n1] - row_ptr[n0], 1, n1 - n0);
+  for (i = n0; i < n1; ++i) {
+    const int32_t r = glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
+    if (out_u8) {
+      out_u8[i] = (uint8_t)r;
+    } else {
+      out_i32[i] = r;
+    }
+  }
+}
+
+void glider_q8_dense_csr_tile_acc(const uint8_t *in, const uint16_t *row_ptr, const uint16_t *col, const int8_t *val,
+                                  int32_t in_zp, int32_t n0, int32_t n1, int32_t *acc) {
+  int32_t i;
+  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n1] - row_ptr[n0], 1, n1 - n0);
+  for (i = n0; i < n1; ++i) acc[i] = dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], in_zp, acc[i]);
+}
+
 void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
                                   int32_t row1, int32_t ch0, int32_t ch1) {
   int32_t oy, ox, c, ky, kx;

@@ -59,6 +59,16 @@ void glider_q8_dense_csr_ref(const uint8_t *in, const int32_t *row_ptr, const ui
 void glider_q8_dense_csr_i32_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
                                  const int32_t *bias, int32_t *out, int32_t n, const glider_q8_requant *q);
 
+/* One tile of a pruned dense layer on GAP8, compressed rows with 16-bit row pointers and
+ * tile-local columns: rows [n0, n1) of the tile. _tile requantises (bias and requant
+ * indexed by tile row; writes out_u8 or, when it is NULL, out_i32); _tile_acc adds the
+ * partial sums into acc[n0 .. n1). */
+void glider_q8_dense_csr_tile(const uint8_t *in, const uint16_t *row_ptr, const uint16_t *col, const int8_t *val,
+                              const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n0, int32_t n1,
+                              const glider_q8_requant *q);
+void glider_q8_dense_csr_tile_acc(const uint8_t *in, const uint16_t *row_ptr, const uint16_t *col, const int8_t *val,
+                                  int32_t in_zp, int32_t n0, int32_t n1, int32_t *acc);
+
 /* The part of a convolution's output with rows [row0, row1) and channels [ch0, ch1):
  * what one core computes when a tile is split across cores. The _ref kernel is the whole
  * range. */
