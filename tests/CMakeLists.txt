@@ -50,7 +50,7 @@ foreach(script IN ITEMS
     onnx_golden
     run_and_errors
     sim_report
-    sparse_x86
+    sparse_fc
     sweep
     tune_paper_sizes)
   add_test(NAME cli.${script}

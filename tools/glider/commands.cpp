@@ -18,6 +18,7 @@
 #include "ir/analysis.h"
 #include "ir/interpreter.h"
 #include "ir/printer.h"
+#include "ir/ops.h"
 #include "ir/support.h"
 #include "tools/glider/process.h"
 #include "tools/glider/tiles_file.h"
@@ -429,6 +430,40 @@ int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace
   }
   std::error_code ec;
   std::filesystem::remove_all(work, ec);
+  if (!c.fc_density.empty()) {
+    // A pruned model: simulate the dense one on the same target and print the ratios.
+    CommonOptions d = c;
+    d.fc_density.clear();
+    d.pipeline.sparsify = passes::SparsifyOptions{};
+    d.tiles.clear();
+    const std::string dense_dir = make_temp_dir("glider-sim-dense");
+    std::ostringstream dense_log;
+    cmd_sim(d, dense_dir + "/report.json", "", dense_log);
+    const nlohmann::json dense = nlohmann::json::parse(read_text_file(dense_dir + "/report.json", 1 << 24));
+    std::filesystem::remove_all(dense_dir, ec);
+    out << "pruned (--fc-density " << c.fc_density << ") against dense, same target and tuner:\n";
+    for (const auto& l : doc["layers"]) {
+      const std::string name = l["name"].get<std::string>();
+      for (const auto& dl : dense["layers"]) {
+        // The layers pruning changed: their weight traffic differs.
+        if (dl["name"].get<std::string>() != name ||
+            (dl["l3_to_l2_bytes"].get<int64_t>() == l["l3_to_l2_bytes"].get<int64_t>() &&
+             dl["l2_to_l1_bytes"].get<int64_t>() == l["l2_to_l1_bytes"].get<int64_t>()))
+          continue;
+        const double b0 = dl["l3_to_l2_bytes"].get<double>(), b1 = l["l3_to_l2_bytes"].get<double>();
+        const double c0 = dl["cycles"].get<double>(), c1 = l["cycles"].get<double>();
+        const double m0 = dl["l2_to_l1_bytes"].get<double>(), m1 = l["l2_to_l1_bytes"].get<double>();
+        std::snprintf(line, sizeof line,
+                      "  %s: L3->L2 %.0f -> %.0f B (x%.3f), L2->L1 %.0f -> %.0f B (x%.3f), cycles %.0f -> %.0f (x%.3f)\n",
+                      name.c_str(), b0, b1, b0 > 0 ? b1 / b0 : 0.0, m0, m1, m0 > 0 ? m1 / m0 : 0.0, c0, c1, c0 > 0 ? c1 / c0 : 0.0);
+        out << line;
+      }
+    }
+    const double lat0 = dense["latency_ms"].get<double>(), e0 = dense["energy_mj"].get<double>();
+    std::snprintf(line, sizeof line, "  latency %.3f -> %.3f ms (x%.3f), energy %.3f -> %.3f mJ (x%.3f)\n", lat0,
+                  1e3 * seconds, 1e3 * seconds / lat0, e0, 1e3 * energy, 1e3 * energy / e0);
+    out << line;
+  }
   return 0;
 }
 

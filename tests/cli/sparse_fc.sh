@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# --fc-density: FC1 pruned by magnitude, stored as compressed rows in the x86 int8 code,
-# bit-exact against the int8 reference; float golden against the pruned float graph; the
-# GAP8 backend refuses pruned layers with a clear message (not supported there yet).
+# --fc-density: FC1 pruned by magnitude and stored compressed: bit-exact against the int8
+# reference on x86, GAP8 (host PMSIS), the simulator and rv32 under QEMU; float golden
+# against the pruned float graph; sim prints the pruned/dense ratios.
 set -euo pipefail
 glider="$1"; work="$2"
 rm -rf "$work" && mkdir -p "$work"
@@ -9,6 +9,16 @@ m="$(cd "$(dirname "$0")/../.." && pwd)/models/zoo/paper-64x48-t128/model.json"
 "$glider" golden "$m" --target x86 --quant int8 --fc-density 0.25 --inputs 8 | tee "$work/g.txt"
 grep -q "bit-exact" "$work/g.txt"
 "$glider" golden "$m" --target x86 --quant float --fc-density 0.25 --inputs 4 > /dev/null
+for t in gap8 sim; do
+  "$glider" golden "$m" --target "$t" --quant int8 --fc-density 0.25 --inputs 4 > "$work/$t.txt" || { tail "$work/$t.txt"; exit 1; }
+  grep -q "bit-exact" "$work/$t.txt"
+done
+"$glider" golden "$m" --target rv32 --quant int8 --fc-density 0.1 --inputs 2 > "$work/rv32.txt" || { tail "$work/rv32.txt"; exit 1; }
+"$glider" compile "$m" --target gap8 --quant int8 --fc-density 0.25 -o "$work/gap8" > /dev/null
+grep -q "pruned, [0-9]* tiles in" "$work/gap8/policy.c"
+"$glider" sim "$m" --fc-density 0.1 > "$work/sim.txt"
+grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), L2->L1 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), cycles [0-9]+ -> [0-9]+ \(x0\.[0-9]+\)" "$work/sim.txt" || {
+  cat "$work/sim.txt"; echo "FAIL: sim shows no pruned/dense ratio for fc1 below 1"; exit 1; }
 "$glider" compile "$m" --target x86 --quant int8 --fc-density 0.1 -o "$work/sparse" > /dev/null
 "$glider" compile "$m" --target x86 --quant int8 -o "$work/dense" > /dev/null
 grep -q "glider_q8_dense_csr_ref" "$work/sparse/policy.c"
@@ -22,7 +32,6 @@ expect_error() {  # expect_error SUBSTRING -- command...
   [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
   grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
 }
-expect_error 'the GAP8 code does not yet stream compressed weights' -- "$glider" golden "$m" --target gap8 --quant int8 --fc-density 0.25
 expect_error '--fc-density "2": a density is a number in (0, 1]' -- "$glider" compile "$m" --target x86 --fc-density 2 -o "$work/x"
 expect_error '"conv1", which is not a dense layer' -- "$glider" inspect "$m" --fc-density conv1=0.5
 echo "PASS"
