@@ -44,7 +44,7 @@ Split split(int64_t total, int64_t tile) {
 }  // namespace
 
 int64_t LayerShape::macs() const {
-  if (kind == LayerKind::Dense) return in_c * out_c;
+  if (kind == LayerKind::Dense) return std::llround(static_cast<double>(in_c * out_c) * mac_fraction);
   const int64_t window = kh * kw * (kind == LayerKind::Conv ? in_c : 1);
   return out_h * out_w * out_c * window;
 }
@@ -52,7 +52,7 @@ int64_t LayerShape::macs() const {
 int64_t LayerShape::weight_bytes() const {
   if (kind == LayerKind::Pool) return 0;
   const int64_t per_channel = kind == LayerKind::Dense ? in_c : kh * kw * in_c;
-  return out_c * (per_channel * weight_elem + channel_bytes);
+  return out_c * channel_bytes + std::llround(static_cast<double>(out_c * per_channel * weight_elem) * weight_fraction);
 }
 
 const char* LayerCost::bound() const {
@@ -106,6 +106,14 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
       l.out_c = w.shape[0];
       l.weight_elem = static_cast<int64_t>(ir::dtype_size(w.dtype));
       l.channel_bytes = n.quant ? 12 : 4;  // the bias (table row) + multiplier + shift
+      if (ir::attr_or(n, "sparse", {0})[0] == 1) {
+        int64_t nnz = 0;
+        for (int8_t v : w.i8) nnz += v != 0;
+        for (float v : w.f32) nnz += v != 0.0f;
+        const double dense = static_cast<double>(l.in_c * l.out_c);
+        l.mac_fraction = static_cast<double>(nnz) / dense;
+        l.weight_fraction = std::min(1.0, (3.0 * static_cast<double>(nnz) + 4.0 * static_cast<double>(l.out_c)) / dense);
+      }
       return l;
     }
     default:

@@ -18,7 +18,8 @@ done
 # PNG header: width and height are the big-endian words at byte 16.
 od -An -tx1 -j16 -N8 "$work/frames/view_000.png" | grep -q "00 00 01 44 00 00 00 f4" || { echo "FAIL: view is not 324x244"; exit 1; }
 "$rl" render --env boxroom --size 129x97 --domain-randomization --policy random --seed 3 -o "$work/b"
-"$rl" list | grep -q "^drone-obstacles: observation 324x244x3"
+"$rl" list > "$work/list.txt"
+grep -q "^drone-obstacles: observation 324x244x3" "$work/list.txt"
 
 expect_error() {  # expect_error SUBSTRING -- command...
   local want="$1"; shift 2

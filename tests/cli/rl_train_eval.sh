@@ -14,10 +14,12 @@ done
 [ "$(wc -l < "$work/run/log.csv")" -eq 5 ] || { echo "FAIL: log.csv should hold a header and 4 rows"; exit 1; }
 # Running the same command again finds the finished run and changes nothing.
 "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
-  --threads 1 --checkpoint-every 2 -o "$work/run" | grep -q "resuming"
+  --threads 1 --checkpoint-every 2 -o "$work/run" > "$work/rerun.txt"
+grep -q "resuming" "$work/rerun.txt"
 [ "$(wc -l < "$work/run/log.csv")" -eq 5 ] || { echo "FAIL: a re-run changed the log"; exit 1; }
 
-"$rl" record --env drone --size 32x24 --episodes 4 --max-frames 100 -o "$work/calib.npy" | grep -q "recorded"
+"$rl" record --env drone --size 32x24 --episodes 4 --max-frames 100 -o "$work/calib.npy" > "$work/record.txt"
+grep -q "recorded" "$work/record.txt"
 head -c 6 "$work/calib.npy" | od -An -c | grep -q "N   U   M   P   Y"
 m="$work/run/model/model.json"
 for p in float int8 compiled; do
@@ -27,7 +29,8 @@ done
 # The int8 reference and the emitted code take the same actions: identical results.
 [ "$(grep -o 'success.*' "$work/eval_int8.txt")" = "$(grep -o 'success.*' "$work/eval_compiled.txt")" ] || {
   echo "FAIL: compiled and int8 reference disagree"; exit 1; }
-"$rl" eval "$m" --env drone --episodes 3 --instructions heldout --sample | grep -q "heldout instructions, float policy, sampled actions"
+"$rl" eval "$m" --env drone --episodes 3 --instructions heldout --sample > "$work/heldout.txt"
+grep -q "heldout instructions, float policy, sampled actions" "$work/heldout.txt"
 
 expect_error() {  # expect_error SUBSTRING -- command...
   local want="$1"; shift 2

@@ -23,7 +23,8 @@ grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), L2->L1 [0-9]+ -> [0-
 "$glider" compile "$m" --target x86 --quant int8 -o "$work/dense" > /dev/null
 grep -q "glider_q8_dense_csr_ref" "$work/sparse/policy.c"
 grep -qE "fc1: [0-9]+ of 262144 weights nonzero" "$work/sparse/policy.c"
-"$glider" inspect "$m" --fc-density fc1=0.5 --print-after=sparsify 2>&1 | grep -q "sparse=\[1\]"
+"$glider" inspect "$m" --fc-density fc1=0.5 --print-after=sparsify > "$work/inspect.txt" 2>&1
+grep -q "sparse=\[1\]" "$work/inspect.txt"
 
 expect_error() {  # expect_error SUBSTRING -- command...
   local want="$1"; shift 2
