@@ -16,6 +16,9 @@ done
 "$glider" golden "$m" --target rv32 --quant int8 --fc-density 0.1 --inputs 2 > "$work/rv32.txt" || { tail "$work/rv32.txt"; exit 1; }
 "$glider" compile "$m" --target gap8 --quant int8 --fc-density 0.25 -o "$work/gap8" > /dev/null
 grep -q "pruned, [0-9]* tiles in" "$work/gap8/policy.c"
+"$glider" tune "$m" --fc-density 0.1 > "$work/tune.txt"
+grep -qE "^  fc1: weights [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), MACs 262144 -> 26214, cycles" "$work/tune.txt" || {
+  cat "$work/tune.txt"; echo "FAIL: tune shows no pruned/dense comparison"; exit 1; }
 "$glider" sim "$m" --fc-density 0.1 > "$work/sim.txt"
 grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), L2->L1 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), cycles [0-9]+ -> [0-9]+ \(x0\.[0-9]+\)" "$work/sim.txt" || {
   cat "$work/sim.txt"; echo "FAIL: sim shows no pruned/dense ratio for fc1 below 1"; exit 1; }

@@ -306,6 +306,40 @@ int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
     write_tiles(out_file, rows, target->name, c.tuner, g.name, graph_hash(g));
     out << "wrote " << out_file << "\n";
   }
+  if (!c.fc_density.empty()) {
+    // The pruned layers against the dense model, as the cost model predicts them.
+    CommonOptions d = c;
+    d.fc_density.clear();
+    d.pipeline.sparsify = passes::SparsifyOptions{};
+    d.tiles.clear();
+    d.pipeline.log = nullptr;
+    TiledSetup dense;
+    std::ostringstream quiet;
+    prepare_tiled(d, "tune", dense, quiet);
+    passes::run_pipeline(dense.model, d.pipeline);
+    out << "pruned (--fc-density " << c.fc_density << ") against dense, predicted:\n";
+    double t0 = 0, t1 = 0;
+    for (const passes::LayerTuning& r : dense.rows) t0 += r.result.cost.total_cycles;
+    for (const passes::LayerTuning& r : rows) {
+      t1 += r.result.cost.total_cycles;
+      if (r.layer.mac_fraction >= 1.0) continue;
+      for (const passes::LayerTuning& q : dense.rows) {
+        if (q.layer.name != r.layer.name) continue;
+        char line[300];
+        std::snprintf(line, sizeof line, "  %s: weights %lld -> %lld B (x%.3f), MACs %lld -> %lld, cycles %.0f -> %.0f (x%.3f)\n",
+                      r.layer.name.c_str(), static_cast<long long>(q.layer.weight_bytes()),
+                      static_cast<long long>(r.layer.weight_bytes()),
+                      static_cast<double>(r.layer.weight_bytes()) / static_cast<double>(q.layer.weight_bytes()),
+                      static_cast<long long>(q.layer.macs()), static_cast<long long>(r.layer.macs()),
+                      q.result.cost.total_cycles, r.result.cost.total_cycles,
+                      r.result.cost.total_cycles / q.result.cost.total_cycles);
+        out << line;
+      }
+    }
+    char total[160];
+    std::snprintf(total, sizeof total, "  all layers: %.0f -> %.0f cycles (x%.3f)\n", t0, t1, t0 > 0 ? t1 / t0 : 0.0);
+    out << total;
+  }
   return 0;
 }
 
