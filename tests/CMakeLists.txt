@@ -35,7 +35,7 @@ gtest_discover_tests(glider_envs_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 if(TARGET glider_rl)
   add_executable(glider_rl_tests rl/rl_test.cpp)
   target_link_libraries(glider_rl_tests PRIVATE glider_rl glider_passes glider_frontend GTest::gtest_main)
-  gtest_discover_tests(glider_rl_tests PROPERTIES LABELS "unit;rl" TIMEOUT 900 DISCOVERY_TIMEOUT 120)
+  gtest_discover_tests(glider_rl_tests PROPERTIES LABELS unit TIMEOUT 900 DISCOVERY_TIMEOUT 120)
 endif()
 
 # CLI tests: each script gets the glider binary and a scratch directory.
