@@ -8,20 +8,8 @@
 namespace glider::envs {
 namespace {
 
-constexpr float kPi = 3.14159265358979f;
 constexpr float kCamHeight = 1.5f;
 constexpr float kWallHeight = 2.74f;
-
-float wrap_angle(float a) {
-  while (a > kPi) a -= 2 * kPi;
-  while (a < -kPi) a += 2 * kPi;
-  return a;
-}
-
-Rgb jitter(Rng& rng, Rgb c, float lo) {
-  auto ch = [&](uint8_t v) { return static_cast<uint8_t>(v * rng.uniform(lo, 1.0f)); };
-  return {ch(c.r), ch(c.g), ch(c.b)};
-}
 
 }  // namespace
 
@@ -146,11 +134,7 @@ StepResult BoxRoom::step(int action) {
 }
 
 void BoxRoom::observe() {
-  if (!options_.render) {
-    obs_.pixels.clear();
-    return;
-  }
-  if (obs_.width != info_.obs_width || obs_.empty()) obs_.resize(info_.obs_width, info_.obs_height, 3);
+  if (!begin_observation()) return;
   Camera cam;
   cam.x = ax_;
   cam.y = ay_;

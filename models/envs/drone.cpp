@@ -9,21 +9,9 @@
 namespace glider::envs {
 namespace {
 
-constexpr float kPi = 3.14159265358979f;
 constexpr float kYawRate = 60.0f * kPi / 180.0f;
 constexpr float kClimb = 0.5f;
 constexpr float kSpeeds[4] = {0.0f, 0.5f, 1.0f, 2.0f};
-
-float wrap_angle(float a) {
-  while (a > kPi) a -= 2 * kPi;
-  while (a < -kPi) a += 2 * kPi;
-  return a;
-}
-
-Rgb jitter(Rng& rng, Rgb c, float lo) {
-  auto ch = [&](uint8_t v) { return static_cast<uint8_t>(v * rng.uniform(lo, 1.0f)); };
-  return {ch(c.r), ch(c.g), ch(c.b)};
-}
 
 // Horizontal distance from (x, y) to a solid's footprint (0 inside).
 float footprint_distance(const Solid& s, float x, float y) {
@@ -219,11 +207,7 @@ StepResult Drone::step(int action) {
 }
 
 void Drone::observe() {
-  if (!options_.render) {
-    obs_.pixels.clear();
-    return;
-  }
-  if (obs_.width != info_.obs_width || obs_.empty()) obs_.resize(info_.obs_width, info_.obs_height, 3);
+  if (!begin_observation()) return;
   Camera cam;
   cam.x = s_.x;
   cam.y = s_.y;

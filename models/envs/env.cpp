@@ -32,6 +32,15 @@ bool Env::count_step() {
   return steps_ >= info_.max_steps;
 }
 
+bool Env::begin_observation() {
+  if (!options_.render) {
+    obs_.pixels.clear();
+    return false;
+  }
+  if (obs_.width != info_.obs_width || obs_.empty()) obs_.resize(info_.obs_width, info_.obs_height, info_.obs_channels);
+  return true;
+}
+
 void Env::resolve_rgb_size(int default_width, int default_height) {
   const int w = options_.width ? options_.width : default_width;
   const int h = options_.height ? options_.height : default_height;

@@ -80,6 +80,8 @@ class Env {
   // Counts a step and reports truncation; throws if the episode already ended.
   bool count_step();
   void finish(const StepResult& r) { done_ = r.terminated || r.truncated; }
+  // Readies obs_ for this step's observation: false (and obs_ empty) when rendering is off.
+  bool begin_observation();
   // Sets info_'s observation size from the options (0 = default) and checks it: 8..1024 pixels.
   void resolve_rgb_size(int default_width, int default_height);
 

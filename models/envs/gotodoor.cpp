@@ -150,11 +150,7 @@ GoToDoor::Cell GoToDoor::view_cell(int vx, int vy) const {
 }
 
 void GoToDoor::observe() {
-  if (!options_.render) {
-    obs_.pixels.clear();
-    return;
-  }
-  if (obs_.width != info_.obs_width) obs_.resize(info_.obs_width, info_.obs_height, 3);
+  if (!begin_observation()) return;
   if (options_.symbolic) {
     // Walk the view row by row in world coordinates: forward (fx, fy), right (rx, ry).
     const int fx = kDirX[dir_], fy = kDirY[dir_], rx = -fy, ry = fx;

@@ -4,7 +4,21 @@
 #include <cmath>
 #include <limits>
 
+#include "models/envs/rng.h"
+
 namespace glider::envs {
+
+float wrap_angle(float a) {
+  while (a > kPi) a -= 2 * kPi;
+  while (a < -kPi) a += 2 * kPi;
+  return a;
+}
+
+Rgb jitter(Rng& rng, Rgb c, float lo) {
+  auto ch = [&](uint8_t v) { return static_cast<uint8_t>(v * rng.uniform(lo, 1.0f)); };
+  return {ch(c.r), ch(c.g), ch(c.b)};
+}
+
 namespace {
 
 constexpr float kNear = 1e-3f;

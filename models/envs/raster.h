@@ -17,6 +17,15 @@
 
 namespace glider::envs {
 
+class Rng;
+
+constexpr float kPi = 3.14159265358979f;
+
+// An angle brought into (-pi, pi].
+float wrap_angle(float a);
+// Each channel scaled by a factor drawn from [lo, 1): domain randomisation within a hue.
+Rgb jitter(Rng& rng, Rgb c, float lo);
+
 struct Vec3 {
   float x = 0, y = 0, z = 0;
 };
