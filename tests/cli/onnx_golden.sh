@@ -27,13 +27,7 @@ done
 "$glider" compile "$src/paper_like_op17.onnx" --target gap8 --tiles "$work/tiles.json" -o "$work/gap8" > /dev/null
 [ -s "$work/gap8/policy.c" ]
 
-expect_error() {  # expect_error SUBSTRING -- command...
-  local want="$1"; shift 2
-  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
-  cat "$work/err.txt"
-  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
-  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
-}
+source "$(dirname "$0")/lib.sh"
 expect_error '(LeakyRelu): operator LeakyRelu is not supported (supported: Gather, GRU' -- \
   "$glider" inspect "$src/unsupported_leakyrelu.onnx"
 expect_error 'node "/gru/GRU" (GRU): direction "bidirectional" is not supported' -- \

@@ -21,13 +21,7 @@ od -An -tx1 -j16 -N8 "$work/frames/view_000.png" | grep -q "00 00 01 44 00 00 00
 "$rl" list > "$work/list.txt"
 grep -q "^drone-obstacles: observation 324x244x3" "$work/list.txt"
 
-expect_error() {  # expect_error SUBSTRING -- command...
-  local want="$1"; shift 2
-  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
-  cat "$work/err.txt"
-  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
-  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
-}
+source "$(dirname "$0")/lib.sh"
 expect_error 'unknown environment "minigrid" (known: gotodoor, boxroom, drone, drone-obstacles)' -- \
   "$rl" render --env minigrid -o "$work/x"
 expect_error '--size "80by60": expected WIDTHxHEIGHT' -- "$rl" render --env boxroom --size 80by60 -o "$work/x"

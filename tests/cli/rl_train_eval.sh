@@ -32,13 +32,7 @@ done
 "$rl" eval "$m" --env drone --episodes 3 --instructions heldout --sample > "$work/heldout.txt"
 grep -q "heldout instructions, float policy, sampled actions" "$work/heldout.txt"
 
-expect_error() {  # expect_error SUBSTRING -- command...
-  local want="$1"; shift 2
-  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
-  cat "$work/err.txt"
-  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
-  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
-}
+source "$(dirname "$0")/lib.sh"
 expect_error "8 actions, but boxroom has 3" -- "$rl" eval "$m" --env boxroom --episodes 1
 expect_error "holds a checkpoint of a different configuration" -- \
   "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \

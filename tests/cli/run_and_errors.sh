@@ -10,13 +10,7 @@ rm -rf "$work" && mkdir -p "$work"
 grep -qE "^action [0-6] \((left|right|forward|pickup|drop|toggle|done)\)" "$work/run.txt"
 [ "$(grep -cE '^ +[0-9]+ ' "$work/run.txt")" -eq 7 ] || { echo "FAIL: expected 7 logits"; exit 1; }
 
-expect_error() {  # expect_error SUBSTRING -- command...
-  local want="$1"; shift 2
-  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
-  cat "$work/err.txt"
-  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
-  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
-}
+source "$(dirname "$0")/lib.sh"
 expect_error 'declared instructions are "go to the red door"' -- \
   "$glider" run "$work/m/model.json" --instruction "go to the door please" --image "$work/frame.png"
 "$glider" run "$work/m/model.json" --instruction "go through the red door" --image "$work/frame.png" --any-instruction \

@@ -29,13 +29,7 @@ grep -qE "fc1: [0-9]+ of 262144 weights nonzero" "$work/sparse/policy.c"
 "$glider" inspect "$m" --fc-density fc1=0.5 --print-after=sparsify > "$work/inspect.txt" 2>&1
 grep -q "sparse=\[1\]" "$work/inspect.txt"
 
-expect_error() {  # expect_error SUBSTRING -- command...
-  local want="$1"; shift 2
-  set +e; "$@" > "$work/err.txt" 2>&1; local status=$?; set -e
-  cat "$work/err.txt"
-  [ $status -eq 2 ] || { echo "FAIL: expected exit 2, got $status: $*"; exit 1; }
-  grep -qF -- "$want" "$work/err.txt" || { echo "FAIL: message lacks '$want'"; exit 1; }
-}
+source "$(dirname "$0")/lib.sh"
 expect_error '--fc-density "2": a density is a number in (0, 1]' -- "$glider" compile "$m" --target x86 --fc-density 2 -o "$work/x"
 expect_error '"conv1", which is not a dense layer' -- "$glider" inspect "$m" --fc-density conv1=0.5
 echo "PASS"
