@@ -26,6 +26,32 @@ target_compile_definitions(glider_unit_tests PRIVATE
 add_dependencies(glider_unit_tests glider)
 gtest_discover_tests(glider_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
+# The host int8 kernels against the reference kernels, once per variant the emitted x86
+# code can be compiled as (runtime/int8/glider_q8_x86.h); a variant this CPU cannot run
+# reports "skipped" (exit 77). The OpenMP build runs with two threads.
+find_package(OpenMP COMPONENTS C)
+set(GLIDER_Q8X86_VARIANTS portable avx2 avx512vnni)
+set(GLIDER_Q8X86_FLAGS_portable "")
+set(GLIDER_Q8X86_FLAGS_avx2 -mavx2 -mfma)
+set(GLIDER_Q8X86_FLAGS_avx512vnni -mavx512f -mavx512bw -mavx512vl -mavx512vnni)
+if(OpenMP_C_FOUND)
+  list(APPEND GLIDER_Q8X86_VARIANTS avx512vnni_openmp)
+  set(GLIDER_Q8X86_FLAGS_avx512vnni_openmp ${GLIDER_Q8X86_FLAGS_avx512vnni} ${OpenMP_C_FLAGS})
+endif()
+foreach(variant ${GLIDER_Q8X86_VARIANTS})
+  add_executable(glider_q8_x86_test_${variant} runtime/q8_x86_test.c ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86.c)
+  target_include_directories(glider_q8_x86_test_${variant} PRIVATE ${PROJECT_SOURCE_DIR}/runtime/common
+                                                                   ${PROJECT_SOURCE_DIR}/runtime/int8)
+  target_compile_options(glider_q8_x86_test_${variant} PRIVATE -Wall -Wextra -Werror ${GLIDER_Q8X86_FLAGS_${variant}})
+  set_target_properties(glider_q8_x86_test_${variant} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+  if(variant MATCHES openmp)
+    target_link_libraries(glider_q8_x86_test_${variant} PRIVATE OpenMP::OpenMP_C)
+  endif()
+  add_test(NAME runtime.q8_x86_${variant} COMMAND glider_q8_x86_test_${variant})
+  set_tests_properties(runtime.q8_x86_${variant} PROPERTIES LABELS unit SKIP_RETURN_CODE 77 ENVIRONMENT OMP_NUM_THREADS=2)
+endforeach()
+
 # The training environments: their own binary, as they depend on nothing of the compiler.
 add_executable(glider_envs_tests envs/envs_test.cpp)
 target_link_libraries(glider_envs_tests PRIVATE glider_envs GTest::gtest_main)

@@ -12,6 +12,7 @@
 #include "ir/support.h"
 #include "passes/sparsify.h"
 #include "runtime/embedded.h"
+#include "glider_q8_x86.h"
 
 namespace glider::backends::x86 {
 
@@ -27,6 +28,7 @@ struct Ctx {
   std::map<std::string, std::string> ident;    // IR name -> C identifier stem
   std::map<std::string, std::string> storage;  // value -> buffer expression
   std::map<std::string, std::string> weight;   // constant -> pointer expression
+  std::map<std::string, std::string> x86_bias;  // node -> its corrected bias constant (glider_q8_x86.h)
   std::ostringstream params;                   // static const kernel parameters
   std::ostringstream body;                     // statements of PREFIX_run
 
@@ -122,6 +124,14 @@ void emit_q_conv2d(Ctx& c, const Node& n) {
   const ir::Shape& wshape = c.g.find_constant(n.inputs[1])->shape;
   emit_window(c, n, ir::value_type(c.g, n.inputs[0])->shape, wshape[1], wshape[2]);
   emit_requant(c, n);
+  const auto fast = c.x86_bias.find(n.name);
+  if (fast != c.x86_bias.end()) {
+    c.body << "  glider_q8_conv2d_hwc_x86(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1] + ".x86") << ", "
+           << c.w(fast->second) << ", " << c.buf(n.name) << ", &" << c.opt.prefix << "_p_" << c.id(n.name) << ", "
+           << requant_ref(c, n) << ");\n";
+    return;
+  }
+  c.body << "  /* partial sums could leave int32 with the zero point in the bias: reference kernel */\n";
   c.body << "  glider_q8_conv2d_hwc_ref(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << c.w(n.inputs[2])
          << ", " << c.buf(n.name) << ", &" << c.opt.prefix << "_p_" << c.id(n.name) << ", " << requant_ref(c, n) << ");\n";
 }
@@ -129,7 +139,7 @@ void emit_q_conv2d(Ctx& c, const Node& n) {
 void emit_q_maxpool2d(Ctx& c, const Node& n) {
   const auto kernel = ir::attr_or(n, "kernel", {});
   emit_window(c, n, ir::value_type(c.g, n.inputs[0])->shape, kernel[0], kernel[1]);
-  c.body << "  glider_q8_maxpool2d_hwc_ref(" << c.buf(n.inputs[0]) << ", " << c.buf(n.name) << ", &" << c.opt.prefix
+  c.body << "  glider_q8_maxpool2d_hwc_x86(" << c.buf(n.inputs[0]) << ", " << c.buf(n.name) << ", &" << c.opt.prefix
          << "_p_" << c.id(n.name) << ");\n";
 }
 
@@ -155,25 +165,37 @@ void emit_q_dense_csr(Ctx& c, const Node& n, const std::string& bias) {
   emit_int_array(c.params, "int32_t", stem + "_row_ptr", csr.row_ptr);
   emit_int_array(c.params, "uint16_t", stem + "_col", csr.col);
   emit_int_array(c.params, "int8_t", stem + "_val", csr.val);
-  const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_csr_i32_ref" : "glider_q8_dense_csr_ref";
+  const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_csr_i32_x86" : "glider_q8_dense_csr_x86";
   c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << stem << "_row_ptr, " << stem << "_col, " << stem
          << "_val, " << bias << ", " << c.buf(n.name) << ", " << csr.rows << ", " << requant_ref(c, n) << ");\n";
 }
 
-// dense and dense_bias_table; `bias` is the expression of the bias row.
-void emit_q_dense_common(Ctx& c, const Node& n, const std::string& bias) {
+// dense and dense_bias_table; `row` offsets the bias pointer to the instruction's row
+// (empty for dense).
+void emit_q_dense_common(Ctx& c, const Node& n, const std::string& row) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
   emit_requant(c, n);
   if (ir::attr_or(n, "sparse", {0})[0] == 1) {
-    emit_q_dense_csr(c, n, bias);
+    emit_q_dense_csr(c, n, c.w(n.inputs[2]) + row);
     return;
   }
-  const char* kernel = n.quant->dtype == ir::DType::I32 ? "glider_q8_dense_i32_ref" : "glider_q8_dense_ref";
-  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << bias << ", "
+  const bool i32 = n.quant->dtype == ir::DType::I32;
+  const auto fast = c.x86_bias.find(n.name);
+  std::string kernel = i32 ? "glider_q8_dense_i32_" : "glider_q8_dense_";
+  std::string b;
+  if (fast != c.x86_bias.end()) {
+    kernel += "x86";
+    b = c.w(fast->second) + row;
+  } else {
+    b = c.w(n.inputs[2]) + row;
+    c.body << "  /* partial sums could leave int32 with the zero point in the bias: reference kernel */\n";
+    kernel += "ref";
+  }
+  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << b << ", "
          << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ", " << requant_ref(c, n) << ");\n";
 }
 
-void emit_q_dense(Ctx& c, const Node& n) { emit_q_dense_common(c, n, c.w(n.inputs[2])); }
+void emit_q_dense(Ctx& c, const Node& n) { emit_q_dense_common(c, n, ""); }
 
 // The quantised vector map's table is stored in its output's quantisation; a concat's
 // inputs share its quantisation: both are byte copies.
@@ -193,7 +215,7 @@ void emit_q_concat(Ctx& c, const Node& n) {
 
 void emit_q_dense_bias_table(Ctx& c, const Node& n) {
   const ir::Shape& w = c.g.find_constant(n.inputs[1])->shape;
-  emit_q_dense_common(c, n, c.w(n.inputs[2]) + " + (long)instruction_id * " + std::to_string(w[0]));
+  emit_q_dense_common(c, n, " + (long)instruction_id * " + std::to_string(w[0]));
 }
 
 using Emitter = void (*)(Ctx&, const Node&);
@@ -279,6 +301,56 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   return blob + payload;
 }
 
+// The host kernels' constants (glider_q8_x86.h): packed conv weights NAME.x86 and corrected
+// biases (dense_bias_table: the corrected table) BIAS.x86. A layer whose partial sums could
+// leave int32 once the zero point moves into the bias keeps the reference kernel and its
+// constants. Returns node -> corrected bias constant; replaced constants leave `consts`.
+std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g, std::map<std::string, ir::Tensor>& consts) {
+  std::map<std::string, std::string> fast;
+  std::set<std::string> replaced, kept;
+  for (const Node& n : g.nodes) {
+    const bool conv = n.op == OpKind::Conv2d, table = n.op == OpKind::DenseBiasTable;
+    const bool sparse = ir::attr_or(n, "sparse", {0})[0] == 1;
+    if (!(conv || n.op == OpKind::Dense || table) || sparse) {
+      for (const std::string& in : n.inputs) kept.insert(in);
+      continue;
+    }
+    const ir::Tensor& w = *g.find_constant(n.inputs[1]);
+    const ir::Tensor& b = *g.find_constant(n.inputs[2]);
+    const int32_t rows = static_cast<int32_t>(w.shape[0]);
+    const int32_t k = static_cast<int32_t>(w.size() / w.shape[0]);
+    const int32_t zp = ir::value_quant(g, n.inputs[0])->zero_point;
+    std::vector<int32_t> bc(b.i32.size());
+    bool ok = true;
+    for (size_t row = 0; ok && row < b.i32.size(); row += rows) {  // one row per instruction for a table
+      ok = glider_q8x86_correct_bias(w.i8.data(), b.i32.data() + row, rows, k, zp, bc.data() + row) == 0;
+    }
+    if (!ok) {
+      for (const std::string& in : n.inputs) kept.insert(in);
+      continue;
+    }
+    consts[n.inputs[2] + ".x86"] = ir::Tensor::from_i32(b.shape, bc);
+    replaced.insert(n.inputs[2]);
+    fast[n.name] = n.inputs[2] + ".x86";
+    if (conv) {
+      ir::Tensor packed;
+      packed.dtype = ir::DType::I8;
+      const int32_t kh = static_cast<int32_t>(w.shape[1]), kw = static_cast<int32_t>(w.shape[2]);
+      const int32_t cin = static_cast<int32_t>(w.shape[3]);
+      packed.shape = {glider_q8x86_conv_packed_size(kh, kw, cin, rows)};
+      packed.i8.resize(static_cast<size_t>(packed.shape[0]));
+      glider_q8x86_pack_conv(w.i8.data(), rows, kh, kw, cin, packed.i8.data());
+      consts[n.inputs[1] + ".x86"] = std::move(packed);
+      replaced.insert(n.inputs[1]);
+    } else {
+      kept.insert(n.inputs[1]);  // dense kernels read the [N][K] weights as they are
+    }
+  }
+  for (const std::string& name : replaced)
+    if (!kept.count(name)) consts.erase(name);
+  return fast;
+}
+
 }  // namespace
 
 std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
@@ -292,8 +364,10 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     for (const Node& n : g.nodes)
       if (ir::attr_or(n, "sparse", {0})[0] == 1) consts.erase(n.inputs[1]);
   }
+  std::map<std::string, std::string> x86_bias;
+  if (q8) x86_bias = add_host_kernel_constants(g, consts);
   const std::string P = opt.prefix, PU = upper(opt.prefix);
-  Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, {}, {}};
+  Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, std::move(x86_bias), {}, {}};
 
   uint64_t weight_bytes = 0;
   for (const auto& [name, t] : consts) weight_bytes += aligned(t.byte_size());
@@ -346,7 +420,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   const char* logit_type = q8 ? "int32_t" : "float";
   const std::string target_label = std::string("x86, quant ") + (q8 ? "int8 (integer-only code)" : "float");
   const std::vector<const char*> runtime_files =
-      q8 ? std::vector<const char*>{"glider_types.h", "glider_q8.h", "glider_q8.c"}
+      q8 ? std::vector<const char*>{"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_q8_x86.h", "glider_q8_x86.c"}
          : std::vector<const char*>{"glider_types.h", "glider_f32.h", "glider_f32.c"};
 
   std::vector<EmittedFile> files;
@@ -369,7 +443,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     std::ostringstream s;
     s << file_header(g, opt, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n";
     if (external) s << "#include <stdio.h>\n";
-    s << "#include <string.h>\n\n#include \"" << (q8 ? "glider_q8.h" : "glider_f32.h") << "\"\n\n";
+    s << "#include <string.h>\n\n#include \"" << (q8 ? "glider_q8_x86.h" : "glider_f32.h") << "\"\n\n";
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
         << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "];\nstatic int " << P

@@ -24,7 +24,7 @@ grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), L2->L1 [0-9]+ -> [0-
   cat "$work/sim.txt"; echo "FAIL: sim shows no pruned/dense ratio for fc1 below 1"; exit 1; }
 "$glider" compile "$m" --target x86 --quant int8 --fc-density 0.1 -o "$work/sparse" > /dev/null
 "$glider" compile "$m" --target x86 --quant int8 -o "$work/dense" > /dev/null
-grep -q "glider_q8_dense_csr_ref" "$work/sparse/policy.c"
+grep -q "glider_q8_dense_csr_x86" "$work/sparse/policy.c"
 grep -qE "fc1: [0-9]+ of 262144 weights nonzero" "$work/sparse/policy.c"
 "$glider" inspect "$m" --fc-density fc1=0.5 --print-after=sparsify > "$work/inspect.txt" 2>&1
 grep -q "sparse=\[1\]" "$work/inspect.txt"

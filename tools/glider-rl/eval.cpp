@@ -54,7 +54,8 @@ envs::EnvOptions options_for(const ir::Graph& g, const std::string& env, const s
 class CompiledPolicy {
  public:
   explicit CompiledPolicy(const std::string& dir) {
-    std::vector<std::string> cmd = {"cc", "-std=c99", "-O2", "-shared", "-fPIC", "-I", dir, "-o", dir + "/libpolicy.so"};
+    // This machine runs it: its own vector units pick the kernel variant (glider_q8_x86.h).
+    std::vector<std::string> cmd = {"cc", "-std=c99", "-O3", "-march=native", "-shared", "-fPIC", "-I", dir, "-o", dir + "/libpolicy.so"};
     for (const auto& e : fs::directory_iterator(dir))
       if (e.path().extension() == ".c") cmd.push_back(e.path().string());
     if (fs::exists(dir + "/policy_weights.bin"))

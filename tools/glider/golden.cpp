@@ -191,6 +191,7 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   const std::string exe = (work / (opt.target == "rv32" ? "golden.elf" : "golden")).string();
   std::vector<std::string> build;
   if (opt.target == "rv32") {
+    if (!opt.cflags.empty()) user_error("golden --cflags applies to host builds (x86, gap8, sim); rv32 builds use fixed flags");
     // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000.
     build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
              "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DGOLDEN_INPUTS=\"" + inputs + "\"",
@@ -203,6 +204,8 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     // GAP8 addresses are 32-bit: the host build keeps its static buffers below 4 GB.
     if (tiled) build.push_back("-no-pie");
     if (opt.sanitize) build.insert(build.end(), {"-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g"});
+    std::istringstream flags(opt.cflags);
+    for (std::string flag; flags >> flag;) build.push_back(flag);
   }
   build.insert(build.end(), {"-I", dir.string()});
   if (tiled) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});

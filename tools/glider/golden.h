@@ -30,6 +30,7 @@ struct GoldenOptions {
   bool no_emit = false;          // test the C already in `dir` (e.g. after editing it)
   bool keep = false;             // keep the temporary directory
   std::string cc;                // C compiler; empty: $CC, else "cc"
+  std::string cflags;            // extra host compiler flags, split on spaces (e.g. "-O3 -march=native")
   double tolerance = 1e-4;       // float: max |diff| <= tolerance * max(1, max |reference|)
   bool verbose = true;           // one line per case
   bool compare_float = false;    // int8: also report per-layer SQNR and action agreement vs float

@@ -101,6 +101,9 @@ int main(int argc, char** argv) {
   gold->add_flag("--no-emit", golden.no_emit, "Test the code already in --dir instead of emitting it");
   gold->add_flag("--keep", golden.keep, "Keep the temporary directory");
   gold->add_option("--cc", golden.cc, "Host C compiler (default $CC or cc)");
+  gold->add_option("--cflags", golden.cflags,
+                   "Extra host compiler flags, e.g. \"-O3 -march=native\" (picks the x86 kernel variant: "
+                   "runtime/int8/glider_q8_x86.h)");
   gold->add_option("--tolerance", golden.tolerance, "Relative tolerance for float logits (default 1e-4)");
   gold->add_flag("--quiet", [&](std::int64_t) { golden.verbose = false; }, "Print failures and the summary only");
   gold->add_option("--embed-limit-mb", embed_limit_mb, "As for compile");

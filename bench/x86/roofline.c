@@ -1,0 +1,136 @@
+/* This CPU's limits for batch-1 int8 inference, one thread (bench/x86/run.sh):
+ *
+ *   roofline peak                 int8 multiply-accumulates per second: 16 independent
+ *                                 accumulator chains of vpdpbusd (AVX-512 VNNI, 64 MACs each),
+ *                                 or vpmaddwd (AVX2, 16), or scalar C, as compiled;
+ *   roofline bandwidth BYTES      read bandwidth over a BYTES working set, read again and
+ *                                 again as repeated inferences read their weights.
+ *
+ * Prints one JSON line. Build with -O3 and the same -m flags as the code it bounds. */
+#define _POSIX_C_SOURCE 199309L
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#if defined(__AVX512F__) || defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
+static double now_s(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+/* The best of 7 timings of `iters` rounds; returns MACs per second. */
+static double peak(void) {
+  const int64_t iters = 20000000;
+  double best = 0;
+  int rep;
+  for (rep = 0; rep < 7; ++rep) {
+    int64_t i;
+    int32_t sink;
+    double t0, t;
+#if defined(__AVX512VNNI__) && defined(__AVX512F__)
+    __m512i a[16];
+    const __m512i x = _mm512_set1_epi8(3), w = _mm512_set1_epi8(-2);
+    int j;
+    for (j = 0; j < 16; ++j) a[j] = _mm512_set1_epi32(j);
+    t0 = now_s();
+    for (i = 0; i < iters; ++i) {
+      for (j = 0; j < 16; ++j) a[j] = _mm512_dpbusd_epi32(a[j], x, w);
+      __asm__ volatile("" : "+v"(a[0]), "+v"(a[1]), "+v"(a[2]), "+v"(a[3]), "+v"(a[4]), "+v"(a[5]), "+v"(a[6]), "+v"(a[7]));
+    }
+    t = now_s() - t0;
+    for (j = 1; j < 16; ++j) a[0] = _mm512_add_epi32(a[0], a[j]);
+    sink = _mm512_reduce_add_epi32(a[0]);
+    if (best < 16.0 * 64 * iters / t) best = 16.0 * 64 * iters / t;
+#elif defined(__AVX2__)
+    __m256i a[12];
+    const __m256i x = _mm256_set1_epi16(3), w = _mm256_set1_epi16(-2);
+    int j;
+    for (j = 0; j < 12; ++j) a[j] = _mm256_set1_epi32(j);
+    t0 = now_s();
+    for (i = 0; i < iters; ++i) {
+      for (j = 0; j < 12; ++j) a[j] = _mm256_add_epi32(a[j], _mm256_madd_epi16(x, w));
+      __asm__ volatile("" : "+x"(a[0]), "+x"(a[1]), "+x"(a[2]), "+x"(a[3]), "+x"(a[4]), "+x"(a[5]));
+    }
+    t = now_s() - t0;
+    for (j = 1; j < 12; ++j) a[0] = _mm256_add_epi32(a[0], a[j]);
+    sink = _mm256_extract_epi32(a[0], 0);
+    if (best < 12.0 * 16 * iters / t) best = 12.0 * 16 * iters / t;
+#else
+    volatile int32_t s[8] = {0};
+    int32_t acc[8] = {0};
+    int j;
+    t0 = now_s();
+    for (i = 0; i < iters; ++i)
+      for (j = 0; j < 8; ++j) acc[j] += (int32_t)(uint8_t)(i + j) * (int8_t)(j - 3);
+    t = now_s() - t0;
+    for (j = 0; j < 8; ++j) s[j] = acc[j];
+    sink = s[0];
+    if (best < 8.0 * iters / t) best = 8.0 * iters / t;
+#endif
+    if (sink == 42) fprintf(stderr, " ");
+  }
+  return best;
+}
+
+/* Bytes per second reading `bytes` (a multiple of 64), the best of enough passes. */
+static double bandwidth(size_t bytes) {
+  uint8_t *buf = NULL;
+  const int passes = (int)(2e9 / (double)bytes) + 3;
+  double best = 0;
+  int rep;
+  if (posix_memalign((void **)&buf, 64, bytes) != 0) return 0;
+  memset(buf, 1, bytes);
+  for (rep = 0; rep < passes; ++rep) {
+    const double t0 = now_s();
+    size_t i;
+#if defined(__AVX512F__)
+    __m512i s0 = _mm512_setzero_si512(), s1 = s0, s2 = s0, s3 = s0;
+    for (i = 0; i + 256 <= bytes; i += 256) {
+      s0 = _mm512_add_epi64(s0, _mm512_load_si512((const void *)(buf + i)));
+      s1 = _mm512_add_epi64(s1, _mm512_load_si512((const void *)(buf + i + 64)));
+      s2 = _mm512_add_epi64(s2, _mm512_load_si512((const void *)(buf + i + 128)));
+      s3 = _mm512_add_epi64(s3, _mm512_load_si512((const void *)(buf + i + 192)));
+    }
+    __asm__ volatile("" : : "v"(s0), "v"(s1), "v"(s2), "v"(s3));
+#else
+    uint64_t s0 = 0, s1 = 0, w0, w1;
+    for (i = 0; i + 16 <= bytes; i += 16) {
+      memcpy(&w0, buf + i, 8);
+      memcpy(&w1, buf + i + 8, 8);
+      s0 += w0;
+      s1 += w1;
+    }
+    __asm__ volatile("" : : "r"(s0), "r"(s1));
+#endif
+    {
+      const double t = now_s() - t0;
+      if (best < bytes / t) best = bytes / t;
+    }
+  }
+  free(buf);
+  return best;
+}
+
+int main(int argc, char **argv) {
+  if (argc == 2 && strcmp(argv[1], "peak") == 0) {
+    printf("{\"int8_macs_per_s\": %.6g}\n", peak());
+    return 0;
+  }
+  if (argc == 3 && strcmp(argv[1], "bandwidth") == 0) {
+    const long long bytes = atoll(argv[2]);
+    if (bytes < 4096 || bytes > (1LL << 34)) {
+      fprintf(stderr, "bandwidth: BYTES must be 4096 .. 2^34\n");
+      return 2;
+    }
+    printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g}\n", bytes, bandwidth((size_t)(bytes / 256 * 256)));
+    return 0;
+  }
+  fprintf(stderr, "usage: %s peak | bandwidth BYTES\n", argv[0]);
+  return 2;
+}

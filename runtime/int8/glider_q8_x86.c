@@ -1,0 +1,555 @@
+/* glider runtime: host (x86) integer kernels. See glider_q8_x86.h for the layouts, the
+ * corrected bias and how the variant is chosen. */
+#include "glider_q8_x86.h"
+
+#include <string.h>
+
+#if defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512VL__) && defined(__AVX512VNNI__)
+#define GLIDER_Q8X86_AVX512VNNI 1
+#include <immintrin.h>
+#elif defined(__AVX2__)
+#define GLIDER_Q8X86_AVX2 1
+#include <immintrin.h>
+#endif
+
+#if defined(__GNUC__)
+#define GLIDER_INLINE static inline __attribute__((always_inline))
+#else
+#define GLIDER_INLINE static inline
+#endif
+
+/* Work split across threads under -fopenmp; a no-op otherwise. */
+#if defined(_OPENMP)
+#define GLIDER_OMP_FOR _Pragma("omp parallel for schedule(static)")
+#else
+#define GLIDER_OMP_FOR
+#endif
+
+const char *glider_q8x86_variant(void) {
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+  return "avx512vnni";
+#elif defined(GLIDER_Q8X86_AVX2)
+  return "avx2";
+#else
+  return "portable";
+#endif
+}
+
+static inline int32_t load_i32(const void *p) {
+  int32_t v;
+  memcpy(&v, p, sizeof v);
+  return v;
+}
+
+/* ---- compile-time helpers ---- */
+
+void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, int32_t k_w, int32_t in_c, int8_t *packed) {
+  const int32_t kwp = glider_q8x86_conv_kwp(k_w, in_c), cop = glider_q8x86_conv_cop(out_c), row = k_w * in_c;
+  int32_t co, ky, j;
+  memset(packed, 0, (size_t)glider_q8x86_conv_packed_size(k_h, k_w, in_c, out_c));
+  for (co = 0; co < out_c; ++co) {
+    for (ky = 0; ky < k_h; ++ky) {
+      for (j = 0; j < row; ++j) {
+        packed[(((int64_t)ky * (kwp / 4) + j / 4) * cop + co) * 4 + j % 4] = weight[((int64_t)co * k_h + ky) * row + j];
+      }
+    }
+  }
+}
+
+int glider_q8x86_correct_bias(const int8_t *weight, const int32_t *bias, int32_t n, int32_t k, int32_t in_zp,
+                              int32_t *bias_corrected) {
+  int32_t i, j;
+  for (i = 0; i < n; ++i) {
+    int64_t sum = 0, pos = 0, neg = 0, bc;
+    for (j = 0; j < k; ++j) {
+      const int32_t w = weight[(int64_t)i * k + j];
+      sum += w;
+      if (w > 0) pos += w;
+      if (w < 0) neg += w;
+    }
+    bc = (int64_t)bias[i] - (int64_t)in_zp * sum;
+    /* every partial sum lies in [bc + 255 neg, bc + 255 pos] */
+    if (bc + 255 * neg < INT32_MIN || bc + 255 * pos > INT32_MAX) return -1;
+    bias_corrected[i] = (int32_t)bc;
+  }
+  return 0;
+}
+
+/* ---- convolution ---- */
+
+/* The window geometry every conv helper needs, derived once per call. */
+typedef struct {
+  const glider_window_params *p;
+  const glider_q8_requant *q;
+  int32_t kwp, groups, cop; /* padded window-row bytes, its 4-byte groups, padded channels */
+} conv_geom;
+
+/* Input byte j (0 <= j < kwp) of window row ky for output (oy, ox); padded positions
+ * read as the zero point (see the header). Bytes past kw*in_c meet zero weights. */
+static int32_t conv_byte(const uint8_t *in, const conv_geom *g, int32_t oy, int32_t ox, int32_t ky, int32_t j) {
+  const glider_window_params *p = g->p;
+  const int32_t iy = oy * p->stride_h + ky - p->pad_top;
+  int32_t ix;
+  if (j >= p->k_w * p->in_c) return 0;
+  ix = ox * p->stride_w + j / p->in_c - p->pad_left;
+  if (iy < 0 || iy >= p->in_h || ix < 0 || ix >= p->in_w) return g->q->in_zp;
+  return in[(iy * p->in_w + ix) * p->in_c + j % p->in_c];
+}
+
+/* One output pixel, any position: plain C, 16 channels at a time. The border pixels of
+ * every variant and all pixels of the portable one. */
+static void conv_pixel_generic(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                               const conv_geom *g, int32_t oy, int32_t ox) {
+  const glider_window_params *p = g->p;
+  uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;
+  int32_t co0, c, ky, gi, b;
+  for (co0 = 0; co0 < p->out_c; co0 += 16) {
+    int32_t acc[16];
+    const int32_t nc = p->out_c - co0 < 16 ? p->out_c - co0 : 16;
+    for (c = 0; c < 16; ++c) acc[c] = c < nc ? bc[co0 + c] : 0;
+    for (ky = 0; ky < p->k_h; ++ky) {
+      for (gi = 0; gi < g->groups; ++gi) {
+        int32_t x[4];
+        const int8_t *w = pw + ((int64_t)(ky * g->groups + gi) * g->cop + co0) * 4;
+        for (b = 0; b < 4; ++b) x[b] = conv_byte(in, g, oy, ox, ky, gi * 4 + b);
+        for (c = 0; c < 16; ++c) acc[c] += x[0] * w[4 * c] + x[1] * w[4 * c + 1] + x[2] * w[4 * c + 2] + x[3] * w[4 * c + 3];
+      }
+    }
+    for (c = 0; c < nc; ++c) o[co0 + c] = (uint8_t)glider_q8_requantize(acc[c], co0 + c, g->q);
+  }
+}
+
+#if !defined(GLIDER_Q8X86_AVX512VNNI) && !defined(GLIDER_Q8X86_AVX2)
+/* One interior pixel (see conv_interior) in plain C: the window rows are read in place. */
+static void conv_pixel_interior(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                                const conv_geom *g, int32_t oy, int32_t ox) {
+  const glider_window_params *p = g->p;
+  uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;
+  int32_t co0, c, ky, gi;
+  for (co0 = 0; co0 < p->out_c; co0 += 16) {
+    int32_t acc[16];
+    const int32_t nc = p->out_c - co0 < 16 ? p->out_c - co0 : 16;
+    for (c = 0; c < 16; ++c) acc[c] = c < nc ? bc[co0 + c] : 0;
+    for (ky = 0; ky < p->k_h; ++ky) {
+      const uint8_t *x = in + ((int64_t)(oy * p->stride_h + ky - p->pad_top) * p->in_w + ox * p->stride_w - p->pad_left) * p->in_c;
+      for (gi = 0; gi < g->groups; ++gi) {
+        const int8_t *w = pw + ((int64_t)(ky * g->groups + gi) * g->cop + co0) * 4;
+        const int32_t x0 = x[4 * gi], x1 = x[4 * gi + 1], x2 = x[4 * gi + 2], x3 = x[4 * gi + 3];
+        for (c = 0; c < 16; ++c) acc[c] += x0 * w[4 * c] + x1 * w[4 * c + 1] + x2 * w[4 * c + 2] + x3 * w[4 * c + 3];
+      }
+    }
+    for (c = 0; c < nc; ++c) o[co0 + c] = (uint8_t)glider_q8_requantize(acc[c], co0 + c, g->q);
+  }
+}
+#endif
+
+/* The output columns [*lo, *hi) of row oy whose whole window is inside the input and
+ * whose 4-byte group reads stay inside the buffer: the SIMD fast path. Empty if the row
+ * touches the top or bottom padding. */
+static void conv_interior(const conv_geom *g, int32_t oy, int32_t *lo, int32_t *hi) {
+  const glider_window_params *p = g->p;
+  const int32_t iy0 = oy * p->stride_h - p->pad_top, iy1 = iy0 + p->k_h - 1;
+  const int64_t total = (int64_t)p->in_h * p->in_w * p->in_c;
+  int32_t a, z;
+  *lo = *hi = 0;
+  if (iy0 < 0 || iy1 >= p->in_h) return;
+  a = (p->pad_left + p->stride_w - 1) / p->stride_w; /* first ox with ix0 >= 0 */
+  z = p->out_w;
+  while (z > a && ((z - 1) * p->stride_w - p->pad_left + p->k_w > p->in_w ||
+                   ((int64_t)iy1 * p->in_w + (z - 1) * p->stride_w - p->pad_left) * p->in_c + g->kwp > total)) {
+    --z;
+  }
+  if (z > a) {
+    *lo = a;
+    *hi = z;
+  }
+}
+
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+
+/* Requantise 16 accumulators of channels [c0, c0+16) (mask m: the real ones): the
+ * reference's 64-bit product, rounding and arithmetic shift, even and odd lanes apart. */
+GLIDER_INLINE __m512i requant16(__m512i acc, const glider_q8_requant *q, int32_t c0, __mmask16 m) {
+  const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
+  const __m512i sh = _mm512_maskz_loadu_epi32(m, q->shift + c0);
+  const __m512i lo32 = _mm512_set1_epi64(0xffffffffLL), one = _mm512_set1_epi64(1);
+  const __m512i zp = _mm512_set1_epi64(q->out_zp), mn = _mm512_set1_epi64(q->act_min), mx = _mm512_set1_epi64(q->act_max);
+  const __m512i se = _mm512_and_si512(sh, lo32), so = _mm512_srli_epi64(sh, 32);
+  __m512i pe = _mm512_mul_epi32(acc, mul);
+  __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
+  pe = _mm512_srav_epi64(_mm512_add_epi64(pe, _mm512_srli_epi64(_mm512_sllv_epi64(one, se), 1)), se);
+  po = _mm512_srav_epi64(_mm512_add_epi64(po, _mm512_srli_epi64(_mm512_sllv_epi64(one, so), 1)), so);
+  pe = _mm512_min_epi64(_mm512_max_epi64(_mm512_add_epi64(pe, zp), mn), mx);
+  po = _mm512_min_epi64(_mm512_max_epi64(_mm512_add_epi64(po, zp), mn), mx);
+  return _mm512_or_si512(_mm512_and_si512(pe, lo32), _mm512_slli_epi64(po, 32));
+}
+
+/* np consecutive interior pixels from (oy, ox) times channel blocks [cb, cb+nc) of 16:
+ * per 4-byte input group, one broadcast per pixel and one vpdpbusd per pixel and block.
+ * The accumulators are named variables, not an array: GCC keeps an array of 24 vectors
+ * on the stack, named ones in registers. np <= 8, nc <= 4, np * nc <= 24, constants. */
+#define GLIDER_FOR_PIXELS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
+#define GLIDER_FOR_BLOCKS(X, i) X(i, 0) X(i, 1) X(i, 2) X(i, 3)
+GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                                   const conv_geom *g, int32_t oy, int32_t ox, int32_t cb, const int np,
+                                   const int nc) {
+  const glider_window_params *p = g->p;
+  const __m512i zero = _mm512_setzero_si512();
+  __mmask16 m[4];
+  int c, ky, gi;
+#define GLIDER_DECL(i, c) __m512i a##i##c = zero;
+#define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i) const uint8_t *x##i = in;
+  GLIDER_FOR_PIXELS(GLIDER_DECL_PIXEL)
+  for (c = 0; c < 4; ++c) {
+    const int32_t left = p->out_c - (cb + c) * 16;
+    m[c] = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (left > 0 ? left : 0)) - 1u);
+  }
+#define GLIDER_INIT(i, c) \
+  if (np > i && nc > c) a##i##c = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
+#define GLIDER_INIT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_INIT, i)
+  GLIDER_FOR_PIXELS(GLIDER_INIT_PIXEL)
+  for (ky = 0; ky < p->k_h; ++ky) {
+    const int8_t *wk = pw + ((int64_t)ky * g->groups * g->cop + cb * 16) * 4;
+    const int32_t row = (oy * p->stride_h + ky - p->pad_top) * p->in_w;
+#define GLIDER_ROW(i) \
+  if (np > i) x##i = in + (int64_t)(row + (ox + i) * p->stride_w - p->pad_left) * p->in_c;
+    GLIDER_FOR_PIXELS(GLIDER_ROW)
+    for (gi = 0; gi < g->groups; ++gi) {
+      const int8_t *wg = wk + (int64_t)gi * g->cop * 4;
+      const __m512i w0 = _mm512_loadu_si512((const void *)wg);
+      const __m512i w1 = nc > 1 ? _mm512_loadu_si512((const void *)(wg + 64)) : zero;
+      const __m512i w2 = nc > 2 ? _mm512_loadu_si512((const void *)(wg + 128)) : zero;
+      const __m512i w3 = nc > 3 ? _mm512_loadu_si512((const void *)(wg + 192)) : zero;
+#define GLIDER_DOT(i, c) \
+  if (nc > c) a##i##c = _mm512_dpbusd_epi32(a##i##c, xb, w##c);
+#define GLIDER_STEP(i)                                              \
+  if (np > i) {                                                     \
+    const __m512i xb = _mm512_set1_epi32(load_i32(x##i + gi * 4)); \
+    GLIDER_FOR_BLOCKS(GLIDER_DOT, i)                                \
+  }
+      GLIDER_FOR_PIXELS(GLIDER_STEP)
+    }
+  }
+#define GLIDER_STORE(i, c)                                                                        \
+  if (np > i && nc > c) {                                                                         \
+    const int32_t c0 = (cb + c) * 16;                                                             \
+    uint8_t *o = out + ((int64_t)oy * p->out_w + ox + i) * p->out_c + c0;                         \
+    _mm_mask_storeu_epi8(o, m[c], _mm512_cvtepi32_epi8(requant16(a##i##c, g->q, c0, m[c])));      \
+  }
+#define GLIDER_STORE_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_STORE, i)
+  GLIDER_FOR_PIXELS(GLIDER_STORE_PIXEL)
+#undef GLIDER_DECL
+#undef GLIDER_DECL_PIXEL
+#undef GLIDER_INIT
+#undef GLIDER_INIT_PIXEL
+#undef GLIDER_ROW
+#undef GLIDER_DOT
+#undef GLIDER_STEP
+#undef GLIDER_STORE
+#undef GLIDER_STORE_PIXEL
+}
+
+/* The interior columns [lo, hi) of row oy: channel blocks of up to 4 x 16 at a time, with
+ * 8 pixels per call for up to 2 blocks, 4 for 3-4 (measured best on Zen 5; 6 x 4 spills), the rest
+ * one by one. The constants at the call sites give each (np, nc) its own kernel. */
+static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                               const conv_geom *g, int32_t oy, int32_t lo, int32_t hi) {
+  const int32_t blocks = g->cop / 16;
+  int32_t cb, ox;
+  for (cb = 0; cb < blocks; cb += 4) {
+    const int32_t nc = blocks - cb < 4 ? blocks - cb : 4, step = nc <= 2 ? 8 : 4;
+    for (ox = lo; ox + step <= hi; ox += step) {
+      switch (nc) {
+        case 1: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 8, 1); break;
+        case 2: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 8, 2); break;
+        case 3: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 4, 3); break;
+        default: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 4, 4); break;
+      }
+    }
+    for (; ox < hi; ++ox) {
+      switch (nc) {
+        case 1: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 1); break;
+        case 2: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 2); break;
+        case 3: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 3); break;
+        default: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 4); break;
+      }
+    }
+  }
+}
+
+#elif defined(GLIDER_Q8X86_AVX2)
+
+/* np interior pixels from (oy, ox), 8 channels from c0. The 4 input bytes of a group,
+ * widened to int16 and repeated, meet 4 channels x 4 weights per vpmaddwd; the pair sums
+ * are folded into channel sums at the end (hadd, then undo its lane interleave). */
+GLIDER_INLINE void conv_block_avx2(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                                   const conv_geom *g, int32_t oy, int32_t ox, int32_t c0, const int np) {
+  const glider_window_params *p = g->p;
+  __m256i lo[4], hi[4];
+  int i, ky, gi, c;
+#pragma GCC unroll 4
+  for (i = 0; i < np; ++i) lo[i] = hi[i] = _mm256_setzero_si256();
+  for (ky = 0; ky < p->k_h; ++ky) {
+    const uint8_t *x[4];
+    const int8_t *wk = pw + ((int64_t)ky * g->groups * g->cop + c0) * 4;
+    const int32_t row = (oy * p->stride_h + ky - p->pad_top) * p->in_w;
+#pragma GCC unroll 4
+    for (i = 0; i < np; ++i) x[i] = in + (int64_t)(row + (ox + i) * p->stride_w - p->pad_left) * p->in_c;
+    for (gi = 0; gi < g->groups; ++gi) {
+      const int8_t *w = wk + (int64_t)gi * g->cop * 4;
+      const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)w));
+      const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(w + 16)));
+#pragma GCC unroll 4
+      for (i = 0; i < np; ++i) {
+        const __m256i xv = _mm256_cvtepu8_epi16(_mm_set1_epi32(load_i32(x[i] + gi * 4)));
+        lo[i] = _mm256_add_epi32(lo[i], _mm256_madd_epi16(xv, wl));
+        hi[i] = _mm256_add_epi32(hi[i], _mm256_madd_epi16(xv, wh));
+      }
+    }
+  }
+#pragma GCC unroll 4
+  for (i = 0; i < np; ++i) {
+    int32_t acc[8];
+    uint8_t *o = out + ((int64_t)oy * p->out_w + ox + i) * p->out_c;
+    _mm256_storeu_si256((__m256i *)acc, _mm256_permute4x64_epi64(_mm256_hadd_epi32(lo[i], hi[i]), 0xD8));
+    for (c = 0; c < 8 && c0 + c < p->out_c; ++c) {
+      o[c0 + c] = (uint8_t)glider_q8_requantize(acc[c] + bc[c0 + c], c0 + c, g->q);
+    }
+  }
+}
+
+static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
+                             int32_t oy, int32_t ox, int np) {
+  int32_t c0;
+  for (c0 = 0; c0 < g->p->out_c; c0 += 8) {
+    if (np == 4) {
+      conv_block_avx2(in, pw, bc, out, g, oy, ox, c0, 4);
+    } else {
+      conv_block_avx2(in, pw, bc, out, g, oy, ox, c0, 1);
+    }
+  }
+}
+
+#endif
+
+/* One output row: the SIMD kernel on the interior in blocks of pixels, the generic
+ * pixel code on the borders. */
+static void conv_row(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
+                     int32_t oy) {
+  int32_t lo, hi, ox;
+  conv_interior(g, oy, &lo, &hi);
+  for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+  conv_interior_vnni(in, pw, bc, out, g, oy, lo, hi);
+#elif defined(GLIDER_Q8X86_AVX2)
+  for (ox = lo; ox < hi;) {
+    const int np = hi - ox >= 4 ? 4 : 1;
+    conv_pixels_avx2(in, pw, bc, out, g, oy, ox, np);
+    ox += np;
+  }
+#else
+  for (ox = lo; ox < hi; ++ox) conv_pixel_interior(in, pw, bc, out, g, oy, ox);
+#endif
+  for (ox = hi > lo ? hi : lo; ox < g->p->out_w; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+}
+
+void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
+                              uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
+  conv_geom g;
+  int32_t oy;
+  g.p = p;
+  g.q = q;
+  g.kwp = glider_q8x86_conv_kwp(p->k_w, p->in_c);
+  g.groups = g.kwp / 4;
+  g.cop = glider_q8x86_conv_cop(p->out_c);
+GLIDER_OMP_FOR
+  for (oy = 0; oy < p->out_h; ++oy) conv_row(in, packed_weight, bias_corrected, out, &g, oy);
+}
+
+/* ---- dense ---- */
+
+/* sums[r] = sum_j in[j] * w[r][j] for `rows` rows of k bytes (the zero point is in the
+ * corrected bias). The weights stream once from memory: dense layers at batch 1 are
+ * bandwidth-bound, so each input load serves as many rows as possible. */
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+#define GLIDER_DENSE_ROWS 8
+/* Eight rows share each 64-byte input load (named accumulators stay in registers); the
+ * tail is a masked load; fewer rows go one at a time. */
+static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[8]) {
+  const __mmask64 tail = (__mmask64)(k % 64 ? ~0ULL >> (64 - k % 64) : 0);
+  const int32_t full = k / 64 * 64;
+  int32_t j, r;
+  if (rows == 8) {
+    __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
+#define GLIDER_ROWS8(LOAD, x)                                                 \
+  a0 = _mm512_dpbusd_epi32(a0, x, LOAD(w + j));                               \
+  a1 = _mm512_dpbusd_epi32(a1, x, LOAD(w + (int64_t)k + j));                  \
+  a2 = _mm512_dpbusd_epi32(a2, x, LOAD(w + (int64_t)2 * k + j));              \
+  a3 = _mm512_dpbusd_epi32(a3, x, LOAD(w + (int64_t)3 * k + j));              \
+  a4 = _mm512_dpbusd_epi32(a4, x, LOAD(w + (int64_t)4 * k + j));              \
+  a5 = _mm512_dpbusd_epi32(a5, x, LOAD(w + (int64_t)5 * k + j));              \
+  a6 = _mm512_dpbusd_epi32(a6, x, LOAD(w + (int64_t)6 * k + j));              \
+  a7 = _mm512_dpbusd_epi32(a7, x, LOAD(w + (int64_t)7 * k + j));
+#define GLIDER_LOAD_FULL(ptr) _mm512_loadu_si512((const void *)(ptr))
+#define GLIDER_LOAD_TAIL(ptr) _mm512_maskz_loadu_epi8(tail, (ptr))
+    for (j = 0; j < full; j += 64) {
+      const __m512i x = _mm512_loadu_si512((const void *)(in + j));
+      GLIDER_ROWS8(GLIDER_LOAD_FULL, x)
+    }
+    if (tail) {
+      const __m512i x = _mm512_maskz_loadu_epi8(tail, in + j);
+      GLIDER_ROWS8(GLIDER_LOAD_TAIL, x)
+    }
+#undef GLIDER_ROWS8
+#undef GLIDER_LOAD_FULL
+#undef GLIDER_LOAD_TAIL
+    sums[0] = _mm512_reduce_add_epi32(a0), sums[1] = _mm512_reduce_add_epi32(a1);
+    sums[2] = _mm512_reduce_add_epi32(a2), sums[3] = _mm512_reduce_add_epi32(a3);
+    sums[4] = _mm512_reduce_add_epi32(a4), sums[5] = _mm512_reduce_add_epi32(a5);
+    sums[6] = _mm512_reduce_add_epi32(a6), sums[7] = _mm512_reduce_add_epi32(a7);
+    return;
+  }
+  for (r = 0; r < rows; ++r) {
+    const int8_t *wr = w + (int64_t)r * k;
+    __m512i a = _mm512_setzero_si512();
+    for (j = 0; j < full; j += 64)
+      a = _mm512_dpbusd_epi32(a, _mm512_loadu_si512((const void *)(in + j)), _mm512_loadu_si512((const void *)(wr + j)));
+    if (tail) a = _mm512_dpbusd_epi32(a, _mm512_maskz_loadu_epi8(tail, in + j), _mm512_maskz_loadu_epi8(tail, wr + j));
+    sums[r] = _mm512_reduce_add_epi32(a);
+  }
+}
+#elif defined(GLIDER_Q8X86_AVX2)
+#define GLIDER_DENSE_ROWS 4
+static int32_t hsum8(__m256i v) {
+  __m128i s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
+  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
+  return _mm_cvtsi128_si32(s);
+}
+/* Four rows share the widened input; int16 products summed in pairs by vpmaddwd. */
+static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[4]) {
+  __m256i acc[4];
+  int32_t j, r;
+  for (r = 0; r < 4; ++r) acc[r] = _mm256_setzero_si256();
+  for (j = 0; j + 32 <= k; j += 32) {
+    const __m256i xl = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(in + j)));
+    const __m256i xh = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(in + j + 16)));
+    for (r = 0; r < rows; ++r) {
+      const int8_t *wr = w + (int64_t)r * k + j;
+      const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)wr));
+      const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(wr + 16)));
+      acc[r] = _mm256_add_epi32(acc[r], _mm256_add_epi32(_mm256_madd_epi16(xl, wl), _mm256_madd_epi16(xh, wh)));
+    }
+  }
+  for (r = 0; r < rows; ++r) {
+    int32_t s = hsum8(acc[r]), t;
+    for (t = j; t < k; ++t) s += (int32_t)in[t] * w[(int64_t)r * k + t];
+    sums[r] = s;
+  }
+}
+#else
+#define GLIDER_DENSE_ROWS 4
+static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[4]) {
+  int32_t j, r;
+  for (r = 0; r < rows; ++r) {
+    const int8_t *wr = w + (int64_t)r * k;
+    int32_t s = 0;
+    for (j = 0; j < k; ++j) s += (int32_t)in[j] * wr[j];
+    sums[r] = s;
+  }
+}
+#endif
+
+/* out_u8 or (when NULL) out_i32. Blocks of GLIDER_DENSE_ROWS rows, split across threads. */
+static void dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
+                      int32_t k, int32_t n, const glider_q8_requant *q) {
+  const int32_t R = GLIDER_DENSE_ROWS;
+  int32_t b;
+GLIDER_OMP_FOR
+  for (b = 0; b < (n + R - 1) / R; ++b) {
+    const int32_t n0 = b * R, rows = n - n0 < R ? n - n0 : R;
+    int32_t sums[GLIDER_DENSE_ROWS], r;
+    dot_rows(in, weight + (int64_t)n0 * k, k, rows, sums);
+    for (r = 0; r < rows; ++r) {
+      const int32_t v = glider_q8_requantize(sums[r] + bc[n0 + r], n0 + r, q);
+      if (out_u8) {
+        out_u8[n0 + r] = (uint8_t)v;
+      } else {
+        out_i32[n0 + r] = v;
+      }
+    }
+  }
+}
+
+void glider_q8_dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, uint8_t *out,
+                         int32_t k, int32_t n, const glider_q8_requant *q) {
+  dense_x86(in, weight, bias_corrected, out, NULL, k, n, q);
+}
+
+void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, int32_t *out,
+                             int32_t k, int32_t n, const glider_q8_requant *q) {
+  dense_x86(in, weight, bias_corrected, NULL, out, k, n, q);
+}
+
+/* ---- compressed rows ---- */
+
+/* Byte gathers do not pay on x86 (a 32-bit gather per byte, and its reads would run past
+ * the input's end): plain C with four independent partial sums, rows across threads. */
+static void dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                          const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n, const glider_q8_requant *q) {
+  int32_t i;
+GLIDER_OMP_FOR
+  for (i = 0; i < n; ++i) {
+    const int32_t zp = q->in_zp;
+    int32_t s0 = bias[i], s1 = 0, s2 = 0, s3 = 0, j = row_ptr[i], v;
+    const int32_t end = row_ptr[i + 1];
+    for (; j + 4 <= end; j += 4) {
+      s0 += ((int32_t)in[col[j]] - zp) * val[j];
+      s1 += ((int32_t)in[col[j + 1]] - zp) * val[j + 1];
+      s2 += ((int32_t)in[col[j + 2]] - zp) * val[j + 2];
+      s3 += ((int32_t)in[col[j + 3]] - zp) * val[j + 3];
+    }
+    for (; j < end; ++j) s0 += ((int32_t)in[col[j]] - zp) * val[j];
+    v = glider_q8_requantize(s0 + s1 + s2 + s3, i, q);
+    if (out_u8) {
+      out_u8[i] = (uint8_t)v;
+    } else {
+      out_i32[i] = v;
+    }
+  }
+}
+
+void glider_q8_dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                             const int32_t *bias, uint8_t *out, int32_t n, const glider_q8_requant *q) {
+  dense_csr_x86(in, row_ptr, col, val, bias, out, NULL, n, q);
+}
+
+void glider_q8_dense_csr_i32_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
+                                 const int32_t *bias, int32_t *out, int32_t n, const glider_q8_requant *q) {
+  dense_csr_x86(in, row_ptr, col, val, bias, NULL, out, n, q);
+}
+
+/* ---- max-pool ---- */
+
+void glider_q8_maxpool2d_hwc_x86(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
+  int32_t oy;
+GLIDER_OMP_FOR
+  for (oy = 0; oy < p->out_h; ++oy) {
+    int32_t ox, ky, kx, c;
+    for (ox = 0; ox < p->out_w; ++ox) {
+      uint8_t *o = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
+      memset(o, 0, (size_t)p->out_c);
+      for (ky = 0; ky < p->k_h; ++ky) {
+        const int32_t iy = oy * p->stride_h + ky - p->pad_top;
+        if (iy < 0 || iy >= p->in_h) continue;
+        for (kx = 0; kx < p->k_w; ++kx) {
+          const int32_t ix = ox * p->stride_w + kx - p->pad_left;
+          const uint8_t *x;
+          if (ix < 0 || ix >= p->in_w) continue;
+          x = in + ((int64_t)iy * p->in_w + ix) * p->in_c;
+          for (c = 0; c < p->out_c; ++c) o[c] = x[c] > o[c] ? x[c] : o[c];
+        }
+      }
+    }
+  }
+}

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# The x86 int8 code with each kernel variant of runtime/int8/glider_q8_x86.c (portable,
+# AVX2, AVX-512 VNNI, and VNNI with two OpenMP threads): bit-exact with glider's int8
+# reference on models with padding, max-pools, odd channel counts, a pruned FC1 and the
+# paper's strides. A variant this CPU cannot run is reported and skipped.
+set -euo pipefail
+glider="$1"; work="$2"
+rm -rf "$work" && mkdir -p "$work"
+root="$(cd "$(dirname "$0")/../.." && pwd)"
+models=("$root/models/zoo/paper-64x48-t128/model.json" "$root/models/zoo/gotodoor-7x7-t128/model.json"
+        "$root/tests/onnx/pool_pad_op13.onnx" "$root/tests/onnx/odd_channels_op14.onnx")
+has() { grep -qw "$1" /proc/cpuinfo; }
+variants=("portable|-O2")
+if has avx2; then variants+=("avx2|-O3 -mavx2 -mfma"); else echo "skip avx2: not on this CPU"; fi
+if has avx512f && has avx512bw && has avx512vl && has avx512_vnni; then
+  variants+=("avx512vnni|-O3 -mavx512f -mavx512bw -mavx512vl -mavx512vnni"
+             "avx512vnni+openmp|-O3 -march=native -fopenmp")
+else
+  echo "skip avx512vnni: not on this CPU"
+fi
+"$glider" compile "${models[0]}" --target x86 --quant int8 -o "$work/code" > /dev/null
+grep -q "glider_q8_conv2d_hwc_x86" "$work/code/policy.c"
+grep -q "glider_q8_dense_i32_x86" "$work/code/policy.c"
+n=0
+for v in "${variants[@]}"; do
+  name="${v%%|*}"; flags="${v#*|}"
+  for m in "${models[@]}"; do
+    OMP_NUM_THREADS=2 "$glider" golden "$m" --target x86 --quant int8 --inputs 3 --cflags "$flags" > "$work/g.txt" || {
+      cat "$work/g.txt"; echo "FAIL: $name on $m"; exit 1; }
+    grep -q "bit-exact" "$work/g.txt" || { cat "$work/g.txt"; echo "FAIL: $name on $m not bit-exact"; exit 1; }
+    n=$((n + 1))
+  done
+  OMP_NUM_THREADS=2 "$glider" golden "${models[0]}" --target x86 --quant int8 --fc-density 0.25 --inputs 3 \
+    --cflags "$flags" > "$work/g.txt" || { cat "$work/g.txt"; echo "FAIL: $name pruned"; exit 1; }
+  grep -q "bit-exact" "$work/g.txt"
+  n=$((n + 1))
+  echo "$name: bit-exact on ${#models[@]} models and a pruned FC1"
+done
+echo "x86 kernel variants: $n golden runs bit-exact"
