@@ -68,6 +68,7 @@ endif()
 foreach(script IN ITEMS
     acceptance_int8
     acceptance_paper_259x195
+    bad_input_matrix
     compile_deterministic
     golden_detects_corruption
     gap8_golden

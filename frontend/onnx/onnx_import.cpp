@@ -954,8 +954,10 @@ class Importer {
 
 }  // namespace
 
-ir::Graph read_onnx(const std::string& path) {
-  const std::vector<uint8_t> bytes = read_file(path, kMaxFileBytes);
+ir::Graph read_onnx(const std::string& path) { return parse_onnx(read_file(path, kMaxFileBytes), path); }
+
+ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path) {
+  if (bytes.size() > kMaxFileBytes) user_error(path + ": larger than the " + std::to_string(kMaxFileBytes >> 20) + " MiB an ONNX model may be");
   onnx::ModelProto model;
   google::protobuf::io::CodedInputStream stream(bytes.data(), static_cast<int>(bytes.size()));
   stream.SetTotalBytesLimit(static_cast<int>(std::min<uint64_t>(bytes.size() + 1, INT32_MAX)));

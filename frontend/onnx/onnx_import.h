@@ -16,7 +16,9 @@
 // "glider." prefix). docs/onnx.md has the details.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 #include "ir/graph.h"
 
@@ -24,5 +26,9 @@ namespace glider::frontend {
 
 // Throws UserError naming the file, the node and the fix on anything unsupported.
 ir::Graph read_onnx(const std::string& path);
+
+// The same from the file's bytes; `path` names it in errors and locates the side file
+// PATH.glider.json when the metadata is not in the model.
+ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path);
 
 }  // namespace glider::frontend

@@ -6,6 +6,10 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 out="$1"
 rm -rf "$out" && mkdir -p "$out"
+# The fixture was made with Debian's reference BLAS; OpenBLAS (bench/x86 installs it) rounds
+# the matrix products differently in the last bits. Pin the reference one when present.
+refblas=/usr/lib/x86_64-linux-gnu/blas
+if [ -d "$refblas" ]; then export LD_LIBRARY_PATH="$refblas${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"; fi
 /usr/bin/python3 "$here/make_torch_reference.py" "$out"
 for f in model.json model.safetensors reference.json; do
   if ! cmp "$out/$f" "$here/torch_small/$f"; then

@@ -30,9 +30,13 @@ void write_tiles(const std::string& path, const std::vector<passes::LayerTuning>
 }
 
 std::map<std::string, passes::Tiling> read_tiles(const std::string& path, const ir::Graph& g) {
+  return parse_tiles(read_text_file(path, 16 << 20), path, g);
+}
+
+std::map<std::string, passes::Tiling> parse_tiles(const std::string& text, const std::string& path, const ir::Graph& g) {
   nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(read_text_file(path, 16 << 20));
+    doc = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
     user_error(path + ": not valid JSON: " + e.what());
   }

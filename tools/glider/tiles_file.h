@@ -19,5 +19,8 @@ void write_tiles(const std::string& path, const std::vector<passes::LayerTuning>
 // Layer -> tiling. UserError naming the file and the field on anything malformed; layers
 // the graph does not have are an error naming them.
 std::map<std::string, passes::Tiling> read_tiles(const std::string& path, const ir::Graph& deployed);
+// The same from the file's text; `path` names it in errors.
+std::map<std::string, passes::Tiling> parse_tiles(const std::string& text, const std::string& path,
+                                                  const ir::Graph& deployed);
 
 }  // namespace glider::tools
