@@ -62,6 +62,7 @@ NpyArray parse_npy_u8(const std::vector<uint8_t>& bytes, const std::string& sour
     user_error(source + ": the array is in Fortran order; save a C-ordered array (numpy.ascontiguousarray)");
   }
   const std::string shape_text = dict_value(header, "shape", source);
+  if (shape_text.empty() || shape_text[0] != '(') user_error(source + ": .npy header: 'shape' must be a tuple, not " + quote(shape_text));
   NpyArray out;
   uint64_t count = 1;
   std::string digits;

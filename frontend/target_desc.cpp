@@ -91,7 +91,8 @@ ir::Target parse_target(const std::string& text, const std::string& source) {
   } catch (const json::exception& e) {
     user_error(source + ": not valid JSON: " + e.what());
   }
-  if (!doc.is_object() || doc.value("format", "") != "glider-target") {
+  // Fields are compared, never converted: a duplicated key may have left any type here.
+  if (!doc.is_object() || !doc.contains("format") || doc["format"] != "glider-target") {
     user_error(source + ": not a glider target description (expected \"format\": \"glider-target\")");
   }
   if (!doc.contains("version") || doc["version"] != 1) {
@@ -100,8 +101,10 @@ ir::Target parse_target(const std::string& text, const std::string& source) {
   }
   ir::Target t;
   Fields f(doc, source, t);
-  t.name = doc.value("name", "");
-  if (t.name.empty()) user_error(source + ": field 'name' is missing");
+  if (!doc.contains("name") || !doc["name"].is_string() || doc["name"].get<std::string>().empty()) {
+    user_error(source + ": field 'name' must be a non-empty string");
+  }
+  t.name = doc["name"].get<std::string>();
   t.cores = f.integer("cores", 1, 64);
   t.cluster_clock_hz = f.number("cluster_clock_hz", 1e6, 10 * kGiga);
   t.fabric_clock_hz = f.number("fabric_clock_hz", 1e6, 10 * kGiga);

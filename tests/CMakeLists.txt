@@ -93,6 +93,9 @@ if(TARGET glider_rl)
   add_test(NAME cli.rl_train_eval
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_train_eval.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_train_eval)
   set_tests_properties(cli.rl_train_eval PROPERTIES LABELS "cli;rl" TIMEOUT 600)
+  add_test(NAME cli.rl_kill_resume
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_kill_resume.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_kill_resume)
+  set_tests_properties(cli.rl_kill_resume PROPERTIES LABELS "cli;rl" TIMEOUT 600)
 endif()
 
 add_test(NAME torch.regenerate_onnx_fixtures

@@ -734,6 +734,7 @@ class Importer {
     if (attr_int(node, "group", 1) != 1) fail(node, "group = " + std::to_string(attr_int(node, "group", 1)) + " (grouped or depthwise convolution) is not supported");
     check_unit(node, "dilations");
     const int64_t co = w.shape[0], ci = w.shape[1], kh = w.shape[2], kw = w.shape[3];
+    if (co < 1 || kh < 1 || kw < 1) fail(node, "the weight has an empty dimension");
     if (ci != x.shape[1]) fail(node, "the weight expects " + std::to_string(ci) + " input channels, the input has " + std::to_string(x.shape[1]));
     const std::vector<int64_t> ks = attr_ints(node, "kernel_shape", {kh, kw});
     if (ks != std::vector<int64_t>{kh, kw}) fail(node, "kernel_shape disagrees with the weight");
@@ -774,8 +775,9 @@ class Importer {
     if (node.output_size() > 1 && !node.output(1).empty()) fail(node, "the Indices output is not supported");
     check_unit(node, "dilations");
     const std::vector<int64_t> k = attr_ints(node, "kernel_shape", {});
-    if (k.size() != 2) fail(node, "kernel_shape must have two entries");
+    if (k.size() != 2 || k[0] < 1 || k[1] < 1) fail(node, "kernel_shape must be two positive integers");
     const std::vector<int64_t> st = attr_ints(node, "strides", {1, 1});
+    if (st.size() != 2 || st[0] < 1 || st[1] < 1) fail(node, "strides must be two positive integers");
     const std::vector<int64_t> pads = spatial_pads(node);
     const std::string name = fresh("pool");
     g_.nodes.push_back(ir::make_node(name, OpKind::MaxPool2d, {x.g}, {{"kernel", k}, {"stride", st}, {"pad", pads}}));

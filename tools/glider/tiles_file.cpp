@@ -40,7 +40,7 @@ std::map<std::string, passes::Tiling> parse_tiles(const std::string& text, const
   } catch (const nlohmann::json::exception& e) {
     user_error(path + ": not valid JSON: " + e.what());
   }
-  if (!doc.is_object() || doc.value("format", "") != "glider-tiles") {
+  if (!doc.is_object() || !doc.contains("format") || doc["format"] != "glider-tiles") {
     user_error(path + ": not a glider tiles file (expected \"format\": \"glider-tiles\"; write one with glider tune -o)");
   }
   if (!doc.contains("version") || doc["version"] != 1) user_error(path + ": tiles file version must be 1");
@@ -66,6 +66,7 @@ std::map<std::string, passes::Tiling> parse_tiles(const std::string& text, const
     t.rows = v[0];
     t.cols = v[1];
     t.channels = v[2];
+    if (l.contains("order") && !l["order"].is_string()) user_error(where + ".order: must be a string");
     const std::string order = l.value("order", "weights_outer");
     if (order != "weights_outer" && order != "inputs_outer") {
       user_error(where + ".order: must be weights_outer or inputs_outer, not " + quote(order));
