@@ -5,7 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh --no-build
-cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGLIDER_SANITIZE=ON
+# -Werror off: instrumented builds raise maybe-uninitialized warnings inside libtorch headers.
+cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGLIDER_SANITIZE=ON -DGLIDER_WERROR=OFF
 cmake --build build-asan -j"$(nproc)"
 # Leak checking stays on; a sanitizer report fails the test that triggered it.
 export ASAN_OPTIONS=abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
