@@ -2,7 +2,7 @@
 # glider x86 int8/float against ONNX Runtime 1.30 and PyTorch on the same models and
 # inputs, plus this CPU's roofline. Installs what it needs, builds glider, prints the
 # table and leaves bench/x86/results.{txt,csv}. Run on an otherwise idle machine.
-#   bench/x86/run.sh           the measurement (about 10 minutes)
+#   bench/x86/run.sh           the measurement (about 2 minutes once glider is built)
 #   bench/x86/run.sh --quick   a few runs per runtime: checks the script, measures nothing
 set -euo pipefail
 cd "$(dirname "$0")/../.."
