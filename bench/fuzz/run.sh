@@ -31,9 +31,10 @@ run_one() {
   mkdir -p "$corpus" "$findings"
   cp -n fuzz/corpus/"$t"/* "$corpus"/ 2>/dev/null || true
   ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 \
-    build-fuzz/fuzz/glider_fuzz_"$t" "$corpus" -max_total_time="$seconds" -timeout=5 -rss_limit_mb=2048 \
+    build-fuzz/bin/glider_fuzz_"$t" "$corpus" -max_total_time="$seconds" -timeout=5 -rss_limit_mb=2048 \
     -malloc_limit_mb=512 -max_len=262144 -print_final_stats=1 -artifact_prefix="$findings/" \
-    > "build-fuzz/$t.log" 2>&1 || true
+    > "build-fuzz/$t.log" 2>&1 || true  # a finding exits non-zero: counted below
+  grep -q 'stat::number_of_executed_units' "build-fuzz/$t.log" || { cat "build-fuzz/$t.log"; echo "fuzz: $t did not run"; exit 1; }
 }
 for ((i = 0; i < ${#targets[@]}; i += 2)); do
   run_one "${targets[i]}" &
