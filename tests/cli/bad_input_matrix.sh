@@ -110,13 +110,16 @@ row 2 'trunc.onnx' -- "$glider" inspect "$work/trunc.onnx"
 printf 'not a protobuf at all' > "$work/garbage.onnx"
 row 2 'garbage.onnx.*ONNX' -- "$glider" inspect "$work/garbage.onnx"
 
-# ---- target descriptions ----
-tgt() {  # tgt NAME 'python on d (targets/gap8.json)'
-  $py - "$root/targets/gap8.json" "$work/$1.json" "$2" <<'PY'
+# edit_json SRC NAME 'python on d': $work/NAME.json is SRC with one change
+edit_json() {
+  $py - "$1" "$work/$2.json" "$3" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1])); exec(sys.argv[3]); open(sys.argv[2], "w").write(json.dumps(d))
 PY
 }
+
+# ---- target descriptions ----
+tgt() { edit_json "$root/targets/gap8.json" "$@"; }
 tgt l1zero 'd["memory"]["l1"]["bytes"]["value"] = 0'
 row 2 'l1zero.json.*l1' -- "$glider" tune "$m/model.json" --target-desc "$work/l1zero.json"
 tgt l2huge 'd["memory"]["l2"]["bytes"]["value"] = 10 ** 18'
@@ -132,12 +135,7 @@ row 2 'l1tiny.json.*L1' -- "$glider" tune "$m/model.json" --target-desc "$work/l
 
 # ---- tiles files ----
 "$glider" tune "$m/model.json" --target-desc "$root/targets/gap8.json" -o "$work/tiles.json" > /dev/null
-tiles() {
-  $py - "$work/tiles.json" "$work/$1.json" "$2" <<'PY'
-import json, sys
-d = json.load(open(sys.argv[1])); exec(sys.argv[3]); open(sys.argv[2], "w").write(json.dumps(d))
-PY
-}
+tiles() { edit_json "$work/tiles.json" "$@"; }
 tiles bigtile 'd["layers"][0]["tile"] = [1000, 1000, 1000]'
 row 2 'tiles for "conv1".*outside' -- "$glider" compile "$m/model.json" --target gap8 --quant int8 --target-desc "$root/targets/gap8.json" --tiles "$work/bigtile.json" -o "$work/never"
 tiles zerotile 'd["layers"][0]["tile"] = [0, 1, 1]'
