@@ -141,11 +141,12 @@ std::string api_tables(const ir::Graph& g, const std::string& P) {
   return s.str();
 }
 
-std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t) {
+std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t,
+                        const std::string& attributes) {
   std::ostringstream s;
   const char* type = c_type(t.dtype);
   s << "extern " << qualifier << "const " << type << " " << name << "[" << t.size() << "];\n"
-    << qualifier << "const " << type << " " << name << "[" << t.size() << "] = {";
+    << qualifier << "const " << type << " " << name << "[" << t.size() << "]" << attributes << " = {";
   const int per_line = t.dtype == ir::DType::I8 || t.dtype == ir::DType::U8 ? 16 : 8;
   for (int64_t i = 0; i < t.size(); ++i) {
     const auto k = static_cast<size_t>(i);

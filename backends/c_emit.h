@@ -35,6 +35,7 @@ std::string api_header(const ir::Graph& g, const EmitOptions& opt, const std::st
 std::string api_tables(const ir::Graph& g, const std::string& prefix);
 
 // "const TYPE NAME[N] = {...};" (with `qualifier`, e.g. "PI_L2 "), 8 or 16 values a line.
-std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t);
+std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t,
+                        const std::string& attributes = "");
 
 }  // namespace glider::backends

@@ -79,7 +79,8 @@ foreach(script IN ITEMS
     sim_report
     sparse_fc
     sweep
-    tune_paper_sizes)
+    tune_paper_sizes
+    x86_kernel_variants)
   add_test(NAME cli.${script}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/${script}.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${script})
   set_tests_properties(cli.${script} PROPERTIES LABELS cli TIMEOUT 600)

@@ -283,8 +283,12 @@ void check_deployable(const ir::Graph& g, bool q8) {
 }
 
 // Weights blob: "GLIDERW1", payload bytes (u64 LE), payload FNV-1a 64 (u64 LE), then the
-// payload: every constant in name order, each at a 4-byte-aligned offset.
-uint64_t aligned(uint64_t n) { return (n + 3) & ~uint64_t{3}; }
+// payload: every constant in name order, each at a 64-byte-aligned offset. The blob and the
+// activations are 64-byte aligned too (GLIDER_ALIGNED): a 64-byte vector load that
+// straddles two cache lines costs two, and the paper model's FC1, reading 18 MB of
+// weights, took 0.30 ms instead of 0.25 when the linker happened to place the blob off a
+// line (bench/x86).
+uint64_t aligned(uint64_t n) { return (n + 63) & ~uint64_t{63}; }
 
 std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   std::string payload;
@@ -391,7 +395,8 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     c.storage[image->name] = "image";
   } else {
     c.storage[image->name] = P + "_v_" + c.id(image->name);
-    buffers << "static float " << c.storage[image->name] << "[" << ir::num_elements(image->shape) << "];\n";
+    buffers << "static float " << c.storage[image->name] << "[" << ir::num_elements(image->shape)
+            << "] GLIDER_ALIGNED(64);\n";
   }
   const std::string logits = g.outputs[0].name;
   for (const Node& n : g.nodes) {
@@ -403,7 +408,8 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
       c.storage[n.name] = c.storage.at(n.inputs[0]);
     } else {
       c.storage[n.name] = P + "_v_" + c.id(n.name);
-      buffers << "static " << c_type(n.dtype) << " " << c.storage[n.name] << "[" << ir::num_elements(n.shape) << "];\n";
+      buffers << "static " << c_type(n.dtype) << " " << c.storage[n.name] << "[" << ir::num_elements(n.shape)
+              << "] GLIDER_ALIGNED(64);\n";
     }
   }
 
@@ -446,7 +452,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     s << "#include <string.h>\n\n#include \"" << (q8 ? "glider_q8_x86.h" : "glider_f32.h") << "\"\n\n";
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
-        << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "];\nstatic int " << P
+        << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "] GLIDER_ALIGNED(64);\nstatic int " << P
         << "_loaded;\n\n";
     } else {
       s << "/* Weights (" << P << "_weights.c) */\n";
@@ -491,9 +497,9 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     files.push_back({P + "_weights.bin", make_blob(consts)});
   } else {
     std::ostringstream s;
-    s << file_header(g, opt, P + "_weights.c", target_label) << "#include <stdint.h>\n";
+    s << file_header(g, opt, P + "_weights.c", target_label) << "#include <stdint.h>\n\n#include \"glider_types.h\"\n";
     for (const auto& [name, t] : consts) {
-      s << "\n/* " << name << ": " << ir::dtype_name(t.dtype) << ir::shape_str(t.shape) << " */\n" << const_array("", c.w(name), t);
+      s << "\n/* " << name << ": " << ir::dtype_name(t.dtype) << ir::shape_str(t.shape) << " */\n" << const_array("", c.w(name), t, " GLIDER_ALIGNED(64)");
     }
     files.push_back({P + "_weights.c", s.str()});
   }

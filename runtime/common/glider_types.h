@@ -5,6 +5,13 @@
 
 #include <stdint.h>
 
+/* Alignment of the emitted weights and activations, where the compiler has a way to ask. */
+#if defined(__GNUC__) || defined(__clang__)
+#define GLIDER_ALIGNED(n) __attribute__((aligned(n)))
+#else
+#define GLIDER_ALIGNED(n)
+#endif
+
 /* A 2-D window (conv or pool) over an HWC tensor. Bottom/right padding is implied by
  * the output size. */
 typedef struct {

@@ -20,6 +20,7 @@
 
 /* Work split across threads under -fopenmp; a no-op otherwise. */
 #if defined(_OPENMP)
+#include <omp.h>
 #define GLIDER_OMP_FOR _Pragma("omp parallel for schedule(static)")
 #else
 #define GLIDER_OMP_FOR
@@ -34,6 +35,22 @@ const char *glider_q8x86_variant(void) {
   return "portable";
 #endif
 }
+
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+/* acc += the u8 x s8 dot products of x and w, 4 bytes per lane (vpdpbusd). GCC 12 wraps
+ * the intrinsic in register copies and spills (and folds a weight that four pixels share
+ * into four memory operands): its conv kernels ran at half of the CPU's peak. The
+ * one-instruction asm with register operands lets it keep the accumulators in place
+ * (docs/results.md has the figures). Clang's code for the intrinsic is already that good. */
+static inline __m512i glider_dpbusd(__m512i acc, __m512i x, __m512i w) {
+#if defined(__GNUC__) && !defined(__clang__)
+  __asm__("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(x), "v"(w));
+  return acc;
+#else
+  return _mm512_dpbusd_epi32(acc, x, w);
+#endif
+}
+#endif
 
 static inline int32_t load_i32(const void *p) {
   int32_t v;
@@ -184,21 +201,30 @@ GLIDER_INLINE __m512i requant16(__m512i acc, const glider_q8_requant *q, int32_t
   return _mm512_or_si512(_mm512_and_si512(pe, lo32), _mm512_slli_epi64(po, 32));
 }
 
-/* np consecutive interior pixels from (oy, ox) times channel blocks [cb, cb+nc) of 16:
- * per 4-byte input group, one broadcast per pixel and one vpdpbusd per pixel and block.
- * The accumulators are named variables, not an array: GCC keeps an array of 24 vectors
- * on the stack, named ones in registers. np <= 8, nc <= 4, np * nc <= 24, constants. */
+/* A batch of interior pixels, in raster order but not necessarily in one row: for each,
+ * where its window starts in the input (row ky of the window is ky * in_w * in_c further
+ * on) and where its output pixel starts. */
+#define GLIDER_BATCH 8
+typedef struct {
+  const uint8_t *x[GLIDER_BATCH];
+  uint8_t *o[GLIDER_BATCH];
+} pixel_batch;
+
+/* The np pixels of a batch times channel blocks [cb, cb+nc) of 16: per 4-byte input
+ * group, one broadcast per pixel and one vpdpbusd per pixel and block. The accumulators
+ * are named variables, not an array: GCC keeps an array of 24 vectors on the stack, named
+ * ones in registers. np <= 8, nc <= 4, np * nc <= 16, constants. */
 #define GLIDER_FOR_PIXELS(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
 #define GLIDER_FOR_BLOCKS(X, i) X(i, 0) X(i, 1) X(i, 2) X(i, 3)
-GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
-                                   const conv_geom *g, int32_t oy, int32_t ox, int32_t cb, const int np,
-                                   const int nc) {
+GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                   int32_t cb, const int np, const int nc) {
   const glider_window_params *p = g->p;
+  const int64_t row_bytes = (int64_t)p->in_w * p->in_c;
   const __m512i zero = _mm512_setzero_si512();
   __mmask16 m[4];
   int c, ky, gi;
 #define GLIDER_DECL(i, c) __m512i a##i##c = zero;
-#define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i) const uint8_t *x##i = in;
+#define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i) const uint8_t *x##i = b->x[0];
   GLIDER_FOR_PIXELS(GLIDER_DECL_PIXEL)
   for (c = 0; c < 4; ++c) {
     const int32_t left = p->out_c - (cb + c) * 16;
@@ -210,9 +236,8 @@ GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const in
   GLIDER_FOR_PIXELS(GLIDER_INIT_PIXEL)
   for (ky = 0; ky < p->k_h; ++ky) {
     const int8_t *wk = pw + ((int64_t)ky * g->groups * g->cop + cb * 16) * 4;
-    const int32_t row = (oy * p->stride_h + ky - p->pad_top) * p->in_w;
 #define GLIDER_ROW(i) \
-  if (np > i) x##i = in + (int64_t)(row + (ox + i) * p->stride_w - p->pad_left) * p->in_c;
+  if (np > i) x##i = b->x[i] + ky * row_bytes;
     GLIDER_FOR_PIXELS(GLIDER_ROW)
     for (gi = 0; gi < g->groups; ++gi) {
       const int8_t *wg = wk + (int64_t)gi * g->cop * 4;
@@ -221,7 +246,7 @@ GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const in
       const __m512i w2 = nc > 2 ? _mm512_loadu_si512((const void *)(wg + 128)) : zero;
       const __m512i w3 = nc > 3 ? _mm512_loadu_si512((const void *)(wg + 192)) : zero;
 #define GLIDER_DOT(i, c) \
-  if (nc > c) a##i##c = _mm512_dpbusd_epi32(a##i##c, xb, w##c);
+  if (nc > c) a##i##c = glider_dpbusd(a##i##c, xb, w##c);
 #define GLIDER_STEP(i)                                              \
   if (np > i) {                                                     \
     const __m512i xb = _mm512_set1_epi32(load_i32(x##i + gi * 4)); \
@@ -230,11 +255,10 @@ GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const in
       GLIDER_FOR_PIXELS(GLIDER_STEP)
     }
   }
-#define GLIDER_STORE(i, c)                                                                        \
-  if (np > i && nc > c) {                                                                         \
-    const int32_t c0 = (cb + c) * 16;                                                             \
-    uint8_t *o = out + ((int64_t)oy * p->out_w + ox + i) * p->out_c + c0;                         \
-    _mm_mask_storeu_epi8(o, m[c], _mm512_cvtepi32_epi8(requant16(a##i##c, g->q, c0, m[c])));      \
+#define GLIDER_STORE(i, c)                                                                              \
+  if (np > i && nc > c) {                                                                               \
+    const int32_t c0 = (cb + c) * 16;                                                                   \
+    _mm_mask_storeu_epi8(b->o[i] + c0, m[c], _mm512_cvtepi32_epi8(requant16(a##i##c, g->q, c0, m[c]))); \
   }
 #define GLIDER_STORE_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_STORE, i)
   GLIDER_FOR_PIXELS(GLIDER_STORE_PIXEL)
@@ -249,31 +273,46 @@ GLIDER_INLINE void conv_block_vnni(const uint8_t *in, const int8_t *pw, const in
 #undef GLIDER_STORE_PIXEL
 }
 
-/* The interior columns [lo, hi) of row oy: channel blocks of up to 4 x 16 at a time, with
- * 8 pixels per call for up to 2 blocks, 4 for 3-4 (measured best on Zen 5; 6 x 4 spills), the rest
- * one by one. The constants at the call sites give each (np, nc) its own kernel. */
+/* Channel blocks [cb, cb+nc) of a batch of n pixels. A short batch (the last of a band of
+ * rows) is filled up by repeating its last pixel, which writes the same bytes twice,
+ * rather than run by a narrow kernel that waits on a few accumulator chains. The
+ * constants at the call sites give each nc its own kernel: 8 pixels for up to 2 blocks,
+ * 4 for 3-4 (measured best on Zen 5; 6 x 4 spills). */
+static int batch_size(int32_t nc) { return nc <= 2 ? 8 : 4; }
+static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                            int32_t cb, int32_t nc) {
+  for (; n < batch_size(nc); ++n) b->x[n] = b->x[n - 1], b->o[n] = b->o[n - 1];
+  switch (nc) {
+    case 1: conv_block_vnni(b, pw, bc, g, cb, 8, 1); break;
+    case 2: conv_block_vnni(b, pw, bc, g, cb, 8, 2); break;
+    case 3: conv_block_vnni(b, pw, bc, g, cb, 4, 3); break;
+    default: conv_block_vnni(b, pw, bc, g, cb, 4, 4); break;
+  }
+}
+
+/* The interior pixels of rows [oy0, oy1), in batches that run on across row ends: a row
+ * whose width is not a multiple of the batch costs no narrow kernel. */
 static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
-                               const conv_geom *g, int32_t oy, int32_t lo, int32_t hi) {
+                               const conv_geom *g, int32_t oy0, int32_t oy1) {
+  const glider_window_params *p = g->p;
   const int32_t blocks = g->cop / 16;
-  int32_t cb, ox;
+  int32_t cb, oy, ox, lo, hi;
   for (cb = 0; cb < blocks; cb += 4) {
-    const int32_t nc = blocks - cb < 4 ? blocks - cb : 4, step = nc <= 2 ? 8 : 4;
-    for (ox = lo; ox + step <= hi; ox += step) {
-      switch (nc) {
-        case 1: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 8, 1); break;
-        case 2: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 8, 2); break;
-        case 3: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 4, 3); break;
-        default: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 4, 4); break;
+    const int32_t nc = blocks - cb < 4 ? blocks - cb : 4;
+    pixel_batch b;
+    int n = 0;
+    for (oy = oy0; oy < oy1; ++oy) {
+      conv_interior(g, oy, &lo, &hi);
+      for (ox = lo; ox < hi; ++ox) {
+        b.x[n] = in + ((int64_t)(oy * p->stride_h - p->pad_top) * p->in_w + ox * p->stride_w - p->pad_left) * p->in_c;
+        b.o[n] = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
+        if (++n == batch_size(nc)) {
+          conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
+          n = 0;
+        }
       }
     }
-    for (; ox < hi; ++ox) {
-      switch (nc) {
-        case 1: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 1); break;
-        case 2: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 2); break;
-        case 3: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 3); break;
-        default: conv_block_vnni(in, pw, bc, out, g, oy, ox, cb, 1, 4); break;
-      }
-    }
+    if (n > 0) conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
   }
 }
 
@@ -332,38 +371,54 @@ static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t 
 
 #endif
 
-/* One output row: the SIMD kernel on the interior in blocks of pixels, the generic
- * pixel code on the borders. */
-static void conv_row(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
-                     int32_t oy) {
-  int32_t lo, hi, ox;
-  conv_interior(g, oy, &lo, &hi);
-  for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+/* Output rows [oy0, oy1): the SIMD kernel on the interior, the generic pixel code on
+ * the borders. */
+static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
+                      int32_t oy0, int32_t oy1) {
+  int32_t lo, hi, ox, oy;
 #if defined(GLIDER_Q8X86_AVX512VNNI)
-  conv_interior_vnni(in, pw, bc, out, g, oy, lo, hi);
-#elif defined(GLIDER_Q8X86_AVX2)
-  for (ox = lo; ox < hi;) {
-    const int np = hi - ox >= 4 ? 4 : 1;
-    conv_pixels_avx2(in, pw, bc, out, g, oy, ox, np);
-    ox += np;
-  }
-#else
-  for (ox = lo; ox < hi; ++ox) conv_pixel_interior(in, pw, bc, out, g, oy, ox);
+  conv_interior_vnni(in, pw, bc, out, g, oy0, oy1);
 #endif
-  for (ox = hi > lo ? hi : lo; ox < g->p->out_w; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+  for (oy = oy0; oy < oy1; ++oy) {
+    conv_interior(g, oy, &lo, &hi);
+    for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+#if defined(GLIDER_Q8X86_AVX2)
+    for (ox = lo; ox < hi;) {
+      const int np = hi - ox >= 4 ? 4 : 1;
+      conv_pixels_avx2(in, pw, bc, out, g, oy, ox, np);
+      ox += np;
+    }
+#elif !defined(GLIDER_Q8X86_AVX512VNNI)
+    for (ox = lo; ox < hi; ++ox) conv_pixel_interior(in, pw, bc, out, g, oy, ox);
+#endif
+    for (ox = hi > lo ? hi : lo; ox < g->p->out_w; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+  }
 }
 
 void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
   conv_geom g;
-  int32_t oy;
+  int32_t i, bands, band;
+  if (p->out_h <= 0 || p->out_w <= 0) return;
   g.p = p;
   g.q = q;
   g.kwp = glider_q8x86_conv_kwp(p->k_w, p->in_c);
   g.groups = g.kwp / 4;
   g.cop = glider_q8x86_conv_cop(p->out_c);
+  /* Bands of rows of about 256 output pixels or more (a band's last batch may be padded,
+   * a small part of it), a multiple of the thread count. */
+  bands = (int32_t)(((int64_t)p->out_h * p->out_w + 255) / 256);
+#if defined(_OPENMP)
+  bands = (bands + omp_get_max_threads() - 1) / omp_get_max_threads() * omp_get_max_threads();
+#endif
+  if (bands > p->out_h) bands = p->out_h;
+  band = (p->out_h + bands - 1) / bands;
+  bands = (p->out_h + band - 1) / band;
 GLIDER_OMP_FOR
-  for (oy = 0; oy < p->out_h; ++oy) conv_row(in, packed_weight, bias_corrected, out, &g, oy);
+  for (i = 0; i < bands; ++i) {
+    const int32_t oy0 = i * band, oy1 = oy0 + band < p->out_h ? oy0 + band : p->out_h;
+    conv_rows(in, packed_weight, bias_corrected, out, &g, oy0, oy1);
+  }
 }
 
 /* ---- dense ---- */
@@ -382,14 +437,14 @@ static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows
   if (rows == 8) {
     __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
 #define GLIDER_ROWS8(LOAD, x)                                                 \
-  a0 = _mm512_dpbusd_epi32(a0, x, LOAD(w + j));                               \
-  a1 = _mm512_dpbusd_epi32(a1, x, LOAD(w + (int64_t)k + j));                  \
-  a2 = _mm512_dpbusd_epi32(a2, x, LOAD(w + (int64_t)2 * k + j));              \
-  a3 = _mm512_dpbusd_epi32(a3, x, LOAD(w + (int64_t)3 * k + j));              \
-  a4 = _mm512_dpbusd_epi32(a4, x, LOAD(w + (int64_t)4 * k + j));              \
-  a5 = _mm512_dpbusd_epi32(a5, x, LOAD(w + (int64_t)5 * k + j));              \
-  a6 = _mm512_dpbusd_epi32(a6, x, LOAD(w + (int64_t)6 * k + j));              \
-  a7 = _mm512_dpbusd_epi32(a7, x, LOAD(w + (int64_t)7 * k + j));
+  a0 = glider_dpbusd(a0, x, LOAD(w + j));                               \
+  a1 = glider_dpbusd(a1, x, LOAD(w + (int64_t)k + j));                  \
+  a2 = glider_dpbusd(a2, x, LOAD(w + (int64_t)2 * k + j));              \
+  a3 = glider_dpbusd(a3, x, LOAD(w + (int64_t)3 * k + j));              \
+  a4 = glider_dpbusd(a4, x, LOAD(w + (int64_t)4 * k + j));              \
+  a5 = glider_dpbusd(a5, x, LOAD(w + (int64_t)5 * k + j));              \
+  a6 = glider_dpbusd(a6, x, LOAD(w + (int64_t)6 * k + j));              \
+  a7 = glider_dpbusd(a7, x, LOAD(w + (int64_t)7 * k + j));
 #define GLIDER_LOAD_FULL(ptr) _mm512_loadu_si512((const void *)(ptr))
 #define GLIDER_LOAD_TAIL(ptr) _mm512_maskz_loadu_epi8(tail, (ptr))
     for (j = 0; j < full; j += 64) {
@@ -413,8 +468,8 @@ static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows
     const int8_t *wr = w + (int64_t)r * k;
     __m512i a = _mm512_setzero_si512();
     for (j = 0; j < full; j += 64)
-      a = _mm512_dpbusd_epi32(a, _mm512_loadu_si512((const void *)(in + j)), _mm512_loadu_si512((const void *)(wr + j)));
-    if (tail) a = _mm512_dpbusd_epi32(a, _mm512_maskz_loadu_epi8(tail, in + j), _mm512_maskz_loadu_epi8(tail, wr + j));
+      a = glider_dpbusd(a, _mm512_loadu_si512((const void *)(in + j)), _mm512_loadu_si512((const void *)(wr + j)));
+    if (tail) a = glider_dpbusd(a, _mm512_maskz_loadu_epi8(tail, in + j), _mm512_maskz_loadu_epi8(tail, wr + j));
     sums[r] = _mm512_reduce_add_epi32(a);
   }
 }
