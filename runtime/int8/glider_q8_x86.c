@@ -99,6 +99,7 @@ typedef struct {
   const glider_window_params *p;
   const glider_q8_requant *q;
   int32_t kwp, groups, cop; /* padded window-row bytes, its 4-byte groups, padded channels */
+  const int32_t *taps;       /* SIMD kernels: input offset of tap t = ky * groups + gi from the window origin */
 } conv_geom;
 
 /* Input byte j (0 <= j < kwp) of window row ky for output (oy, ox); padded positions
@@ -201,10 +202,35 @@ GLIDER_INLINE __m512i requant16(__m512i acc, const glider_q8_requant *q, int32_t
   return _mm512_or_si512(_mm512_and_si512(pe, lo32), _mm512_slli_epi64(po, 32));
 }
 
+/* Whether requant16_hi may stand in for requant16 on channels [c0, c0+16): every shift in
+ * [33, 63] and a small zero point. That is the usual case: a multiplier whose real value is
+ * below 1/4. */
+GLIDER_INLINE int requant16_hi_applies(const glider_q8_requant *q, int32_t c0, __mmask16 m) {
+  const __m512i sh = _mm512_maskz_loadu_epi32(m, q->shift + c0);
+  return _mm512_mask_cmplt_epi32_mask(m, sh, _mm512_set1_epi32(33)) == 0 &&
+         _mm512_mask_cmpgt_epi32_mask(m, sh, _mm512_set1_epi32(63)) == 0 && q->out_zp >= -(1 << 24) &&
+         q->out_zp <= (1 << 24);
+}
+
+/* requant16 for shifts s >= 33, in 32-bit lanes after the product. 2^(s-1) is a multiple
+ * of 2^32, so (P + 2^(s-1)) >> s = (hi32(P) + 2^(s-33)) >> (s-32) exactly, where hi32(P),
+ * the high half of the 64-bit product, lies in (-2^30, 2^30): nothing overflows. 12
+ * vector operations instead of 19; the conv kernels spend a fifth of conv1's time here. */
+GLIDER_INLINE __m512i requant16_hi(__m512i acc, const glider_q8_requant *q, int32_t c0, __mmask16 m) {
+  const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
+  const __m512i t = _mm512_sub_epi32(_mm512_maskz_loadu_epi32(m, q->shift + c0), _mm512_set1_epi32(32));
+  const __m512i pe = _mm512_mul_epi32(acc, mul);
+  const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
+  const __m512i hi = _mm512_mask_blend_epi32((__mmask16)0xAAAA, _mm512_srli_epi64(pe, 32), po);
+  const __m512i half = _mm512_srli_epi32(_mm512_sllv_epi32(_mm512_set1_epi32(1), t), 1);
+  const __m512i v = _mm512_add_epi32(_mm512_srav_epi32(_mm512_add_epi32(hi, half), t), _mm512_set1_epi32(q->out_zp));
+  return _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(q->act_min)), _mm512_set1_epi32(q->act_max));
+}
+
 /* A batch of interior pixels, in raster order but not necessarily in one row: for each,
- * where its window starts in the input (row ky of the window is ky * in_w * in_c further
- * on) and where its output pixel starts. */
+ * where its window starts in the input and where its output pixel starts. */
 #define GLIDER_BATCH 8
+#define GLIDER_MAX_TAPS 4096
 typedef struct {
   const uint8_t *x[GLIDER_BATCH];
   uint8_t *o[GLIDER_BATCH];
@@ -219,46 +245,48 @@ typedef struct {
 GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
                                    int32_t cb, const int np, const int nc) {
   const glider_window_params *p = g->p;
-  const int64_t row_bytes = (int64_t)p->in_w * p->in_c;
   const __m512i zero = _mm512_setzero_si512();
   __mmask16 m[4];
-  int c, ky, gi;
+  int hi[4], c;
 #define GLIDER_DECL(i, c) __m512i a##i##c = zero;
-#define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i) const uint8_t *x##i = b->x[0];
+#define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i)
   GLIDER_FOR_PIXELS(GLIDER_DECL_PIXEL)
   for (c = 0; c < 4; ++c) {
     const int32_t left = p->out_c - (cb + c) * 16;
     m[c] = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (left > 0 ? left : 0)) - 1u);
+    hi[c] = nc > c && requant16_hi_applies(g->q, (cb + c) * 16, m[c]);
   }
 #define GLIDER_INIT(i, c) \
   if (np > i && nc > c) a##i##c = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
 #define GLIDER_INIT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_INIT, i)
   GLIDER_FOR_PIXELS(GLIDER_INIT_PIXEL)
-  for (ky = 0; ky < p->k_h; ++ky) {
-    const int8_t *wk = pw + ((int64_t)ky * g->groups * g->cop + cb * 16) * 4;
-#define GLIDER_ROW(i) \
-  if (np > i) x##i = b->x[i] + ky * row_bytes;
-    GLIDER_FOR_PIXELS(GLIDER_ROW)
-    for (gi = 0; gi < g->groups; ++gi) {
-      const int8_t *wg = wk + (int64_t)gi * g->cop * 4;
-      const __m512i w0 = _mm512_loadu_si512((const void *)wg);
-      const __m512i w1 = nc > 1 ? _mm512_loadu_si512((const void *)(wg + 64)) : zero;
-      const __m512i w2 = nc > 2 ? _mm512_loadu_si512((const void *)(wg + 128)) : zero;
-      const __m512i w3 = nc > 3 ? _mm512_loadu_si512((const void *)(wg + 192)) : zero;
+  {
+    /* One loop over all taps of the window (kernel rows times 4-byte groups), the input
+     * offsets from a table: the weights of consecutive taps are consecutive. */
+    const int32_t taps = p->k_h * g->groups;
+    const int8_t *wt = pw + (int64_t)cb * 16 * 4;
+    int32_t t;
+    for (t = 0; t < taps; ++t, wt += g->cop * 4) {
+      const int32_t o = g->taps[t];
+      const __m512i w0 = _mm512_loadu_si512((const void *)wt);
+      const __m512i w1 = nc > 1 ? _mm512_loadu_si512((const void *)(wt + 64)) : zero;
+      const __m512i w2 = nc > 2 ? _mm512_loadu_si512((const void *)(wt + 128)) : zero;
+      const __m512i w3 = nc > 3 ? _mm512_loadu_si512((const void *)(wt + 192)) : zero;
 #define GLIDER_DOT(i, c) \
   if (nc > c) a##i##c = glider_dpbusd(a##i##c, xb, w##c);
-#define GLIDER_STEP(i)                                              \
-  if (np > i) {                                                     \
-    const __m512i xb = _mm512_set1_epi32(load_i32(x##i + gi * 4)); \
-    GLIDER_FOR_BLOCKS(GLIDER_DOT, i)                                \
+#define GLIDER_STEP(i)                                                \
+  if (np > i) {                                                       \
+    const __m512i xb = _mm512_set1_epi32(load_i32(b->x[i] + o));      \
+    GLIDER_FOR_BLOCKS(GLIDER_DOT, i)                                  \
   }
       GLIDER_FOR_PIXELS(GLIDER_STEP)
     }
   }
-#define GLIDER_STORE(i, c)                                                                              \
-  if (np > i && nc > c) {                                                                               \
-    const int32_t c0 = (cb + c) * 16;                                                                   \
-    _mm_mask_storeu_epi8(b->o[i] + c0, m[c], _mm512_cvtepi32_epi8(requant16(a##i##c, g->q, c0, m[c]))); \
+#define GLIDER_STORE(i, c)                                                                      \
+  if (np > i && nc > c) {                                                                       \
+    const int32_t c0 = (cb + c) * 16;                                                           \
+    const __m512i v = hi[c] ? requant16_hi(a##i##c, g->q, c0, m[c]) : requant16(a##i##c, g->q, c0, m[c]); \
+    _mm_mask_storeu_epi8(b->o[i] + c0, m[c], _mm512_cvtepi32_epi8(v));                          \
   }
 #define GLIDER_STORE_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_STORE, i)
   GLIDER_FOR_PIXELS(GLIDER_STORE_PIXEL)
@@ -266,7 +294,6 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
 #undef GLIDER_DECL_PIXEL
 #undef GLIDER_INIT
 #undef GLIDER_INIT_PIXEL
-#undef GLIDER_ROW
 #undef GLIDER_DOT
 #undef GLIDER_STEP
 #undef GLIDER_STORE
@@ -377,12 +404,15 @@ static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, ui
                       int32_t oy0, int32_t oy1) {
   int32_t lo, hi, ox, oy;
 #if defined(GLIDER_Q8X86_AVX512VNNI)
-  conv_interior_vnni(in, pw, bc, out, g, oy0, oy1);
+  if (g->taps) conv_interior_vnni(in, pw, bc, out, g, oy0, oy1);
 #endif
   for (oy = oy0; oy < oy1; ++oy) {
     conv_interior(g, oy, &lo, &hi);
     for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
-#if defined(GLIDER_Q8X86_AVX2)
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+    if (!g->taps)
+      for (ox = lo; ox < hi; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
+#elif defined(GLIDER_Q8X86_AVX2)
     for (ox = lo; ox < hi;) {
       const int np = hi - ox >= 4 ? 4 : 1;
       conv_pixels_avx2(in, pw, bc, out, g, oy, ox, np);
@@ -399,12 +429,26 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
   conv_geom g;
   int32_t i, bands, band;
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+  int32_t taps[GLIDER_MAX_TAPS];
+#endif
   if (p->out_h <= 0 || p->out_w <= 0) return;
   g.p = p;
   g.q = q;
   g.kwp = glider_q8x86_conv_kwp(p->k_w, p->in_c);
   g.groups = g.kwp / 4;
   g.cop = glider_q8x86_conv_cop(p->out_c);
+  g.taps = NULL;
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+  /* A window of more taps than the table holds (over 4096: e.g. 7 x 7 x 336 channels) runs
+   * on the generic pixel code. */
+  if ((int64_t)p->k_h * g.groups <= GLIDER_MAX_TAPS) {
+    int32_t ky, gi;
+    for (ky = 0; ky < p->k_h; ++ky)
+      for (gi = 0; gi < g.groups; ++gi) taps[ky * g.groups + gi] = (ky * p->in_w * p->in_c) + gi * 4;
+    g.taps = taps;
+  }
+#endif
   /* Bands of rows of about 256 output pixels or more (a band's last batch may be padded,
    * a small part of it), a multiple of the thread count. */
   bands = (int32_t)(((int64_t)p->out_h * p->out_w + 255) / 256);

@@ -42,12 +42,21 @@ static void make_requant(requant *r, int32_t n, int u8) {
   int32_t i;
   r->mult = malloc(sizeof(int32_t) * (size_t)n);
   r->shift = malloc(sizeof(int32_t) * (size_t)n);
+  /* Every other layer has all shifts in [33, 63], multipliers of either sign and any size:
+   * the kernels' 32-bit requantisation path (requant16_hi) with its extremes. The others
+   * mix shift 0 (no rounding step) and shifts around 32, for the 64-bit path. */
+  const int high = uniform(0, 1);
   for (i = 0; i < n; ++i) {
-    r->mult[i] = uniform(1 << 29, (1 << 30) + (1 << 29));
-    r->shift[i] = i % 7 == 3 ? 0 : uniform(30, 46); /* shift 0: no rounding step */
+    if (high) {
+      r->mult[i] = i % 5 == 0 ? INT32_MAX : i % 5 == 1 ? -INT32_MAX : (int32_t)next_u32();
+      r->shift[i] = i % 4 == 0 ? 33 : i % 4 == 1 ? 63 : uniform(33, 63);
+    } else {
+      r->mult[i] = uniform(1 << 29, (1 << 30) + (1 << 29));
+      r->shift[i] = i % 7 == 3 ? 0 : uniform(30, 46); /* shift 0: no rounding step */
+    }
   }
   r->q.in_zp = uniform(0, 255);
-  r->q.out_zp = u8 ? uniform(0, 40) : 0;
+  r->q.out_zp = u8 ? uniform(0, high ? 255 : 40) : 0;
   r->q.act_min = u8 ? (uniform(0, 1) ? r->q.out_zp : 0) : INT32_MIN;
   r->q.act_max = u8 ? 255 : INT32_MAX;
   r->q.multiplier = r->mult;
