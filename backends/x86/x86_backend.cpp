@@ -447,12 +447,21 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   // ---- PREFIX.c ----
   {
     std::ostringstream s;
-    s << file_header(g, opt, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n";
+    // A large blob asks Linux for 2 MiB pages before its first touch (transparent huge
+    // pages in the usual "madvise" mode are only mapped on request): fewer TLB misses while
+    // the weights stream. The paper model's FC1, 18 MB, went from 0.231 to 0.212 ms
+    // (bench/x86, docs/results.md).
+    const bool huge = external && offset >= (uint64_t{4} << 20);
+    s << file_header(g, opt, P + ".c", target_label);
+    if (huge) s << "#if defined(__linux__) && !defined(_DEFAULT_SOURCE)\n#define _DEFAULT_SOURCE /* madvise */\n#endif\n";
+    s << "#include \"" << P << ".h\"\n\n";
     if (external) s << "#include <stdio.h>\n";
+    if (huge) s << "#if defined(__linux__)\n#include <sys/mman.h>\n#endif\n";
     s << "#include <string.h>\n\n#include \"" << (q8 ? "glider_q8_x86.h" : "glider_f32.h") << "\"\n\n";
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
-        << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "] GLIDER_ALIGNED(64);\nstatic int " << P
+        << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "] GLIDER_ALIGNED("
+        << (huge ? "2097152" : "64") << ");\nstatic int " << P
         << "_loaded;\n\n";
     } else {
       s << "/* Weights (" << P << "_weights.c) */\n";
@@ -472,6 +481,9 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
         << "  const size_t size = " << offset << ";\n"
         << "  " << P << "_loaded = 0;\n"
         << "  if (path == NULL || (f = fopen(path, \"rb\")) == NULL) return -1;\n"
+        << (huge ? "#if defined(__linux__) && defined(MADV_HUGEPAGE)\n  (void)madvise(" + P + "_blob, sizeof " + P +
+                       "_blob / 2097152 * 2097152, MADV_HUGEPAGE); /* 2 MiB pages, if the kernel has them */\n#endif\n"
+                 : "")
         << "  if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, \"GLIDERW1\", 8) != 0 ||\n"
         << "      " << P << "_le64(head + 8) != (uint64_t)size || fread(" << P << "_blob, 1, size, f) != size) {\n"
         << "    fclose(f);\n    return -1;\n  }\n  fclose(f);\n"

@@ -7,12 +7,16 @@
  *                                 again as repeated inferences read their weights.
  *
  * Prints one JSON line. Build with -O3 and the same -m flags as the code it bounds. */
-#define _POSIX_C_SOURCE 199309L
+#define _DEFAULT_SOURCE /* madvise */
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #if defined(__AVX512F__) || defined(__AVX2__)
 #include <immintrin.h>
@@ -84,7 +88,12 @@ static double bandwidth(size_t bytes) {
   const int passes = (int)(2e9 / (double)bytes) + 3;
   double best = 0;
   int rep;
-  if (posix_memalign((void **)&buf, 64, bytes) != 0) return 0;
+  /* 2 MiB pages where Linux has them, as glider's emitted code asks for its weights:
+   * the bound is the best this machine reads at. */
+  if (posix_memalign((void **)&buf, 2u << 20, bytes) != 0) return 0;
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  (void)madvise(buf, bytes / (2u << 20) * (2u << 20), MADV_HUGEPAGE);
+#endif
   memset(buf, 1, bytes);
   for (rep = 0; rep < passes; ++rep) {
     const double t0 = now_s();

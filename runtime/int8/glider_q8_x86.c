@@ -18,12 +18,20 @@
 #define GLIDER_INLINE static inline
 #endif
 
-/* Work split across threads under -fopenmp; a no-op otherwise. */
+/* for (VAR = 0; VAR < N; ++VAR) BODY, split across threads under -fopenmp when there are
+ * several. One thread runs the plain loop: entering a parallel region costs libgomp about
+ * a microsecond even with one thread (an `if` clause does not avoid it), 7 us a run on
+ * the paper model, whose 6-output logits layer takes 0.1 us. */
 #if defined(_OPENMP)
 #include <omp.h>
-#define GLIDER_OMP_FOR _Pragma("omp parallel for schedule(static)")
+#define GLIDER_PARALLEL_FOR(VAR, N, ...)                                                      \
+  if ((N) > 1 && omp_get_max_threads() > 1 && !omp_in_parallel()) {                           \
+    _Pragma("omp parallel for schedule(static)") for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__ \
+  } else {                                                                                    \
+    for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__                                               \
+  }
 #else
-#define GLIDER_OMP_FOR
+#define GLIDER_PARALLEL_FOR(VAR, N, ...) for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__
 #endif
 
 const char *glider_q8x86_variant(void) {
@@ -458,11 +466,10 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   if (bands > p->out_h) bands = p->out_h;
   band = (p->out_h + bands - 1) / bands;
   bands = (p->out_h + band - 1) / band;
-GLIDER_OMP_FOR
-  for (i = 0; i < bands; ++i) {
+  GLIDER_PARALLEL_FOR(i, bands, {
     const int32_t oy0 = i * band, oy1 = oy0 + band < p->out_h ? oy0 + band : p->out_h;
     conv_rows(in, packed_weight, bias_corrected, out, &g, oy0, oy1);
-  }
+  })
 }
 
 /* ---- dense ---- */
@@ -562,10 +569,9 @@ static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows
 /* out_u8 or (when NULL) out_i32. Blocks of GLIDER_DENSE_ROWS rows, split across threads. */
 static void dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
                       int32_t k, int32_t n, const glider_q8_requant *q) {
-  const int32_t R = GLIDER_DENSE_ROWS;
+  const int32_t R = GLIDER_DENSE_ROWS, blocks = (n + R - 1) / R;
   int32_t b;
-GLIDER_OMP_FOR
-  for (b = 0; b < (n + R - 1) / R; ++b) {
+  GLIDER_PARALLEL_FOR(b, blocks, {
     const int32_t n0 = b * R, rows = n - n0 < R ? n - n0 : R;
     int32_t sums[GLIDER_DENSE_ROWS], r;
     dot_rows(in, weight + (int64_t)n0 * k, k, rows, sums);
@@ -577,7 +583,7 @@ GLIDER_OMP_FOR
         out_i32[n0 + r] = v;
       }
     }
-  }
+  })
 }
 
 void glider_q8_dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, uint8_t *out,
@@ -597,8 +603,7 @@ void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *weight, const int3
 static void dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
                           const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n, const glider_q8_requant *q) {
   int32_t i;
-GLIDER_OMP_FOR
-  for (i = 0; i < n; ++i) {
+  GLIDER_PARALLEL_FOR(i, n, {
     const int32_t zp = q->in_zp;
     int32_t s0 = bias[i], s1 = 0, s2 = 0, s3 = 0, j = row_ptr[i], v;
     const int32_t end = row_ptr[i + 1];
@@ -615,7 +620,7 @@ GLIDER_OMP_FOR
     } else {
       out_i32[i] = v;
     }
-  }
+  })
 }
 
 void glider_q8_dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
@@ -632,8 +637,7 @@ void glider_q8_dense_csr_i32_x86(const uint8_t *in, const int32_t *row_ptr, cons
 
 void glider_q8_maxpool2d_hwc_x86(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
   int32_t oy;
-GLIDER_OMP_FOR
-  for (oy = 0; oy < p->out_h; ++oy) {
+  GLIDER_PARALLEL_FOR(oy, p->out_h, {
     int32_t ox, ky, kx, c;
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
@@ -650,5 +654,5 @@ GLIDER_OMP_FOR
         }
       }
     }
-  }
+  })
 }
