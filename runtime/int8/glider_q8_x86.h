@@ -15,7 +15,8 @@
  * and checks every partial sum fits in int32). A padded position counts as x = zp, which
  * adds exactly the zp w[k] that bc removed: the reference's "padding adds nothing".
  *
- * With OpenMP (-fopenmp) the conv rows and dense outputs are split across threads; each
+ * With OpenMP (-fopenmp) and more than one thread, conv row bands and dense outputs are
+ * split across threads (one thread runs plain loops, no parallel region); each
  * output is computed by one thread in the same order, so the result does not depend on
  * the thread count.
  */
