@@ -161,10 +161,14 @@ int Drone::contact(float x, float y, float z) const {
   if (x - r < 0 || y - r < 0 || x + r > kArena || y + r > kArena || z - r < 0 || z + r > kCeiling) return 0;
   for (const Solid& o : scene_.solids)
     if (z - r < o.z1 && z + r > o.z0 && footprint_distance(o, x, y) < r) return 1;
+  // A distractor ends the episode as near as the target would succeed, as boxroom's other
+  // box does. With contact (0.45 m) instead, a policy that cannot read the instruction
+  // learned to visit the spheres in turn, stopping between 0.7 and 0.45 m: the no-language
+  // baseline reached 0.7 training success instead of chance (1/3).
   for (int i = 0; i < static_cast<int>(scene_.spheres.size()); ++i) {
     if (i == target_) continue;
     const Sphere& s = scene_.spheres[i];
-    if (std::hypot(std::hypot(x - s.x, y - s.y), z - s.z) < s.r + r) return 2;
+    if (std::hypot(std::hypot(x - s.x, y - s.y), z - s.z) < kSuccessDistance) return 2;
   }
   return -1;
 }

@@ -11,9 +11,10 @@
 // 1.0, 2.0 m/s; 4, 5 yaw left/right at 60 deg/s; 6, 7 climb/descend at 0.5 m/s. Dynamics are
 // first order: each velocity approaches its command with a 0.25 s time constant; a step is
 // 0.2 s, integrated in 4 sub-steps with collision checks in each. The episode ends with 0 when
-// the drone touches a wall, the floor, the 3 m ceiling of the geofence, an obstacle or a
-// sphere other than the target; it succeeds when the drone's centre comes within 0.7 m of the
-// target's centre (0.3 sphere + 0.15 body + 0.25 m); it is truncated at 200 steps.
+// the drone touches a wall, the floor, the 3 m ceiling of the geofence or an obstacle, or comes
+// within 0.7 m of a sphere other than the target; it succeeds when the drone's centre comes
+// within 0.7 m of the target's centre (0.3 sphere + 0.15 body + 0.25 m); it is truncated at
+// 200 steps.
 // The camera looks straight ahead from the drone's centre, 60 degree vertical field of view,
 // 324x244 by default (the AI-deck camera); any size from 8x8 to 1024x1024 works.
 // Domain randomisation varies floor, wall and sky colours, the floor's checker size, the

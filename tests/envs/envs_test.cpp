@@ -389,6 +389,31 @@ TEST(Drone, SuccessWithinRadiusOfTarget) {
   EXPECT_NEAR(r.reward, 1.0f - 0.2f / 200, 1e-6);
 }
 
+// A distractor ends the episode as near as the target succeeds (0.7 m), not only on contact
+// (0.45 m): with contact alone a policy blind to the instruction visited the spheres in turn
+// and scored 63% where chance is 33%.
+TEST(Drone, NearingADistractorEndsWithZero) {
+  Drone env(no_render(), false);
+  env.reset(6);
+  const int d = (env.target_sphere() + 1) % 3;
+  const Sphere& o = env.spheres()[d];
+  Drone::State s = env.state();
+  s.x = o.x - (Drone::kSuccessDistance + 0.05f);
+  s.y = o.y;
+  s.z = o.z;
+  s.yaw = 0;
+  s.v_forward = 0.5f;
+  env.set_state(s);
+  if (env.contact(s.x, s.y, s.z) >= 0) GTEST_SKIP() << "layout puts a wall there";
+  const float gap = Drone::kSuccessDistance - Drone::kSphereRadius - Drone::kBodyRadius;
+  EXPECT_GT(gap, 0.2f);
+  EXPECT_EQ(env.contact(o.x - (Drone::kSuccessDistance - 0.05f), o.y, o.z), 2);  // inside 0.7 m, outside contact
+  const StepResult r = env.step(Drone::Slow);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.reward, 0.0f);
+}
+
 TEST(Drone, HoverTruncatesAt200) {
   Drone env(no_render(), true);
   env.reset(8);
