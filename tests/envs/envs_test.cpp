@@ -372,18 +372,22 @@ TEST(Drone, CollisionsEndTheEpisodeWithZero) {
   }
 }
 
-TEST(Drone, SuccessWithinRadiusOfTarget) {
-  Drone env(no_render(), false);
-  env.reset(6);
-  const Sphere& t = env.spheres()[env.target_sphere()];
+// Puts the drone 0.05 m outside the success distance of sphere `o`, flying at it.
+void approach(Drone& env, const Sphere& o) {
   Drone::State s = env.state();
-  s.x = t.x - (Drone::kSuccessDistance + 0.05f);
-  s.y = t.y;
-  s.z = t.z;
+  s.x = o.x - (Drone::kSuccessDistance + 0.05f);
+  s.y = o.y;
+  s.z = o.z;
   s.yaw = 0;
   s.v_forward = 0.5f;
   env.set_state(s);
-  if (env.contact(s.x, s.y, s.z) >= 0) GTEST_SKIP() << "layout puts a wall there";
+}
+
+TEST(Drone, SuccessWithinRadiusOfTarget) {
+  Drone env(no_render(), false);
+  env.reset(6);
+  approach(env, env.spheres()[env.target_sphere()]);
+  if (env.contact(env.state().x, env.state().y, env.state().z) >= 0) GTEST_SKIP() << "layout puts a wall there";
   const StepResult r = env.step(Drone::Slow);
   EXPECT_TRUE(r.success);
   EXPECT_NEAR(r.reward, 1.0f - 0.2f / 200, 1e-6);
@@ -395,16 +399,9 @@ TEST(Drone, SuccessWithinRadiusOfTarget) {
 TEST(Drone, NearingADistractorEndsWithZero) {
   Drone env(no_render(), false);
   env.reset(6);
-  const int d = (env.target_sphere() + 1) % 3;
-  const Sphere& o = env.spheres()[d];
-  Drone::State s = env.state();
-  s.x = o.x - (Drone::kSuccessDistance + 0.05f);
-  s.y = o.y;
-  s.z = o.z;
-  s.yaw = 0;
-  s.v_forward = 0.5f;
-  env.set_state(s);
-  if (env.contact(s.x, s.y, s.z) >= 0) GTEST_SKIP() << "layout puts a wall there";
+  const Sphere& o = env.spheres()[(env.target_sphere() + 1) % 3];
+  approach(env, o);
+  if (env.contact(env.state().x, env.state().y, env.state().z) >= 0) GTEST_SKIP() << "layout puts a wall there";
   const float gap = Drone::kSuccessDistance - Drone::kSphereRadius - Drone::kBodyRadius;
   EXPECT_GT(gap, 0.2f);
   EXPECT_EQ(env.contact(o.x - (Drone::kSuccessDistance - 0.05f), o.y, o.z), 2);  // inside 0.7 m, outside contact
