@@ -288,6 +288,7 @@ void check_deployable(const ir::Graph& g, bool q8) {
 // straddles two cache lines costs two, and the paper model's FC1, reading 18 MB of
 // weights, took 0.30 ms instead of 0.25 when the linker happened to place the blob off a
 // line (bench/x86).
+constexpr uint64_t kHugePage = uint64_t{2} << 20;  // the 2 MiB page a large blob asks for
 uint64_t aligned(uint64_t n) { return (n + 63) & ~uint64_t{63}; }
 
 std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
@@ -451,7 +452,8 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     // pages in the usual "madvise" mode are only mapped on request): fewer TLB misses while
     // the weights stream. The paper model's FC1, 18 MB, went from 0.231 to 0.212 ms
     // (bench/x86, docs/results.md).
-    const bool huge = external && offset >= (uint64_t{4} << 20);
+    const bool huge = external && offset >= 2 * kHugePage;
+    const std::string page = std::to_string(kHugePage);
     s << file_header(g, opt, P + ".c", target_label);
     if (huge) s << "#if defined(__linux__) && !defined(_DEFAULT_SOURCE)\n#define _DEFAULT_SOURCE /* madvise */\n#endif\n";
     s << "#include \"" << P << ".h\"\n\n";
@@ -461,7 +463,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
         << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "] GLIDER_ALIGNED("
-        << (huge ? "2097152" : "64") << ");\nstatic int " << P
+        << (huge ? page : "64") << ");\nstatic int " << P
         << "_loaded;\n\n";
     } else {
       s << "/* Weights (" << P << "_weights.c) */\n";
@@ -482,7 +484,7 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
         << "  " << P << "_loaded = 0;\n"
         << "  if (path == NULL || (f = fopen(path, \"rb\")) == NULL) return -1;\n"
         << (huge ? "#if defined(__linux__) && defined(MADV_HUGEPAGE)\n  (void)madvise(" + P + "_blob, sizeof " + P +
-                       "_blob / 2097152 * 2097152, MADV_HUGEPAGE); /* 2 MiB pages, if the kernel has them */\n#endif\n"
+                       "_blob / " + page + " * " + page + ", MADV_HUGEPAGE); /* 2 MiB pages, if the kernel has them */\n#endif\n"
                  : "")
         << "  if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, \"GLIDERW1\", 8) != 0 ||\n"
         << "      " << P << "_le64(head + 8) != (uint64_t)size || fread(" << P << "_blob, 1, size, f) != size) {\n"
