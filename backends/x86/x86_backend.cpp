@@ -191,7 +191,8 @@ void emit_q_dense_common(Ctx& c, const Node& n, const std::string& row) {
     c.body << "  /* partial sums could leave int32 with the zero point in the bias: reference kernel */\n";
     kernel += "ref";
   }
-  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << c.w(n.inputs[1]) << ", " << b << ", "
+  const std::string weight = fast != c.x86_bias.end() ? c.w(n.inputs[1] + ".x86") : c.w(n.inputs[1]);
+  c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << weight << ", " << b << ", "
          << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ", " << requant_ref(c, n) << ");\n";
 }
 
@@ -306,7 +307,7 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   return blob + payload;
 }
 
-// The host kernels' constants (glider_q8_x86.h): packed conv weights NAME.x86 and corrected
+// The host kernels' constants (glider_q8_x86.h): packed conv and dense weights NAME.x86 and corrected
 // biases (dense_bias_table: the corrected table) BIAS.x86. A layer whose partial sums could
 // leave int32 once the zero point moves into the bias keeps the reference kernel and its
 // constants. Returns node -> corrected bias constant; replaced constants leave `consts`.
@@ -337,19 +338,21 @@ std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g,
     consts[n.inputs[2] + ".x86"] = ir::Tensor::from_i32(b.shape, bc);
     replaced.insert(n.inputs[2]);
     fast[n.name] = n.inputs[2] + ".x86";
+    ir::Tensor packed;
+    packed.dtype = ir::DType::I8;
     if (conv) {
-      ir::Tensor packed;
-      packed.dtype = ir::DType::I8;
       const int32_t kh = static_cast<int32_t>(w.shape[1]), kw = static_cast<int32_t>(w.shape[2]);
       const int32_t cin = static_cast<int32_t>(w.shape[3]);
       packed.shape = {glider_q8x86_conv_packed_size(kh, kw, cin, rows)};
       packed.i8.resize(static_cast<size_t>(packed.shape[0]));
       glider_q8x86_pack_conv(w.i8.data(), rows, kh, kw, cin, packed.i8.data());
-      consts[n.inputs[1] + ".x86"] = std::move(packed);
-      replaced.insert(n.inputs[1]);
     } else {
-      kept.insert(n.inputs[1]);  // dense kernels read the [N][K] weights as they are
+      packed.shape = {glider_q8x86_dense_packed_size(k, rows)};
+      packed.i8.resize(static_cast<size_t>(packed.shape[0]));
+      glider_q8x86_pack_dense(w.i8.data(), rows, k, packed.i8.data());
     }
+    consts[n.inputs[1] + ".x86"] = std::move(packed);
+    replaced.insert(n.inputs[1]);
   }
   for (const std::string& name : replaced)
     if (!kept.count(name)) consts.erase(name);

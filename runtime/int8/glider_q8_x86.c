@@ -58,6 +58,16 @@ static inline __m512i glider_dpbusd(__m512i acc, __m512i x, __m512i w) {
   return _mm512_dpbusd_epi32(acc, x, w);
 #endif
 }
+/* glider_dpbusd with the 64 weight bytes at w as its memory operand: the dense kernel's
+ * form, one instruction per weight vector and no register to hold it. */
+static inline __m512i glider_dpbusd_mem(__m512i acc, __m512i x, const int8_t *w) {
+#if defined(__GNUC__) && !defined(__clang__)
+  __asm__("vpdpbusd %2, %1, %0" : "+v"(acc) : "v"(x), "m"(*(const __m512i_u *)w));
+  return acc;
+#else
+  return _mm512_dpbusd_epi32(acc, x, _mm512_loadu_si512((const void *)w));
+#endif
+}
 #endif
 
 static inline int32_t load_i32(const void *p) {
@@ -78,6 +88,23 @@ void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, in
         packed[(((int64_t)ky * (kwp / 4) + j / 4) * cop + co) * 4 + j % 4] = weight[((int64_t)co * k_h + ky) * row + j];
       }
     }
+  }
+}
+
+/* Where slice sl of row r (0 <= r < 16) of a block starts, from the block's start. */
+static int64_t dense_offset(int32_t slices, int32_t r, int32_t sl) {
+  const int32_t chunk = sl / 8, in_chunk = slices - chunk * 8 < 8 ? slices - chunk * 8 : 8;
+  return (int64_t)chunk * 8192 + ((int64_t)(r / 8) * in_chunk + sl % 8) * 512 + (r % 8) * 64;
+}
+
+void glider_q8x86_pack_dense(const int8_t *weight, int32_t n, int32_t k, int8_t *packed) {
+  const int32_t slices = glider_q8x86_dense_slices(k);
+  const int64_t block = (int64_t)16 * slices * 64;
+  int32_t r, j;
+  memset(packed, 0, (size_t)glider_q8x86_dense_packed_size(k, n));
+  for (r = 0; r < n; ++r) {
+    int8_t *b = packed + r / 16 * block;
+    for (j = 0; j < k; ++j) b[dense_offset(slices, r % 16, j / 64) + j % 64] = weight[(int64_t)r * k + j];
   }
 }
 
@@ -220,19 +247,39 @@ GLIDER_INLINE int requant16_hi_applies(const glider_q8_requant *q, int32_t c0, _
          q->out_zp <= (1 << 24);
 }
 
-/* requant16 for shifts s >= 33, in 32-bit lanes after the product. 2^(s-1) is a multiple
+/* requant16 for shifts s >= 33, in 32-bit lanes after the product, before the clamp to
+ * [act_min, act_max] (the stores below clamp). 2^(s-1) is a multiple
  * of 2^32, so (P + 2^(s-1)) >> s = (hi32(P) + 2^(s-33)) >> (s-32) exactly, where hi32(P),
  * the high half of the 64-bit product, lies in (-2^30, 2^30): nothing overflows. 12
  * vector operations instead of 19; the conv kernels spend a fifth of conv1's time here. */
 GLIDER_INLINE __m512i requant16_hi(__m512i acc, const glider_q8_requant *q, int32_t c0, __mmask16 m) {
+  /* dwords 1, 3, .. 15 of pe (the high halves of the even lanes' products) to the even
+   * lanes, those of po to the odd ones: one vpermt2d */
+  const __m512i odd = _mm512_setr_epi32(1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
   const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
   const __m512i t = _mm512_sub_epi32(_mm512_maskz_loadu_epi32(m, q->shift + c0), _mm512_set1_epi32(32));
   const __m512i pe = _mm512_mul_epi32(acc, mul);
   const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
-  const __m512i hi = _mm512_mask_blend_epi32((__mmask16)0xAAAA, _mm512_srli_epi64(pe, 32), po);
+  const __m512i hi = _mm512_permutex2var_epi32(pe, odd, po);
   const __m512i half = _mm512_srli_epi32(_mm512_sllv_epi32(_mm512_set1_epi32(1), t), 1);
-  const __m512i v = _mm512_add_epi32(_mm512_srav_epi32(_mm512_add_epi32(hi, half), t), _mm512_set1_epi32(q->out_zp));
-  return _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(q->act_min)), _mm512_set1_epi32(q->act_max));
+  return _mm512_add_epi32(_mm512_srav_epi32(_mm512_add_epi32(hi, half), t), _mm512_set1_epi32(q->out_zp));
+}
+
+/* Clamp to [act_min, act_max] and narrow to bytes: 16 channels. */
+GLIDER_INLINE __m128i clamp16_u8(__m512i v, const glider_q8_requant *q) {
+  v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(q->act_min)), _mm512_set1_epi32(q->act_max));
+  return _mm512_cvtepi32_epi8(v);
+}
+
+/* The same for 64 channels at once, a, b, c, d in order, when the clamp lies within
+ * [0, 255] (u8 outputs): the saturating packs clamp to [0, 255] first, which changes
+ * nothing, and leave 4-byte groups interleaved by 128-bit lane (a0-3 b0-3 c0-3 d0-3
+ * a4-7 ..); one vpermd restores channel order. */
+GLIDER_INLINE __m512i clamp64_u8(__m512i a, __m512i b, __m512i c, __m512i d, const glider_q8_requant *q) {
+  const __m512i order = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
+  const __m512i v = _mm512_permutexvar_epi32(
+      order, _mm512_packus_epi16(_mm512_packs_epi32(a, b), _mm512_packs_epi32(c, d)));
+  return _mm512_min_epu8(_mm512_max_epu8(v, _mm512_set1_epi8((char)q->act_min)), _mm512_set1_epi8((char)q->act_max));
 }
 
 /* A batch of interior pixels, in raster order but not necessarily in one row: for each,
@@ -264,6 +311,8 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
     m[c] = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (left > 0 ? left : 0)) - 1u);
     hi[c] = nc > c && requant16_hi_applies(g->q, (cb + c) * 16, m[c]);
   }
+  /* whole 64-byte or 2 x 32-byte stores: every block full, the clamp within a byte */
+  const int wide = p->out_c >= (cb + nc) * 16 && np % 2 == 0 && g->q->act_min >= 0 && g->q->act_max <= 255;
 #define GLIDER_INIT(i, c) \
   if (np > i && nc > c) a##i##c = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
 #define GLIDER_INIT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_INIT, i)
@@ -290,22 +339,44 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
       GLIDER_FOR_PIXELS(GLIDER_STEP)
     }
   }
-#define GLIDER_STORE(i, c)                                                                      \
-  if (np > i && nc > c) {                                                                       \
-    const int32_t c0 = (cb + c) * 16;                                                           \
-    const __m512i v = hi[c] ? requant16_hi(a##i##c, g->q, c0, m[c]) : requant16(a##i##c, g->q, c0, m[c]); \
-    _mm_mask_storeu_epi8(b->o[i] + c0, m[c], _mm512_cvtepi32_epi8(v));                          \
+  /* All requantisation before any store: a byte store may alias the multipliers and
+   * shifts, so the compiler would load them and rederive their constants again after
+   * each one. */
+#define GLIDER_REQUANT(i, c)                                                                        \
+  if (np > i && nc > c)                                                                             \
+    a##i##c = hi[c] ? requant16_hi(a##i##c, g->q, (cb + c) * 16, m[c]) : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
+#define GLIDER_REQUANT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_REQUANT, i)
+  GLIDER_FOR_PIXELS(GLIDER_REQUANT_PIXEL)
+  if (wide && nc == 4) { /* 64 channels of a pixel in one store */
+#define GLIDER_STORE64(i) \
+  if (np > i) _mm512_storeu_si512((void *)(b->o[i] + cb * 16), clamp64_u8(a##i##0, a##i##1, a##i##2, a##i##3, g->q));
+    GLIDER_FOR_PIXELS(GLIDER_STORE64)
+  } else if (wide && nc == 2) { /* 32 channels of two pixels */
+#define GLIDER_STORE2X32(i, j)                                                           \
+  if (np > j) {                                                                          \
+    const __m512i v = clamp64_u8(a##i##0, a##i##1, a##j##0, a##j##1, g->q);              \
+    _mm256_storeu_si256((__m256i *)(b->o[i] + cb * 16), _mm512_castsi512_si256(v));      \
+    _mm256_storeu_si256((__m256i *)(b->o[j] + cb * 16), _mm512_extracti64x4_epi64(v, 1)); \
   }
+    GLIDER_STORE2X32(0, 1) GLIDER_STORE2X32(2, 3) GLIDER_STORE2X32(4, 5) GLIDER_STORE2X32(6, 7)
+  } else {
+#define GLIDER_STORE(i, c) \
+  if (np > i && nc > c) _mm_mask_storeu_epi8(b->o[i] + (cb + c) * 16, m[c], clamp16_u8(a##i##c, g->q));
 #define GLIDER_STORE_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_STORE, i)
-  GLIDER_FOR_PIXELS(GLIDER_STORE_PIXEL)
+    GLIDER_FOR_PIXELS(GLIDER_STORE_PIXEL)
+  }
 #undef GLIDER_DECL
 #undef GLIDER_DECL_PIXEL
 #undef GLIDER_INIT
 #undef GLIDER_INIT_PIXEL
 #undef GLIDER_DOT
 #undef GLIDER_STEP
+#undef GLIDER_REQUANT
+#undef GLIDER_REQUANT_PIXEL
 #undef GLIDER_STORE
 #undef GLIDER_STORE_PIXEL
+#undef GLIDER_STORE64
+#undef GLIDER_STORE2X32
 }
 
 /* Channel blocks [cb, cb+nc) of a batch of n pixels. A short batch (the last of a band of
@@ -474,107 +545,127 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
 
 /* ---- dense ---- */
 
-/* sums[r] = sum_j in[j] * w[r][j] for `rows` rows of k bytes (the zero point is in the
- * corrected bias). The weights stream once from memory: dense layers at batch 1 are
- * bandwidth-bound, so each input load serves as many rows as possible. */
-#if defined(GLIDER_Q8X86_AVX512VNNI)
-#define GLIDER_DENSE_ROWS 8
-/* Eight rows share each 64-byte input load (named accumulators stay in registers); the
- * tail is a masked load; fewer rows go one at a time. */
-static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[8]) {
-  const __mmask64 tail = (__mmask64)(k % 64 ? ~0ULL >> (64 - k % 64) : 0);
-  const int32_t full = k / 64 * 64;
-  int32_t j, r;
-  if (rows == 8) {
-    __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
-#define GLIDER_ROWS8(LOAD, x)                                                 \
-  a0 = glider_dpbusd(a0, x, LOAD(w + j));                               \
-  a1 = glider_dpbusd(a1, x, LOAD(w + (int64_t)k + j));                  \
-  a2 = glider_dpbusd(a2, x, LOAD(w + (int64_t)2 * k + j));              \
-  a3 = glider_dpbusd(a3, x, LOAD(w + (int64_t)3 * k + j));              \
-  a4 = glider_dpbusd(a4, x, LOAD(w + (int64_t)4 * k + j));              \
-  a5 = glider_dpbusd(a5, x, LOAD(w + (int64_t)5 * k + j));              \
-  a6 = glider_dpbusd(a6, x, LOAD(w + (int64_t)6 * k + j));              \
-  a7 = glider_dpbusd(a7, x, LOAD(w + (int64_t)7 * k + j));
-#define GLIDER_LOAD_FULL(ptr) _mm512_loadu_si512((const void *)(ptr))
-#define GLIDER_LOAD_TAIL(ptr) _mm512_maskz_loadu_epi8(tail, (ptr))
-    for (j = 0; j < full; j += 64) {
-      const __m512i x = _mm512_loadu_si512((const void *)(in + j));
-      GLIDER_ROWS8(GLIDER_LOAD_FULL, x)
-    }
-    if (tail) {
-      const __m512i x = _mm512_maskz_loadu_epi8(tail, in + j);
-      GLIDER_ROWS8(GLIDER_LOAD_TAIL, x)
-    }
-#undef GLIDER_ROWS8
-#undef GLIDER_LOAD_FULL
-#undef GLIDER_LOAD_TAIL
-    sums[0] = _mm512_reduce_add_epi32(a0), sums[1] = _mm512_reduce_add_epi32(a1);
-    sums[2] = _mm512_reduce_add_epi32(a2), sums[3] = _mm512_reduce_add_epi32(a3);
-    sums[4] = _mm512_reduce_add_epi32(a4), sums[5] = _mm512_reduce_add_epi32(a5);
-    sums[6] = _mm512_reduce_add_epi32(a6), sums[7] = _mm512_reduce_add_epi32(a7);
-    return;
-  }
-  for (r = 0; r < rows; ++r) {
-    const int8_t *wr = w + (int64_t)r * k;
-    __m512i a = _mm512_setzero_si512();
-    for (j = 0; j < full; j += 64)
-      a = glider_dpbusd(a, _mm512_loadu_si512((const void *)(in + j)), _mm512_loadu_si512((const void *)(wr + j)));
-    if (tail) a = glider_dpbusd(a, _mm512_maskz_loadu_epi8(tail, in + j), _mm512_maskz_loadu_epi8(tail, wr + j));
-    sums[r] = _mm512_reduce_add_epi32(a);
-  }
+/* Dense layers at batch 1 are bound by the weight stream: every weight byte is read once
+ * per run, so the kernels read the packed layout (glider_q8x86_pack_dense) in order, and
+ * each input slice they load serves 16 rows. dot_block computes the 16 sums of one block. */
+
+#if !defined(GLIDER_Q8X86_AVX512VNNI)
+/* Input slice sl: in place, or the last one copied into buf with zeros after byte k. */
+static const uint8_t *input_slice(const uint8_t *in, int32_t k, int32_t sl, uint8_t buf[64]) {
+  if ((int64_t)sl * 64 + 64 <= k) return in + (int64_t)sl * 64;
+  memset(buf, 0, 64);
+  memcpy(buf, in + (int64_t)sl * 64, (size_t)(k - sl * 64));
+  return buf;
 }
+#endif
+
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+/* One chunk of 8 input slices stays in registers, x0..x7, for the 16 accumulators of the
+ * block: 24 of the 32 vector registers. The weights are 128 memory operands in address
+ * order. */
+#define GLIDER_HALF(A, X, W)                       \
+  A##0 = glider_dpbusd_mem(A##0, X, (W));          \
+  A##1 = glider_dpbusd_mem(A##1, X, (W) + 64);     \
+  A##2 = glider_dpbusd_mem(A##2, X, (W) + 128);    \
+  A##3 = glider_dpbusd_mem(A##3, X, (W) + 192);    \
+  A##4 = glider_dpbusd_mem(A##4, X, (W) + 256);    \
+  A##5 = glider_dpbusd_mem(A##5, X, (W) + 320);    \
+  A##6 = glider_dpbusd_mem(A##6, X, (W) + 384);    \
+  A##7 = glider_dpbusd_mem(A##7, X, (W) + 448);
+#define GLIDER_FOR_SLICES(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
+static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
+  const int32_t slices = glider_q8x86_dense_slices(k), full = slices / 8, rest = slices - full * 8;
+  const __mmask64 tail = (__mmask64)(k % 64 ? ~0ULL >> (64 - k % 64) : ~0ULL);
+  __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
+  __m512i b0 = a0, b1 = a0, b2 = a0, b3 = a0, b4 = a0, b5 = a0, b6 = a0, b7 = a0;
+  int32_t c, sl;
+  for (c = 0; c < full; ++c, in += 512, p += 8192) {
+#define GLIDER_LOAD_X(i) const __m512i x##i = _mm512_loadu_si512((const void *)(in + 64 * i));
+#define GLIDER_FIRST(i) GLIDER_HALF(a, x##i, p + 512 * i)
+#define GLIDER_SECOND(i) GLIDER_HALF(b, x##i, p + 4096 + 512 * i)
+    GLIDER_FOR_SLICES(GLIDER_LOAD_X)
+    GLIDER_FOR_SLICES(GLIDER_FIRST)
+    GLIDER_FOR_SLICES(GLIDER_SECOND)
+#undef GLIDER_LOAD_X
+#undef GLIDER_FIRST
+#undef GLIDER_SECOND
+  }
+  for (sl = 0; sl < rest; ++sl) { /* the last, shorter chunk: the final slice masked */
+    const __m512i x = _mm512_maskz_loadu_epi8(sl == rest - 1 ? tail : ~0ULL, in + 64 * sl);
+    GLIDER_HALF(a, x, p + 512 * sl)
+    GLIDER_HALF(b, x, p + 512 * (rest + sl))
+  }
+  sums[0] = _mm512_reduce_add_epi32(a0), sums[1] = _mm512_reduce_add_epi32(a1);
+  sums[2] = _mm512_reduce_add_epi32(a2), sums[3] = _mm512_reduce_add_epi32(a3);
+  sums[4] = _mm512_reduce_add_epi32(a4), sums[5] = _mm512_reduce_add_epi32(a5);
+  sums[6] = _mm512_reduce_add_epi32(a6), sums[7] = _mm512_reduce_add_epi32(a7);
+  sums[8] = _mm512_reduce_add_epi32(b0), sums[9] = _mm512_reduce_add_epi32(b1);
+  sums[10] = _mm512_reduce_add_epi32(b2), sums[11] = _mm512_reduce_add_epi32(b3);
+  sums[12] = _mm512_reduce_add_epi32(b4), sums[13] = _mm512_reduce_add_epi32(b5);
+  sums[14] = _mm512_reduce_add_epi32(b6), sums[15] = _mm512_reduce_add_epi32(b7);
+}
+#undef GLIDER_HALF
+#undef GLIDER_FOR_SLICES
 #elif defined(GLIDER_Q8X86_AVX2)
-#define GLIDER_DENSE_ROWS 4
 static int32_t hsum8(__m256i v) {
   __m128i s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
   s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
   s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
   return _mm_cvtsi128_si32(s);
 }
-/* Four rows share the widened input; int16 products summed in pairs by vpmaddwd. */
-static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[4]) {
-  __m256i acc[4];
-  int32_t j, r;
-  for (r = 0; r < 4; ++r) acc[r] = _mm256_setzero_si256();
-  for (j = 0; j + 32 <= k; j += 32) {
-    const __m256i xl = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(in + j)));
-    const __m256i xh = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(in + j + 16)));
-    for (r = 0; r < rows; ++r) {
-      const int8_t *wr = w + (int64_t)r * k + j;
-      const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)wr));
-      const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(wr + 16)));
-      acc[r] = _mm256_add_epi32(acc[r], _mm256_add_epi32(_mm256_madd_epi16(xl, wl), _mm256_madd_epi16(xh, wh)));
+/* Per half of the block, 8 row accumulators; each slice widened to int16 once for the 8
+ * rows, int16 products summed in pairs by vpmaddwd. */
+static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
+  const int32_t slices = glider_q8x86_dense_slices(k);
+  uint8_t buf[64];
+  int32_t h, sl, r, q;
+  for (h = 0; h < 2; ++h) {
+    __m256i acc[8];
+    for (r = 0; r < 8; ++r) acc[r] = _mm256_setzero_si256();
+    for (sl = 0; sl < slices; ++sl) {
+      const uint8_t *x = input_slice(in, k, sl, buf);
+      const int8_t *w = p + dense_offset(slices, 8 * h, sl);
+      __m256i xw[4];
+      for (q = 0; q < 4; ++q) xw[q] = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(x + 16 * q)));
+      for (r = 0; r < 8; ++r) {
+        const int8_t *wr = w + 64 * r;
+        __m256i s = _mm256_madd_epi16(xw[0], _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)wr)));
+        for (q = 1; q < 4; ++q)
+          s = _mm256_add_epi32(s, _mm256_madd_epi16(xw[q], _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(wr + 16 * q)))));
+        acc[r] = _mm256_add_epi32(acc[r], s);
+      }
     }
-  }
-  for (r = 0; r < rows; ++r) {
-    int32_t s = hsum8(acc[r]), t;
-    for (t = j; t < k; ++t) s += (int32_t)in[t] * w[(int64_t)r * k + t];
-    sums[r] = s;
+    for (r = 0; r < 8; ++r) sums[8 * h + r] = hsum8(acc[r]);
   }
 }
 #else
-#define GLIDER_DENSE_ROWS 4
-static void dot_rows(const uint8_t *in, const int8_t *w, int32_t k, int32_t rows, int32_t sums[4]) {
-  int32_t j, r;
-  for (r = 0; r < rows; ++r) {
-    const int8_t *wr = w + (int64_t)r * k;
-    int32_t s = 0;
-    for (j = 0; j < k; ++j) s += (int32_t)in[j] * wr[j];
-    sums[r] = s;
+static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
+  const int32_t slices = glider_q8x86_dense_slices(k);
+  uint8_t buf[64];
+  int32_t r, sl, j;
+  for (r = 0; r < 16; ++r) sums[r] = 0;
+  for (sl = 0; sl < slices; ++sl) {
+    const uint8_t *x = input_slice(in, k, sl, buf);
+    for (r = 0; r < 16; ++r) {
+      const int8_t *w = p + dense_offset(slices, r, sl);
+      int32_t s = 0;
+      for (j = 0; j < 64; ++j) s += (int32_t)x[j] * w[j];
+      sums[r] += s;
+    }
   }
 }
 #endif
 
-/* out_u8 or (when NULL) out_i32. Blocks of GLIDER_DENSE_ROWS rows, split across threads. */
-static void dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
+/* out_u8 or (when NULL) out_i32. Blocks of 16 rows, split across threads. */
+static void dense_x86(const uint8_t *in, const int8_t *packed, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
                       int32_t k, int32_t n, const glider_q8_requant *q) {
-  const int32_t R = GLIDER_DENSE_ROWS, blocks = (n + R - 1) / R;
+  const int32_t blocks = (n + 15) / 16;
+  const int64_t block_bytes = (int64_t)16 * glider_q8x86_dense_slices(k) * 64;
   int32_t b;
   GLIDER_PARALLEL_FOR(b, blocks, {
-    const int32_t n0 = b * R, rows = n - n0 < R ? n - n0 : R;
-    int32_t sums[GLIDER_DENSE_ROWS], r;
-    dot_rows(in, weight + (int64_t)n0 * k, k, rows, sums);
+    const int32_t n0 = b * 16, rows = n - n0 < 16 ? n - n0 : 16;
+    int32_t sums[16], r;
+    dot_block(in, packed + b * block_bytes, k, sums);
     for (r = 0; r < rows; ++r) {
       const int32_t v = glider_q8_requantize(sums[r] + bc[n0 + r], n0 + r, q);
       if (out_u8) {
@@ -586,14 +677,14 @@ static void dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bc
   })
 }
 
-void glider_q8_dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, uint8_t *out,
+void glider_q8_dense_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected, uint8_t *out,
                          int32_t k, int32_t n, const glider_q8_requant *q) {
-  dense_x86(in, weight, bias_corrected, out, NULL, k, n, q);
+  dense_x86(in, packed_weight, bias_corrected, out, NULL, k, n, q);
 }
 
-void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, int32_t *out,
-                             int32_t k, int32_t n, const glider_q8_requant *q) {
-  dense_x86(in, weight, bias_corrected, NULL, out, k, n, q);
+void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
+                             int32_t *out, int32_t k, int32_t n, const glider_q8_requant *q) {
+  dense_x86(in, packed_weight, bias_corrected, NULL, out, k, n, q);
 }
 
 /* ---- compressed rows ---- */

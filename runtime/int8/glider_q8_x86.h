@@ -41,6 +41,21 @@ static inline int64_t glider_q8x86_conv_packed_size(int32_t k_h, int32_t k_w, in
   return (int64_t)k_h * glider_q8x86_conv_kwp(k_w, in_c) * glider_q8x86_conv_cop(out_c);
 }
 
+/* Packed dense weights: rows in blocks of 16 (the last padded with zero rows), each row's
+ * k weights in 64-byte slices (the last padded with zeros), slices in chunks of 8 (512
+ * bytes of the input; the last chunk may be shorter). Per block and chunk, the first 8
+ * rows' slices, then the other 8's; per half, slice by slice, the 8 rows' 64 bytes of that
+ * slice one after the other:
+ *
+ *   [block][chunk][half 2][slice <= 8][row 8][64] int8
+ *
+ * so the weights are read as one sequential stream while 8 input slices (one chunk) stay
+ * in registers for 16 rows. */
+static inline int32_t glider_q8x86_dense_slices(int32_t k) { return (k + 63) / 64; }
+static inline int64_t glider_q8x86_dense_packed_size(int32_t k, int32_t n) {
+  return (int64_t)(n + 15) / 16 * 16 * glider_q8x86_dense_slices(k) * 64;
+}
+
 /* Compile-time helpers (the backend calls them; the emitted code does not).
  * pack_conv: weights [out_c][k_h][k_w][in_c] into the packed layout above
  * (glider_q8x86_conv_packed_size bytes, zero-filled padding).
@@ -48,6 +63,9 @@ static inline int64_t glider_q8x86_conv_packed_size(int32_t k_h, int32_t k_w, in
  * or -1 when bc or a partial sum of u8 x s8 products could leave int32 (then use the
  * reference kernels). */
 void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, int32_t k_w, int32_t in_c, int8_t *packed);
+/* pack_dense: weights [n][k] row-major into the packed dense layout above
+ * (glider_q8x86_dense_packed_size bytes, zero-filled padding). */
+void glider_q8x86_pack_dense(const int8_t *weight, int32_t n, int32_t k, int8_t *packed);
 int glider_q8x86_correct_bias(const int8_t *weight, const int32_t *bias, int32_t n, int32_t k, int32_t in_zp,
                               int32_t *bias_corrected);
 
@@ -55,11 +73,10 @@ int glider_q8x86_correct_bias(const int8_t *weight, const int32_t *bias, int32_t
 void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q);
 
-/* Dense, weights [n][k] row-major (as glider_q8_dense_ref), corrected bias; u8 or int32
- * outputs. */
-void glider_q8_dense_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, uint8_t *out,
+/* Dense, packed weights (glider_q8x86_pack_dense), corrected bias; u8 or int32 outputs. */
+void glider_q8_dense_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected, uint8_t *out,
                          int32_t k, int32_t n, const glider_q8_requant *q);
-void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *weight, const int32_t *bias_corrected, int32_t *out,
+void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected, int32_t *out,
                              int32_t k, int32_t n, const glider_q8_requant *q);
 
 /* Compressed-row dense (as glider_q8_dense_csr_ref: plain bias, zero point inside). */

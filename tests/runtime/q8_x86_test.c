@@ -58,7 +58,7 @@ static void make_requant(requant *r, int32_t n, int u8) {
   r->q.in_zp = uniform(0, 255);
   r->q.out_zp = u8 ? uniform(0, high ? 255 : 40) : 0;
   r->q.act_min = u8 ? (uniform(0, 1) ? r->q.out_zp : 0) : INT32_MIN;
-  r->q.act_max = u8 ? 255 : INT32_MAX;
+  r->q.act_max = u8 ? (uniform(0, 3) ? 255 : uniform(r->q.act_min, 255)) : INT32_MAX; /* and a clamp below 255 */
   r->q.multiplier = r->mult;
   r->q.shift = r->shift;
 }
@@ -135,6 +135,7 @@ static void test_dense(int trial) {
   uint16_t *col = malloc(sizeof(uint16_t) * (size_t)n * k);
   uint8_t *in = malloc((size_t)k), *ref = malloc((size_t)n), *got = malloc((size_t)n);
   int8_t *w = malloc((size_t)n * k), *val = malloc((size_t)n * k);
+  int8_t *packed = malloc((size_t)glider_q8x86_dense_packed_size(k, n));
   for (i = 0; i < k; ++i) in[i] = (uint8_t)uniform(0, 255);
   for (i = 0; i < n * k; ++i) w[i] = uniform(0, 2) == 0 ? 0 : (int8_t)uniform(-128, 127);
   for (i = 0; i < n; ++i) bias[i] = uniform(-100000, 100000);
@@ -145,11 +146,12 @@ static void test_dense(int trial) {
     fprintf(stderr, "FAIL dense trial %d: correct_bias refused k=%d\n", trial, k);
     ++failures;
   }
+  glider_q8x86_pack_dense(w, n, k, packed);
   glider_q8_dense_ref(in, w, bias, ref, k, n, &r.q);
-  glider_q8_dense_x86(in, w, bc, got, k, n, &r.q);
+  glider_q8_dense_x86(in, packed, bc, got, k, n, &r.q);
   expect_same("dense", trial, ref, got, (size_t)n);
   glider_q8_dense_i32_ref(in, w, bias, ref32, k, n, &ri.q);
-  glider_q8_dense_i32_x86(in, w, bc, got32, k, n, &ri.q);
+  glider_q8_dense_i32_x86(in, packed, bc, got32, k, n, &ri.q);
   expect_same("dense_i32", trial, ref32, got32, sizeof(int32_t) * (size_t)n);
   if (k <= 65535) { /* the same weights as compressed rows */
     int32_t nnz = 0, j;
@@ -166,7 +168,7 @@ static void test_dense(int trial) {
     expect_same("dense_csr_i32", trial, ref32, got32, sizeof(int32_t) * (size_t)n);
   }
   free(bias), free(bc), free(ref32), free(got32), free(row_ptr), free(col), free(in), free(ref), free(got), free(w),
-      free(val), free(r.mult), free(r.shift), free(ri.mult), free(ri.shift);
+      free(val), free(packed), free(r.mult), free(r.shift), free(ri.mult), free(ri.shift);
 }
 
 /* A layer whose partial sums could leave int32 must be refused, not wrapped. */
