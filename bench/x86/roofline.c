@@ -4,7 +4,8 @@
  *                                 accumulator chains of vpdpbusd (AVX-512 VNNI, 64 MACs each),
  *                                 or vpmaddwd (AVX2, 16), or scalar C, as compiled;
  *   roofline bandwidth BYTES      read bandwidth over a BYTES working set, read again and
- *                                 again as repeated inferences read their weights.
+ *                                 again as repeated inferences read their weights: the
+ *                                 best pass and the median one.
  *
  * Prints one JSON line. Build with -O3 and the same -m flags as the code it bounds. */
 #define _DEFAULT_SOURCE /* madvise */
@@ -82,15 +83,25 @@ static double peak(void) {
   return best;
 }
 
-/* Bytes per second reading `bytes` (a multiple of 64), the best of enough passes. */
-static double bandwidth(size_t bytes) {
+static int by_time(const void *a, const void *b) {
+  const double x = *(const double *)a, y = *(const double *)b;
+  return x < y ? -1 : x > y;
+}
+
+/* Bytes per second reading `bytes` (a multiple of 64) over enough passes: the best pass in
+ * *best, the median one in *median. This machine's bandwidth drifts by 10-20% between
+ * minutes (other tenants share its L3 and memory), so the best pass is the machine's own
+ * limit and the median the one a median latency meets. Returns 0, or -1 without memory. */
+static int bandwidth(size_t bytes, double *best, double *median) {
   uint8_t *buf = NULL;
-  const int passes = (int)(2e9 / (double)bytes) + 3;
-  double best = 0;
+  enum { kMaxPasses = 4096 };
+  static double secs[kMaxPasses];
+  const double want = 2e9 / (double)bytes + 3;
+  const int passes = want < kMaxPasses ? (int)want : kMaxPasses;
   int rep;
   /* 2 MiB pages where Linux has them, as glider's emitted code asks for its weights:
    * the bound is the best this machine reads at. */
-  if (posix_memalign((void **)&buf, 2u << 20, bytes) != 0) return 0;
+  if (posix_memalign((void **)&buf, 2u << 20, bytes) != 0) return -1;
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
   (void)madvise(buf, bytes / (2u << 20) * (2u << 20), MADV_HUGEPAGE);
 #endif
@@ -117,13 +128,13 @@ static double bandwidth(size_t bytes) {
     }
     __asm__ volatile("" : : "r"(s0), "r"(s1));
 #endif
-    {
-      const double t = now_s() - t0;
-      if (best < bytes / t) best = bytes / t;
-    }
+    secs[rep] = now_s() - t0;
   }
   free(buf);
-  return best;
+  qsort(secs, (size_t)passes, sizeof secs[0], by_time);
+  *best = bytes / secs[0];
+  *median = bytes / secs[passes / 2];
+  return 0;
 }
 
 int main(int argc, char **argv) {
@@ -137,7 +148,12 @@ int main(int argc, char **argv) {
       fprintf(stderr, "bandwidth: BYTES must be 4096 .. 2^34\n");
       return 2;
     }
-    printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g}\n", bytes, bandwidth((size_t)(bytes / 256 * 256)));
+    double best, median;
+    if (bandwidth((size_t)(bytes / 256 * 256), &best, &median) != 0) {
+      fprintf(stderr, "bandwidth: cannot allocate %lld bytes\n", bytes);
+      return 1;
+    }
+    printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g}\n", bytes, best, median);
     return 0;
   }
   fprintf(stderr, "usage: %s peak | bandwidth BYTES\n", argv[0]);

@@ -158,9 +158,13 @@ def main():
         layers = deployed_layers(glider, model)
         macs = sum(l["macs"] for l in layers)
         wbytes = sum(l["weight_bytes"] for l in layers)
-        bw = last_json(sh(["taskset", "-c", "1", roof, "bandwidth", str(max(wbytes, 4096))]))["bytes_per_s"]
-        compute_ms, memory_ms = macs / peak * 1e3, wbytes / bw * 1e3
+        # The best pass is the machine's limit; the median pass is what a median latency
+        # meets (the bandwidth drifts between minutes): a ratio compares like with like.
+        roof_bw = last_json(sh(["taskset", "-c", "1", roof, "bandwidth", str(max(wbytes, 4096))]))
+        bw, bw_median = roof_bw["bytes_per_s"], roof_bw["median_bytes_per_s"]
+        compute_ms, memory_ms, memory_median_ms = macs / peak * 1e3, wbytes / bw * 1e3, wbytes / bw_median * 1e3
         layer_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw) for l in layers) * 1e3
+        layer_median_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw_median) for l in layers) * 1e3
 
         # ---- latency, runtimes interleaved per thread count ----
         big = macs > 20e6
@@ -186,10 +190,11 @@ def main():
             for runtime, out in results.items():
                 r = last_json(out)
                 rows.append({"model": label, "threads": threads, "runtime": runtime, "median_ms": r["median_ms"],
-                             "p10_ms": r["p10_ms"], "p90_ms": r["p90_ms"], "runs": r["runs"],
-                             "vs_glider_int8": r["median_ms"] / base, "macs": macs, "weight_bytes": wbytes,
-                             "compute_bound_ms": compute_ms, "memory_bound_ms": memory_ms,
-                             "layer_bound_ms": layer_ms})
+                             "p10_ms": r["p10_ms"], "p90_ms": r["p90_ms"], "min_ms": r.get("min_ms", ""),
+                             "runs": r["runs"], "vs_glider_int8": r["median_ms"] / base, "macs": macs,
+                             "weight_bytes": wbytes, "compute_bound_ms": compute_ms, "memory_bound_ms": memory_ms,
+                             "memory_bound_median_bw_ms": memory_median_ms, "layer_bound_ms": layer_ms,
+                             "layer_bound_median_bw_ms": layer_median_ms})
 
     # ---- report ----
     lines = [f"int8 peak {peak / 1e9:.0f} GMAC/s (one thread, roofline.c); bandwidth measured at each model's "
@@ -199,14 +204,21 @@ def main():
         lines.append(f"{r['model']:22} {r['threads']:>3} {r['runtime']:26} {r['median_ms']:>10.3f} {r['p10_ms']:>8.3f} "
                      f"{r['p90_ms']:>8.3f} {r['vs_glider_int8']:>14.2f}")
     lines.append("")
-    lines.append(f"{'model':22} {'MACs':>11} {'weight B':>11} {'compute ms':>11} {'memory ms':>10} {'layer-wise ms':>14} "
-                 f"{'glider 1T ms':>13} {'/ max bound':>12} {'/ layer-wise':>13}")
+    lines.append("Bounds, one thread. memory: the weights at the best pass's bandwidth, and (med) at the median")
+    lines.append("pass's; layer-wise: each layer's own bound, summed. glider's best run is set against the best")
+    lines.append("bandwidth, its median run against the median bandwidth.")
+    lines.append(f"{'model':22} {'MACs':>11} {'weight B':>11} {'compute ms':>11} {'memory ms':>10} {'(med)':>7} "
+                 f"{'layer-wise':>11} {'(med)':>7} {'glider min':>11} {'median':>8} {'min / bound':>12} "
+                 f"{'median / bound(med)':>20} {'median / layer-wise(med)':>25}")
     for label, _ in models:
         r = next(x for x in rows if x["model"] == label and x["threads"] == 1 and x["runtime"] == "glider int8")
         bound = max(r["compute_bound_ms"], r["memory_bound_ms"])
+        bound_median = max(r["compute_bound_ms"], r["memory_bound_median_bw_ms"])
         lines.append(f"{label:22} {r['macs']:>11,} {r['weight_bytes']:>11,} {r['compute_bound_ms']:>11.3f} "
-                     f"{r['memory_bound_ms']:>10.3f} {r['layer_bound_ms']:>14.3f} {r['median_ms']:>13.3f} "
-                     f"{r['median_ms'] / bound:>12.2f} {r['median_ms'] / r['layer_bound_ms']:>13.2f}")
+                     f"{r['memory_bound_ms']:>10.3f} {r['memory_bound_median_bw_ms']:>7.3f} "
+                     f"{r['layer_bound_ms']:>11.3f} {r['layer_bound_median_bw_ms']:>7.3f} {r['min_ms']:>11.3f} "
+                     f"{r['median_ms']:>8.3f} {r['min_ms'] / bound:>12.2f} {r['median_ms'] / bound_median:>20.2f} "
+                     f"{r['median_ms'] / r['layer_bound_median_bw_ms']:>25.2f}")
     report = "\n".join(lines) + "\n"
     print(report)
     for name, write in (("results.txt", lambda f: f.write(report)),
