@@ -248,10 +248,11 @@ GLIDER_INLINE int requant16_hi_applies(const glider_q8_requant *q, int32_t c0, _
 }
 
 /* requant16 for shifts s >= 33, in 32-bit lanes after the product, before the clamp to
- * [act_min, act_max] (the stores below clamp). 2^(s-1) is a multiple
- * of 2^32, so (P + 2^(s-1)) >> s = (hi32(P) + 2^(s-33)) >> (s-32) exactly, where hi32(P),
- * the high half of the 64-bit product, lies in (-2^30, 2^30): nothing overflows. 12
- * vector operations instead of 19; the conv kernels spend a fifth of conv1's time here. */
+ * [act_min, act_max] (the stores clamp). 2^(s-1) is a multiple of 2^32, so
+ * (P + 2^(s-1)) >> s = (hi32(P) + 2^(s-33)) >> (s-32) exactly, where hi32(P), the high
+ * half of the 64-bit product, lies in (-2^30, 2^30): nothing overflows. Six vector
+ * operations per 16 outputs once a batch's per-channel constants are loaded; still 14% of
+ * conv1's time (docs/results.md). */
 GLIDER_INLINE __m512i requant16_hi(__m512i acc, const glider_q8_requant *q, int32_t c0, __mmask16 m) {
   /* dwords 1, 3, .. 15 of pe (the high halves of the even lanes' products) to the even
    * lanes, those of po to the odd ones: one vpermt2d */
