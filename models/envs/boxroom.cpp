@@ -127,6 +127,7 @@ StepResult BoxRoom::step(int action) {
     r.reward = success_reward();
   } else if (near_box(1 - target_)) {
     r.terminated = true;
+    r.ended_by = "other box";
   }
   finish(r);
   observe();

@@ -199,8 +199,10 @@ StepResult Drone::step(int action) {
       r.reward = success_reward();
       break;
     }
-    if (contact(s_.x, s_.y, s_.z) >= 0) {
+    if (const int hit = contact(s_.x, s_.y, s_.z); hit >= 0) {
+      static const char* const kWhat[] = {"wall, floor or ceiling", "obstacle", "distractor"};
       r.terminated = true;
+      r.ended_by = kWhat[hit];
       break;
     }
   }

@@ -39,6 +39,7 @@ struct StepResult {
   bool terminated = false;  // the episode ended by the task's rules (success or failure)
   bool truncated = false;   // the step limit was reached
   bool success = false;     // the task was completed on this step
+  const char* ended_by = nullptr;  // terminated without success: what ended it, e.g. "obstacle"
 };
 
 struct EnvInfo {

@@ -128,11 +128,13 @@ StepResult GoToDoor::step(int action) {
     case Toggle:
       if (cell(fx, fy).object == Door) cell_mut(fx, fy).state = 0;
       r.terminated = true;
+      r.ended_by = "toggle";
       break;
     case Done:
       r.success = next_to_target(ax_, ay_);
       if (r.success) r.reward = success_reward();
       r.terminated = true;
+      if (!r.success) r.ended_by = "done away from the door";
       break;
     default: break;  // pickup and drop: nothing to pick up or drop in this task
   }

@@ -216,6 +216,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       if (r.terminated || r.truncated) {
         res.successes += r.success;
         if (!r.success) ++(r.terminated ? res.ended_early : res.timed_out);
+        if (!r.success && r.terminated) ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
         res.mean_length += env->step_count();
         break;
       }
@@ -234,13 +235,17 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
 
 int eval(const EvalOptions& o, std::ostream& out) {
   const EvalResult r = evaluate_policy(o, out);
+  // "ended by the rules" with what ended them: "(12 obstacle, 30 distractor)"
+  std::string why;
+  for (const auto& [what, n] : r.ended_by) why += (why.empty() ? " (" : ", ") + std::to_string(n) + " " + what;
+  if (!why.empty()) why += ")";
   char line[512];
   std::snprintf(line, sizeof line,
                 "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "
-                "failures: %d ended by the rules, %d timed out\n",
+                "failures: %d ended by the rules%s, %d timed out\n",
                 o.model.c_str(), o.env.c_str(), o.split == envs::InstructionSplit::Train ? "train" : "heldout",
                 o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
-                r.mean_length, r.ended_early, r.timed_out);
+                r.mean_length, r.ended_early, why.c_str(), r.timed_out);
   out << line;
   return 0;
 }

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <iosfwd>
+#include <map>
 #include <string>
 
 #include "models/envs/env.h"
@@ -42,6 +43,7 @@ struct EvalResult {
   int episodes = 0, successes = 0;
   int ended_early = 0;  // failures the task's rules ended (wrong object, toggle, collision)
   int timed_out = 0;    // failures that reached the step limit
+  std::map<std::string, int> ended_by;  // ended_early by what ended them (StepResult::ended_by)
   double mean_reward = 0, mean_length = 0;
 };
 
