@@ -409,6 +409,8 @@ TEST(Drone, NearingADistractorEndsWithZero) {
   EXPECT_TRUE(r.terminated);
   EXPECT_FALSE(r.success);
   EXPECT_EQ(r.reward, 0.0f);
+  ASSERT_NE(r.ended_by, nullptr);
+  EXPECT_STREQ(r.ended_by, "distractor");
 }
 
 TEST(Drone, HoverTruncatesAt200) {
