@@ -307,8 +307,8 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   return blob + payload;
 }
 
-// The host kernels' constants (glider_q8_x86.h): packed conv and dense weights NAME.x86 and corrected
-// biases (dense_bias_table: the corrected table) BIAS.x86. A layer whose partial sums could
+// The host kernels' constants (glider_q8_x86.h): packed conv and dense weights NAME.x86 and
+// corrected biases (dense_bias_table: the corrected table) BIAS.x86. A layer whose partial sums could
 // leave int32 once the zero point moves into the bias keeps the reference kernel and its
 // constants. Returns node -> corrected bias constant; replaced constants leave `consts`.
 std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g, std::map<std::string, ir::Tensor>& consts) {

@@ -215,8 +215,12 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       ret += r.reward;
       if (r.terminated || r.truncated) {
         res.successes += r.success;
-        if (!r.success) ++(r.terminated ? res.ended_early : res.timed_out);
-        if (!r.success && r.terminated) ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
+        if (!r.success && r.terminated) {
+          ++res.ended_early;
+          ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
+        } else if (!r.success) {
+          ++res.timed_out;
+        }
         res.mean_length += env->step_count();
         break;
       }
