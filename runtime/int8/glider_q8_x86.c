@@ -91,20 +91,23 @@ void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, in
   }
 }
 
-/* Where slice sl of row r (0 <= r < 16) of a block starts, from the block's start. */
-static int64_t dense_offset(int32_t slices, int32_t r, int32_t sl) {
-  const int32_t chunk = sl / 8, in_chunk = slices - chunk * 8 < 8 ? slices - chunk * 8 : 8;
-  return (int64_t)chunk * 8192 + ((int64_t)(r / 8) * in_chunk + sl % 8) * 512 + (r % 8) * 64;
+/* Where the weights of input group g (inputs 4g..4g+3) of row r start. */
+static int64_t dense_offset(int32_t n, int32_t k, int32_t r, int32_t g) {
+  const int32_t r0 = r / GLIDER_Q8X86_DENSE_PASS * GLIDER_Q8X86_DENSE_PASS, left = glider_q8x86_dense_np(n) - r0;
+  const int32_t rows = left < GLIDER_Q8X86_DENSE_PASS ? left : GLIDER_Q8X86_DENSE_PASS;
+  const int32_t groups = glider_q8x86_dense_kp(k) / 4, c = g / GLIDER_Q8X86_DENSE_CHUNK;
+  const int32_t in_chunk = groups - c * GLIDER_Q8X86_DENSE_CHUNK < GLIDER_Q8X86_DENSE_CHUNK
+                               ? groups - c * GLIDER_Q8X86_DENSE_CHUNK
+                               : GLIDER_Q8X86_DENSE_CHUNK;
+  return (int64_t)r0 * glider_q8x86_dense_kp(k) + (int64_t)c * GLIDER_Q8X86_DENSE_CHUNK * rows * 4 +
+         ((int64_t)(r - r0) / 16 * in_chunk + g % GLIDER_Q8X86_DENSE_CHUNK) * 64 + (r % 16) * 4;
 }
 
 void glider_q8x86_pack_dense(const int8_t *weight, int32_t n, int32_t k, int8_t *packed) {
-  const int32_t slices = glider_q8x86_dense_slices(k);
-  const int64_t block = (int64_t)16 * slices * 64;
   int32_t r, j;
   memset(packed, 0, (size_t)glider_q8x86_dense_packed_size(k, n));
   for (r = 0; r < n; ++r) {
-    int8_t *b = packed + r / 16 * block;
-    for (j = 0; j < k; ++j) b[dense_offset(slices, r % 16, j / 64) + j % 64] = weight[(int64_t)r * k + j];
+    for (j = 0; j < k; ++j) packed[dense_offset(n, k, r, j / 4) + j % 4] = weight[(int64_t)r * k + j];
   }
 }
 
@@ -547,132 +550,201 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
 /* ---- dense ---- */
 
 /* Dense layers at batch 1 are bound by the weight stream: every weight byte is read once
- * per run, so the kernels read the packed layout (glider_q8x86_pack_dense) in order, and
- * each input slice they load serves 16 rows. dot_block computes the 16 sums of one block. */
+ * per run, so the kernels read a pass of the packed layout (glider_q8x86_pack_dense) in
+ * address order, its row sums in registers until the pass ends. */
+typedef struct {
+  const uint8_t *in;
+  const int8_t *w; /* the pass's first weight */
+  int32_t rows;    /* in the pass, a multiple of 16 */
+  int32_t k;
+} dense_pass;
 
-#if !defined(GLIDER_Q8X86_AVX512VNNI)
-/* Input slice sl: in place, or the last one copied into buf with zeros after byte k. */
-static const uint8_t *input_slice(const uint8_t *in, int32_t k, int32_t sl, uint8_t buf[64]) {
-  if ((int64_t)sl * 64 + 64 <= k) return in + (int64_t)sl * 64;
-  memset(buf, 0, 64);
-  memcpy(buf, in + (int64_t)sl * 64, (size_t)(k - sl * 64));
-  return buf;
+/* Chunk c's number of groups, and where vector v of chunk c starts. */
+static int32_t chunk_groups(const dense_pass *d, int32_t c) {
+  const int32_t left = (d->k + 3) / 4 - c * GLIDER_Q8X86_DENSE_CHUNK;
+  return left < GLIDER_Q8X86_DENSE_CHUNK ? left : GLIDER_Q8X86_DENSE_CHUNK;
+}
+static const int8_t *chunk_vector(const dense_pass *d, int32_t c, int32_t v) {
+  return d->w + (int64_t)c * GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4 + (int64_t)v * chunk_groups(d, c) * 64;
+}
+
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
+/* Chunks of a pass over k inputs. */
+static int32_t dense_chunks(int32_t k) { return ((k + 3) / 4 + GLIDER_Q8X86_DENSE_CHUNK - 1) / GLIDER_Q8X86_DENSE_CHUNK; }
+
+/* Input group g's 4 bytes as one little-endian word, zeros past byte k. */
+static int32_t input_group(const uint8_t *in, int32_t k, int32_t g) {
+  int32_t v = 0;
+  if (4 * g + 4 <= k) return load_i32(in + 4 * g);
+  memcpy(&v, in + 4 * g, (size_t)(k - 4 * g));
+  return v;
 }
 #endif
 
 #if defined(GLIDER_Q8X86_AVX512VNNI)
-/* One chunk of 8 input slices stays in registers, x0..x7, for the 16 accumulators of the
- * block: 24 of the 32 vector registers. The weights are 128 memory operands in address
- * order. */
-#define GLIDER_HALF(A, X, W)                       \
-  A##0 = glider_dpbusd_mem(A##0, X, (W));          \
-  A##1 = glider_dpbusd_mem(A##1, X, (W) + 64);     \
-  A##2 = glider_dpbusd_mem(A##2, X, (W) + 128);    \
-  A##3 = glider_dpbusd_mem(A##3, X, (W) + 192);    \
-  A##4 = glider_dpbusd_mem(A##4, X, (W) + 256);    \
-  A##5 = glider_dpbusd_mem(A##5, X, (W) + 320);    \
-  A##6 = glider_dpbusd_mem(A##6, X, (W) + 384);    \
-  A##7 = glider_dpbusd_mem(A##7, X, (W) + 448);
-#define GLIDER_FOR_SLICES(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7)
-static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
-  const int32_t slices = glider_q8x86_dense_slices(k), full = slices / 8, rest = slices - full * 8;
-  const __mmask64 tail = (__mmask64)(k % 64 ? ~0ULL >> (64 - k % 64) : ~0ULL);
-  __m512i a0 = _mm512_setzero_si512(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
-  __m512i b0 = a0, b1 = a0, b2 = a0, b3 = a0, b4 = a0, b5 = a0, b6 = a0, b7 = a0;
-  int32_t c, sl;
-  for (c = 0; c < full; ++c, in += 512, p += 8192) {
-#define GLIDER_LOAD_X(i) const __m512i x##i = _mm512_loadu_si512((const void *)(in + 64 * i));
-#define GLIDER_FIRST(i) GLIDER_HALF(a, x##i, p + 512 * i)
-#define GLIDER_SECOND(i) GLIDER_HALF(b, x##i, p + 4096 + 512 * i)
-    GLIDER_FOR_SLICES(GLIDER_LOAD_X)
-    GLIDER_FOR_SLICES(GLIDER_FIRST)
-    GLIDER_FOR_SLICES(GLIDER_SECOND)
-#undef GLIDER_LOAD_X
-#undef GLIDER_FIRST
-#undef GLIDER_SECOND
+/* Vectors [v0, v0 + nv) of the pass, 16 row sums each (nv <= 16, a constant at each
+ * call): a group's 4 input bytes broadcast, then one vpdpbusd with a memory operand per
+ * 64 weight bytes, one per vector. */
+#define GLIDER_FOR_VECTORS(X) \
+  X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) X(10) X(11) X(12) X(13) X(14) X(15)
+GLIDER_INLINE void dense_vectors(const dense_pass *d, int32_t v0, int32_t *sums, const int nv) {
+  const int32_t full = d->k / (4 * GLIDER_Q8X86_DENSE_CHUNK), chunks = dense_chunks(d->k);
+  const int64_t chunk_bytes = (int64_t)GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4;
+  const int8_t *w = d->w + (int64_t)v0 * GLIDER_Q8X86_DENSE_CHUNK * 64;
+  const uint8_t *in = d->in;
+  int32_t c, g;
+#define GLIDER_DECL(i) __m512i a##i = _mm512_setzero_si512();
+#define GLIDER_GROUP(i) \
+  if (nv > i) a##i = glider_dpbusd_mem(a##i, xg, w + 512 * i + 64 * g);
+#define GLIDER_TAIL(i) \
+  if (nv > i) a##i = glider_dpbusd_mem(a##i, x, wc + ((int64_t)i * gc + g) * 64);
+#define GLIDER_STORE(i) \
+  if (nv > i) _mm512_storeu_si512((void *)(sums + 16 * i), a##i);
+  GLIDER_FOR_VECTORS(GLIDER_DECL)
+  for (c = 0; c < full; ++c, w += chunk_bytes, in += 4 * GLIDER_Q8X86_DENSE_CHUNK) {
+    __m512i x[GLIDER_Q8X86_DENSE_CHUNK]; /* the chunk's 8 broadcasts first: FC1 0.187 ms, against
+                                          * 0.201 with each just before its group's products */
+#pragma GCC unroll 8
+    for (g = 0; g < GLIDER_Q8X86_DENSE_CHUNK; ++g) x[g] = _mm512_set1_epi32(load_i32(in + 4 * g));
+    /* group by group, the accumulators in turn (each chain waits one vpdpbusd's latency,
+     * not eight); the addresses stay within the chunk's 8 KB */
+#pragma GCC unroll 8
+    for (g = 0; g < GLIDER_Q8X86_DENSE_CHUNK; ++g) {
+      const __m512i xg = x[g];
+      GLIDER_FOR_VECTORS(GLIDER_GROUP)
+    }
   }
-  for (sl = 0; sl < rest; ++sl) { /* the last, shorter chunk: the final slice masked */
-    const __m512i x = _mm512_maskz_loadu_epi8(sl == rest - 1 ? tail : ~0ULL, in + 64 * sl);
-    GLIDER_HALF(a, x, p + 512 * sl)
-    GLIDER_HALF(b, x, p + 512 * (rest + sl))
+  for (; c < chunks; ++c) { /* the last chunk, short or holding the input's end */
+    const int32_t gc = chunk_groups(d, c);
+    const int8_t *wc = chunk_vector(d, c, v0);
+    for (g = 0; g < gc; ++g) {
+      const __m512i x = _mm512_set1_epi32(input_group(d->in, d->k, c * GLIDER_Q8X86_DENSE_CHUNK + g));
+      GLIDER_FOR_VECTORS(GLIDER_TAIL)
+    }
   }
-  sums[0] = _mm512_reduce_add_epi32(a0), sums[1] = _mm512_reduce_add_epi32(a1);
-  sums[2] = _mm512_reduce_add_epi32(a2), sums[3] = _mm512_reduce_add_epi32(a3);
-  sums[4] = _mm512_reduce_add_epi32(a4), sums[5] = _mm512_reduce_add_epi32(a5);
-  sums[6] = _mm512_reduce_add_epi32(a6), sums[7] = _mm512_reduce_add_epi32(a7);
-  sums[8] = _mm512_reduce_add_epi32(b0), sums[9] = _mm512_reduce_add_epi32(b1);
-  sums[10] = _mm512_reduce_add_epi32(b2), sums[11] = _mm512_reduce_add_epi32(b3);
-  sums[12] = _mm512_reduce_add_epi32(b4), sums[13] = _mm512_reduce_add_epi32(b5);
-  sums[14] = _mm512_reduce_add_epi32(b6), sums[15] = _mm512_reduce_add_epi32(b7);
+  GLIDER_FOR_VECTORS(GLIDER_STORE)
+#undef GLIDER_DECL
+#undef GLIDER_GROUP
+#undef GLIDER_TAIL
+#undef GLIDER_STORE
 }
-#undef GLIDER_HALF
-#undef GLIDER_FOR_SLICES
+#undef GLIDER_FOR_VECTORS
+
+static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *sums) {
+  switch (nv) {
+    case 1: dense_vectors(d, v0, sums, 1); break;
+    case 2: dense_vectors(d, v0, sums, 2); break;
+    case 3: dense_vectors(d, v0, sums, 3); break;
+    case 4: dense_vectors(d, v0, sums, 4); break;
+    case 5: dense_vectors(d, v0, sums, 5); break;
+    case 6: dense_vectors(d, v0, sums, 6); break;
+    case 7: dense_vectors(d, v0, sums, 7); break;
+    case 8: dense_vectors(d, v0, sums, 8); break;
+    case 9: dense_vectors(d, v0, sums, 9); break;
+    case 10: dense_vectors(d, v0, sums, 10); break;
+    case 11: dense_vectors(d, v0, sums, 11); break;
+    case 12: dense_vectors(d, v0, sums, 12); break;
+    case 13: dense_vectors(d, v0, sums, 13); break;
+    case 14: dense_vectors(d, v0, sums, 14); break;
+    case 15: dense_vectors(d, v0, sums, 15); break;
+    default: dense_vectors(d, v0, sums, 16); break;
+  }
+}
 #elif defined(GLIDER_Q8X86_AVX2)
-static int32_t hsum8(__m256i v) {
-  __m128i s = _mm_add_epi32(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
-  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0x4E));
-  s = _mm_add_epi32(s, _mm_shuffle_epi32(s, 0xB1));
-  return _mm_cvtsi128_si32(s);
-}
-/* Per half of the block, 8 row accumulators; each slice widened to int16 once for the 8
- * rows, int16 products summed in pairs by vpmaddwd. */
-static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
-  const int32_t slices = glider_q8x86_dense_slices(k);
-  uint8_t buf[64];
-  int32_t h, sl, r, q;
-  for (h = 0; h < 2; ++h) {
-    __m256i acc[8];
-    for (r = 0; r < 8; ++r) acc[r] = _mm256_setzero_si256();
-    for (sl = 0; sl < slices; ++sl) {
-      const uint8_t *x = input_slice(in, k, sl, buf);
-      const int8_t *w = p + dense_offset(slices, 8 * h, sl);
-      __m256i xw[4];
-      for (q = 0; q < 4; ++q) xw[q] = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(x + 16 * q)));
-      for (r = 0; r < 8; ++r) {
-        const int8_t *wr = w + 64 * r;
-        __m256i s = _mm256_madd_epi16(xw[0], _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)wr)));
-        for (q = 1; q < 4; ++q)
-          s = _mm256_add_epi32(s, _mm256_madd_epi16(xw[q], _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(wr + 16 * q)))));
-        acc[r] = _mm256_add_epi32(acc[r], s);
+/* Vector v, and v + 1 when nacc is 8 (nacc accumulators of 4 rows: 4 or 8 of the 16
+ * registers). A group's 4 input bytes, widened to int16 and repeated, meet 4 rows x 4
+ * weights per vpmaddwd; the pair sums are folded into row sums at the end (hadd, then
+ * undo its lane interleave), as in conv_block_avx2. */
+GLIDER_INLINE void dense_rows_avx2(const dense_pass *d, int32_t v, int32_t *sums, const int nacc) {
+  const int32_t chunks = dense_chunks(d->k);
+  __m256i acc[8];
+  int32_t c, g, i;
+#pragma GCC unroll 8
+  for (i = 0; i < nacc; ++i) acc[i] = _mm256_setzero_si256();
+  for (c = 0; c < chunks; ++c) {
+    const int32_t gc = chunk_groups(d, c);
+    const int8_t *w = chunk_vector(d, c, v);
+    if (c + 8 < chunks) { /* the 1 KB read 8 chunks on (64 KB): a strided stream, which the
+                           * hardware prefetchers miss (FC1 0.54-0.58 -> 0.46-0.51 ms) */
+      const int8_t *ahead = chunk_vector(d, c + 8, v);
+#pragma GCC unroll 16
+      for (i = 0; i < nacc * 128; i += 64) _mm_prefetch((const char *)(ahead + i), _MM_HINT_T0);
+    }
+    for (g = 0; g < gc; ++g) {
+      const __m256i x =
+          _mm256_cvtepu8_epi16(_mm_set1_epi32(input_group(d->in, d->k, c * GLIDER_Q8X86_DENSE_CHUNK + g)));
+#pragma GCC unroll 8
+      for (i = 0; i < nacc; ++i) {
+        const int8_t *wi = w + ((int64_t)(i / 4) * gc + g) * 64 + (i % 4) * 16;
+        acc[i] = _mm256_add_epi32(acc[i], _mm256_madd_epi16(x, _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)wi))));
       }
     }
-    for (r = 0; r < 8; ++r) sums[8 * h + r] = hsum8(acc[r]);
+  }
+#pragma GCC unroll 4
+  for (i = 0; i < nacc; i += 2) {
+    const __m256i s = _mm256_permute4x64_epi64(_mm256_hadd_epi32(acc[i], acc[i + 1]), 0xD8);
+    _mm256_storeu_si256((__m256i *)(sums + 4 * i), s);
   }
 }
+
+/* Two vectors (32 rows) at a time: per chunk, 1 KB of weights in a row. */
+static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *sums) {
+  int32_t v;
+  for (v = 0; v + 2 <= nv; v += 2) dense_rows_avx2(d, v0 + v, sums + 16 * v, 8);
+  if (v < nv) dense_rows_avx2(d, v0 + v, sums + 16 * v, 4);
+}
 #else
-static void dot_block(const uint8_t *in, const int8_t *p, int32_t k, int32_t sums[16]) {
-  const int32_t slices = glider_q8x86_dense_slices(k);
-  uint8_t buf[64];
-  int32_t r, sl, j;
-  for (r = 0; r < 16; ++r) sums[r] = 0;
-  for (sl = 0; sl < slices; ++sl) {
-    const uint8_t *x = input_slice(in, k, sl, buf);
-    for (r = 0; r < 16; ++r) {
-      const int8_t *w = p + dense_offset(slices, r, sl);
-      int32_t s = 0;
-      for (j = 0; j < 64; ++j) s += (int32_t)x[j] * w[j];
-      sums[r] += s;
+/* The SIMD kernels' lanes in plain C: lane q of a vector sums row q / 2's products with
+ * inputs 2 (q % 2) and 2 (q % 2) + 1 of each group, and a row's 2 lanes are added at the
+ * end. GCC vectorises the 32-lane loop into pmaddwd, the inputs laid out as the lanes
+ * need them. */
+static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *sums) {
+  const int32_t groups = (d->k + 3) / 4;
+  int32_t lanes[32 * GLIDER_Q8X86_DENSE_PASS / 16];
+  int32_t c, v, g, q, j;
+  memset(lanes, 0, sizeof(int32_t) * 32 * (size_t)nv);
+  for (c = 0; c * GLIDER_Q8X86_DENSE_CHUNK < groups; ++c) {
+    const int32_t gc = chunk_groups(d, c), i0 = 4 * c * GLIDER_Q8X86_DENSE_CHUNK;
+    int16_t x[GLIDER_Q8X86_DENSE_CHUNK][64]; /* each group's 4 inputs, repeated for the 16 rows */
+    for (j = 0; j < 4 * gc; ++j) {
+      const int16_t xj = (int16_t)(i0 + j < d->k ? d->in[i0 + j] : 0);
+      for (q = j % 4; q < 64; q += 4) x[j / 4][q] = xj;
+    }
+    for (v = 0; v < nv; ++v) {
+      const int8_t *w = chunk_vector(d, c, v0 + v);
+      int32_t *lane = lanes + 32 * v;
+      for (g = 0; g < gc; ++g, w += 64) {
+        for (q = 0; q < 32; ++q) lane[q] += x[g][2 * q] * w[2 * q] + x[g][2 * q + 1] * w[2 * q + 1];
+      }
     }
   }
+  for (q = 0; q < 16 * nv; ++q) sums[q] = lanes[2 * q] + lanes[2 * q + 1];
 }
 #endif
 
-/* out_u8 or (when NULL) out_i32. Blocks of 16 rows, split across threads. */
+/* out_u8 or (when NULL) out_i32. A pass per thread; with more threads than passes, each
+ * pass's vectors are split between threads. */
 static void dense_x86(const uint8_t *in, const int8_t *packed, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
                       int32_t k, int32_t n, const glider_q8_requant *q) {
-  const int32_t blocks = (n + 15) / 16;
-  const int64_t block_bytes = (int64_t)16 * glider_q8x86_dense_slices(k) * 64;
-  int32_t b;
-  GLIDER_PARALLEL_FOR(b, blocks, {
-    const int32_t n0 = b * 16, rows = n - n0 < 16 ? n - n0 : 16;
-    int32_t sums[16], r;
-    dot_block(in, packed + b * block_bytes, k, sums);
-    for (r = 0; r < rows; ++r) {
-      const int32_t v = glider_q8_requantize(sums[r] + bc[n0 + r], n0 + r, q);
+  const int32_t np = glider_q8x86_dense_np(n), kp = glider_q8x86_dense_kp(k);
+  const int32_t passes = (np + GLIDER_Q8X86_DENSE_PASS - 1) / GLIDER_Q8X86_DENSE_PASS;
+  int32_t splits = 1, u;
+#if defined(_OPENMP)
+  if (omp_get_max_threads() > passes && !omp_in_parallel()) splits = (omp_get_max_threads() + passes - 1) / passes;
+#endif
+  GLIDER_PARALLEL_FOR(u, passes * splits, {
+    const int32_t r0 = u / splits * GLIDER_Q8X86_DENSE_PASS, s = u % splits;
+    const int32_t rows = np - r0 < GLIDER_Q8X86_DENSE_PASS ? np - r0 : GLIDER_Q8X86_DENSE_PASS;
+    const int32_t v0 = rows / 16 * s / splits, v1 = rows / 16 * (s + 1) / splits;
+    const dense_pass d = {in, packed + (int64_t)r0 * kp, rows, k};
+    int32_t sums[GLIDER_Q8X86_DENSE_PASS], r;
+    if (v1 > v0) pass_vectors(&d, v0, v1 - v0, sums);
+    for (r = r0 + 16 * v0; r < r0 + 16 * v1 && r < n; ++r) {
+      const int32_t v = glider_q8_requantize(sums[r - r0 - 16 * v0] + bc[r], r, q);
       if (out_u8) {
-        out_u8[n0 + r] = (uint8_t)v;
+        out_u8[r] = (uint8_t)v;
       } else {
-        out_i32[n0 + r] = v;
+        out_i32[r] = v;
       }
     }
   })

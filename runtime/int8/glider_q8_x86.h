@@ -41,19 +41,22 @@ static inline int64_t glider_q8x86_conv_packed_size(int32_t k_h, int32_t k_w, in
   return (int64_t)k_h * glider_q8x86_conv_kwp(k_w, in_c) * glider_q8x86_conv_cop(out_c);
 }
 
-/* Packed dense weights: rows in blocks of 16 (the last padded with zero rows), each row's
- * k weights in 64-byte slices (the last padded with zeros), slices in chunks of 8 (512
- * bytes of the input; the last chunk may be shorter). Per block and chunk, the first 8
- * rows' slices, then the other 8's; per half, slice by slice, the 8 rows' 64 bytes of that
- * slice one after the other:
+/* Packed dense weights: rows padded with zero rows to a multiple of 16 (NP), k with zero
+ * weights to a multiple of 4 (KP). Rows in passes of up to 256 (the last pass holds what
+ * is left), a pass's rows in vectors of 16; the inputs in groups of 4 and the groups in
+ * chunks of 8 (32 inputs; the last chunk holds what is left):
  *
- *   [block][chunk][half 2][slice <= 8][row 8][64] int8
+ *   [pass][chunk][vector of the pass][group of the chunk][16 rows][4] int8
  *
- * so the weights are read as one sequential stream while 8 input slices (one chunk) stay
- * in registers for 16 rows. */
-static inline int32_t glider_q8x86_dense_slices(int32_t k) { return (k + 63) / 64; }
+ * A group's 4 input bytes, broadcast to all lanes, meet 64 contiguous weight bytes: 16
+ * rows' products. A pass is one sequential stream of weights while a chunk's 8 broadcast
+ * groups and up to 16 vectors of row sums stay in registers; 2 vectors of a chunk are 1 KB
+ * in a row (what the AVX2 kernel reads at a time). */
+static inline int32_t glider_q8x86_dense_kp(int32_t k) { return (k + 3) / 4 * 4; }
+static inline int32_t glider_q8x86_dense_np(int32_t n) { return (n + 15) / 16 * 16; }
+enum { GLIDER_Q8X86_DENSE_PASS = 256, GLIDER_Q8X86_DENSE_CHUNK = 8 };
 static inline int64_t glider_q8x86_dense_packed_size(int32_t k, int32_t n) {
-  return (int64_t)(n + 15) / 16 * 16 * glider_q8x86_dense_slices(k) * 64;
+  return (int64_t)glider_q8x86_dense_np(n) * glider_q8x86_dense_kp(k);
 }
 
 /* Compile-time helpers (the backend calls them; the emitted code does not).

@@ -127,7 +127,9 @@ static void test_conv(int trial) {
 }
 
 static void test_dense(int trial) {
-  const int32_t k = uniform(0, 3) == 0 ? uniform(1000, 5000) : uniform(1, 200), n = uniform(1, 37);
+  /* n past one pass of 256 rows now and then: 16 vectors, then a shorter pass */
+  const int32_t k = uniform(0, 3) == 0 ? uniform(1000, 5000) : uniform(1, 200);
+  const int32_t n = uniform(0, 4) == 0 ? uniform(240, 600) : uniform(1, 37);
   requant r, ri;
   int32_t i, *bias = malloc(sizeof(int32_t) * (size_t)n), *bc = malloc(sizeof(int32_t) * (size_t)n);
   int32_t *ref32 = malloc(sizeof(int32_t) * (size_t)n), *got32 = malloc(sizeof(int32_t) * (size_t)n);
