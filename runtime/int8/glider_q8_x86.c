@@ -731,6 +731,7 @@ static void dense_x86(const uint8_t *in, const int8_t *packed, const int32_t *bc
   int32_t splits = 1, u;
 #if defined(_OPENMP)
   if (omp_get_max_threads() > passes && !omp_in_parallel()) splits = (omp_get_max_threads() + passes - 1) / passes;
+  if (splits > np / 16) splits = np / 16; /* no thread without a vector: a 6-row layer runs on one */
 #endif
   GLIDER_PARALLEL_FOR(u, passes * splits, {
     const int32_t r0 = u / splits * GLIDER_Q8X86_DENSE_PASS, s = u % splits;
