@@ -47,6 +47,8 @@ foreach(variant ${GLIDER_Q8X86_VARIANTS})
   set_target_properties(glider_q8_x86_test_${variant} PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
   if(variant MATCHES openmp)
     target_link_libraries(glider_q8_x86_test_${variant} PRIVATE OpenMP::OpenMP_C)
+    # split every layer across the threads, however small: the test's layers are
+    target_compile_definitions(glider_q8_x86_test_${variant} PRIVATE GLIDER_PARALLEL_MIN_WORK=0)
   endif()
   add_test(NAME runtime.q8_x86_${variant} COMMAND glider_q8_x86_test_${variant})
   set_tests_properties(runtime.q8_x86_${variant} PROPERTIES LABELS unit SKIP_RETURN_CODE 77 ENVIRONMENT OMP_NUM_THREADS=2)

@@ -19,19 +19,25 @@
 #endif
 
 /* for (VAR = 0; VAR < N; ++VAR) BODY, split across threads under -fopenmp when there are
- * several. One thread runs the plain loop: entering a parallel region costs libgomp about
+ * several and the layer does at least GLIDER_PARALLEL_MIN_WORK multiply-accumulates (WORK).
+ * Otherwise one thread runs the plain loop: entering a parallel region costs libgomp about
  * a microsecond even with one thread (an `if` clause does not avoid it), 7 us a run on
- * the paper model, whose 6-output logits layer takes 0.1 us. */
+ * the paper model, whose 6-output logits layer takes 0.1 us; and with two threads each
+ * region of a small layer cost about 2 us (the 64x48 model: 0.009 ms on one thread, 0.020
+ * on two, all its layers parallel). 4M MACs take about 10 us on one core. */
+#ifndef GLIDER_PARALLEL_MIN_WORK /* the kernel test sets 0, to split even its small layers */
+#define GLIDER_PARALLEL_MIN_WORK (4LL << 20)
+#endif
 #if defined(_OPENMP)
 #include <omp.h>
-#define GLIDER_PARALLEL_FOR(VAR, N, ...)                                                      \
-  if ((N) > 1 && omp_get_max_threads() > 1 && !omp_in_parallel()) {                           \
+#define GLIDER_PARALLEL_FOR(VAR, N, WORK, ...)                                                \
+  if ((N) > 1 && (WORK) >= GLIDER_PARALLEL_MIN_WORK && omp_get_max_threads() > 1 && !omp_in_parallel()) { \
     _Pragma("omp parallel for schedule(static)") for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__ \
   } else {                                                                                    \
     for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__                                               \
   }
 #else
-#define GLIDER_PARALLEL_FOR(VAR, N, ...) for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__
+#define GLIDER_PARALLEL_FOR(VAR, N, WORK, ...) for (VAR = 0; VAR < (N); ++VAR) __VA_ARGS__
 #endif
 
 const char *glider_q8x86_variant(void) {
@@ -541,7 +547,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   if (bands > p->out_h) bands = p->out_h;
   band = (p->out_h + bands - 1) / bands;
   bands = (p->out_h + band - 1) / band;
-  GLIDER_PARALLEL_FOR(i, bands, {
+  GLIDER_PARALLEL_FOR(i, bands, (int64_t)p->out_h * p->out_w * p->out_c * p->k_h * p->k_w * p->in_c, {
     const int32_t oy0 = i * band, oy1 = oy0 + band < p->out_h ? oy0 + band : p->out_h;
     conv_rows(in, packed_weight, bias_corrected, out, &g, oy0, oy1);
   })
@@ -730,10 +736,11 @@ static void dense_x86(const uint8_t *in, const int8_t *packed, const int32_t *bc
   const int32_t passes = (np + GLIDER_Q8X86_DENSE_PASS - 1) / GLIDER_Q8X86_DENSE_PASS;
   int32_t splits = 1, u;
 #if defined(_OPENMP)
-  if (omp_get_max_threads() > passes && !omp_in_parallel()) splits = (omp_get_max_threads() + passes - 1) / passes;
+  if (omp_get_max_threads() > passes && !omp_in_parallel() && (int64_t)n * k >= GLIDER_PARALLEL_MIN_WORK)
+    splits = (omp_get_max_threads() + passes - 1) / passes;
   if (splits > np / 16) splits = np / 16; /* no thread without a vector: a 6-row layer runs on one */
 #endif
-  GLIDER_PARALLEL_FOR(u, passes * splits, {
+  GLIDER_PARALLEL_FOR(u, passes * splits, (int64_t)n * k, {
     const int32_t r0 = u / splits * GLIDER_Q8X86_DENSE_PASS, s = u % splits;
     const int32_t rows = np - r0 < GLIDER_Q8X86_DENSE_PASS ? np - r0 : GLIDER_Q8X86_DENSE_PASS;
     const int32_t v0 = rows / 16 * s / splits, v1 = rows / 16 * (s + 1) / splits;
@@ -768,7 +775,7 @@ void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *packed_weight, con
 static void dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
                           const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n, const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_PARALLEL_FOR(i, n, {
+  GLIDER_PARALLEL_FOR(i, n, (int64_t)row_ptr[n], {
     const int32_t zp = q->in_zp;
     int32_t s0 = bias[i], s1 = 0, s2 = 0, s3 = 0, j = row_ptr[i], v;
     const int32_t end = row_ptr[i + 1];
@@ -802,7 +809,7 @@ void glider_q8_dense_csr_i32_x86(const uint8_t *in, const int32_t *row_ptr, cons
 
 void glider_q8_maxpool2d_hwc_x86(const uint8_t *in, uint8_t *out, const glider_window_params *p) {
   int32_t oy;
-  GLIDER_PARALLEL_FOR(oy, p->out_h, {
+  GLIDER_PARALLEL_FOR(oy, p->out_h, (int64_t)p->out_h * p->out_w * p->out_c * p->k_h * p->k_w, {
     int32_t ox, ky, kx, c;
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
