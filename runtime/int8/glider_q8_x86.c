@@ -97,16 +97,32 @@ void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, in
   }
 }
 
+/* One pass of a dense layer (the layout is in glider_q8_x86.h), for the packing and the
+ * kernels. */
+typedef struct {
+  const uint8_t *in;
+  const int8_t *w; /* the pass's first weight */
+  int32_t rows;    /* in the pass, a multiple of 16 */
+  int32_t k;
+} dense_pass;
+
+/* Chunk c's number of groups, and where vector v of chunk c starts (from the pass's start,
+ * and as a pointer). */
+static int32_t chunk_groups(const dense_pass *d, int32_t c) {
+  const int32_t left = (d->k + 3) / 4 - c * GLIDER_Q8X86_DENSE_CHUNK;
+  return left < GLIDER_Q8X86_DENSE_CHUNK ? left : GLIDER_Q8X86_DENSE_CHUNK;
+}
+static int64_t chunk_offset(const dense_pass *d, int32_t c, int32_t v) {
+  return (int64_t)c * GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4 + (int64_t)v * chunk_groups(d, c) * 64;
+}
+static const int8_t *chunk_vector(const dense_pass *d, int32_t c, int32_t v) { return d->w + chunk_offset(d, c, v); }
+
 /* Where the weights of input group g (inputs 4g..4g+3) of row r start. */
 static int64_t dense_offset(int32_t n, int32_t k, int32_t r, int32_t g) {
   const int32_t r0 = r / GLIDER_Q8X86_DENSE_PASS * GLIDER_Q8X86_DENSE_PASS, left = glider_q8x86_dense_np(n) - r0;
-  const int32_t rows = left < GLIDER_Q8X86_DENSE_PASS ? left : GLIDER_Q8X86_DENSE_PASS;
-  const int32_t groups = glider_q8x86_dense_kp(k) / 4, c = g / GLIDER_Q8X86_DENSE_CHUNK;
-  const int32_t in_chunk = groups - c * GLIDER_Q8X86_DENSE_CHUNK < GLIDER_Q8X86_DENSE_CHUNK
-                               ? groups - c * GLIDER_Q8X86_DENSE_CHUNK
-                               : GLIDER_Q8X86_DENSE_CHUNK;
-  return (int64_t)r0 * glider_q8x86_dense_kp(k) + (int64_t)c * GLIDER_Q8X86_DENSE_CHUNK * rows * 4 +
-         ((int64_t)(r - r0) / 16 * in_chunk + g % GLIDER_Q8X86_DENSE_CHUNK) * 64 + (r % 16) * 4;
+  const dense_pass d = {NULL, NULL, left < GLIDER_Q8X86_DENSE_PASS ? left : GLIDER_Q8X86_DENSE_PASS, k};
+  return (int64_t)r0 * glider_q8x86_dense_kp(k) + chunk_offset(&d, g / GLIDER_Q8X86_DENSE_CHUNK, (r - r0) / 16) +
+         (g % GLIDER_Q8X86_DENSE_CHUNK) * 64 + (r % 16) * 4;
 }
 
 void glider_q8x86_pack_dense(const int8_t *weight, int32_t n, int32_t k, int8_t *packed) {
@@ -558,22 +574,6 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
 /* Dense layers at batch 1 are bound by the weight stream: every weight byte is read once
  * per run, so the kernels read a pass of the packed layout (glider_q8x86_pack_dense) in
  * address order, its row sums in registers until the pass ends. */
-typedef struct {
-  const uint8_t *in;
-  const int8_t *w; /* the pass's first weight */
-  int32_t rows;    /* in the pass, a multiple of 16 */
-  int32_t k;
-} dense_pass;
-
-/* Chunk c's number of groups, and where vector v of chunk c starts. */
-static int32_t chunk_groups(const dense_pass *d, int32_t c) {
-  const int32_t left = (d->k + 3) / 4 - c * GLIDER_Q8X86_DENSE_CHUNK;
-  return left < GLIDER_Q8X86_DENSE_CHUNK ? left : GLIDER_Q8X86_DENSE_CHUNK;
-}
-static const int8_t *chunk_vector(const dense_pass *d, int32_t c, int32_t v) {
-  return d->w + (int64_t)c * GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4 + (int64_t)v * chunk_groups(d, c) * 64;
-}
-
 #if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
 /* Chunks of a pass over k inputs. */
 static int32_t dense_chunks(int32_t k) { return ((k + 3) / 4 + GLIDER_Q8X86_DENSE_CHUNK - 1) / GLIDER_Q8X86_DENSE_CHUNK; }
