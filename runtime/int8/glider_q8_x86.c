@@ -636,6 +636,15 @@ GLIDER_INLINE void dense_vectors(const dense_pass *d, int32_t v0, int32_t *sums,
 }
 #undef GLIDER_FOR_VECTORS
 
+/* A whole pass (FC1's case) in a function of its own at the start of a 4 KB page. Where the
+ * linker happened to put its loop across a page boundary, the paper model ran 3-5% slower
+ * (docs/results.md). */
+#if defined(__GNUC__)
+__attribute__((noinline, aligned(4096)))
+#endif
+static void pass_vectors16(const dense_pass *d, int32_t v0, int32_t *sums) {
+  dense_vectors(d, v0, sums, 16);
+}
 static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *sums) {
   switch (nv) {
     case 1: dense_vectors(d, v0, sums, 1); break;
@@ -653,7 +662,7 @@ static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *s
     case 13: dense_vectors(d, v0, sums, 13); break;
     case 14: dense_vectors(d, v0, sums, 14); break;
     case 15: dense_vectors(d, v0, sums, 15); break;
-    default: dense_vectors(d, v0, sums, 16); break;
+    default: pass_vectors16(d, v0, sums); break;
   }
 }
 #elif defined(GLIDER_Q8X86_AVX2)
