@@ -4,8 +4,8 @@
  *                                 accumulator chains of vpdpbusd (AVX-512 VNNI, 64 MACs each),
  *                                 or vpmaddwd (AVX2, 16), or scalar C, as compiled;
  *   roofline bandwidth BYTES      read bandwidth over a BYTES working set, read again and
- *                                 again as repeated inferences read their weights: the
- *                                 best pass and the median one.
+ *                                 again as repeated inferences read their weights, in the
+ *                                 fastest of five orders: the best pass and the median one.
  *
  * Prints one JSON line. Build with -O3 and the same -m flags as the code it bounds. */
 #define _DEFAULT_SOURCE /* madvise */
@@ -88,17 +88,75 @@ static int by_time(const void *a, const void *b) {
   return x < y ? -1 : x > y;
 }
 
-/* Bytes per second reading `bytes` (a multiple of 64) over enough passes: the best pass in
- * *best, the median one in *median. This machine's bandwidth drifts by 10-20% between
- * minutes (other tenants share its L3 and memory), so the best pass is the machine's own
- * limit and the median the one a median latency meets. Returns 0, or -1 without memory. */
-static int bandwidth(size_t bytes, double *best, double *median) {
+/* One read of buf[0, bytes) in one of kPatterns orders, into sums the compiler must keep.
+ * No one order is this machine's fastest: in one minute 8 interleaved streams read 10%
+ * faster than one, in another 2 did, and the dense kernel's own order (16 runs of 512 bytes
+ * in each 8 KB block, a line of each in turn) beat a plain sequential read by 3-8%
+ * (docs/results.md). The bound takes the best of them. */
+enum { kPatterns = 5 };
+static const char *const kPatternNames[kPatterns] = {"sequential", "2 streams", "4 streams", "8 streams",
+                                                    "8 KB blocks, 16 runs"};
+static int pattern_fits(int pattern, size_t bytes) {
+#if defined(__AVX512F__)
+  return pattern == 0 || bytes >= (64u << 10);
+#else
+  (void)bytes;
+  return pattern == 0; /* the scalar read has one order */
+#endif
+}
+static void read_pattern(const uint8_t *buf, size_t bytes, int pattern) {
+#if defined(__AVX512F__)
+  __m512i s0 = _mm512_setzero_si512(), s1 = s0, s2 = s0, s3 = s0;
+#define GLIDER_READ4(b, step)                                                  \
+  s0 = _mm512_add_epi64(s0, _mm512_load_si512((const void *)(b)));             \
+  s1 = _mm512_add_epi64(s1, _mm512_load_si512((const void *)((b) + (step))));  \
+  s2 = _mm512_add_epi64(s2, _mm512_load_si512((const void *)((b) + 2 * (step)))); \
+  s3 = _mm512_add_epi64(s3, _mm512_load_si512((const void *)((b) + 3 * (step))));
+  size_t i, c;
+  if (pattern == 0) {
+    for (i = 0; i + 256 <= bytes; i += 256) { GLIDER_READ4(buf + i, 64) }
+  } else if (pattern <= 3) { /* 2, 4 or 8 parts read side by side, 256 bytes of each in turn */
+    const size_t streams = (size_t)1 << pattern, part = bytes / streams / 256 * 256;
+    size_t k;
+    for (i = 0; i < part; i += 256)
+      for (k = 0; k < streams; ++k) { GLIDER_READ4(buf + k * part + i, 64) }
+    for (i = streams * part; i + 256 <= bytes; i += 256) { GLIDER_READ4(buf + i, 64) } /* the rest */
+  } else {
+    int g, v;
+    for (c = 0; c + 8192 <= bytes; c += 8192)
+      for (g = 0; g < 8; ++g)
+        for (v = 0; v < 16; v += 4) { GLIDER_READ4(buf + c + 64 * g + 512 * v, 512) }
+    for (i = c; i + 256 <= bytes; i += 256) { GLIDER_READ4(buf + i, 64) }
+  }
+#undef GLIDER_READ4
+  __asm__ volatile("" : : "v"(s0), "v"(s1), "v"(s2), "v"(s3));
+#else
+  uint64_t s0 = 0, s1 = 0, w0, w1;
+  size_t i;
+  (void)pattern;
+  for (i = 0; i + 16 <= bytes; i += 16) {
+    memcpy(&w0, buf + i, 8);
+    memcpy(&w1, buf + i + 8, 8);
+    s0 += w0;
+    s1 += w1;
+  }
+  __asm__ volatile("" : : "r"(s0), "r"(s1));
+#endif
+}
+
+/* Bytes per second reading `bytes` (a multiple of 256) over enough passes of each pattern,
+ * the patterns in turn so that each meets the same minutes: the best pass of the best
+ * pattern in *best, the median pass of the pattern with the best median in *median, and
+ * those patterns' names. This machine's bandwidth drifts by 10-20% between minutes (other
+ * tenants share its L3 and memory), so the best pass is the machine's own limit and the
+ * median the one a median latency meets. Returns 0, or -1 without memory. */
+static int bandwidth(size_t bytes, double *best, double *median, const char **best_name, const char **median_name) {
   uint8_t *buf = NULL;
   enum { kMaxPasses = 4096 };
-  static double secs[kMaxPasses];
+  static double secs[kPatterns][kMaxPasses];
   const double want = 2e9 / (double)bytes + 3;
   const int passes = want < kMaxPasses ? (int)want : kMaxPasses;
-  int rep;
+  int rep, pattern;
   /* 2 MiB pages where Linux has them, as glider's emitted code asks for its weights:
    * the bound is the best this machine reads at. */
   if (posix_memalign((void **)&buf, 2u << 20, bytes) != 0) return -1;
@@ -107,33 +165,23 @@ static int bandwidth(size_t bytes, double *best, double *median) {
 #endif
   memset(buf, 1, bytes);
   for (rep = 0; rep < passes; ++rep) {
-    const double t0 = now_s();
-    size_t i;
-#if defined(__AVX512F__)
-    __m512i s0 = _mm512_setzero_si512(), s1 = s0, s2 = s0, s3 = s0;
-    for (i = 0; i + 256 <= bytes; i += 256) {
-      s0 = _mm512_add_epi64(s0, _mm512_load_si512((const void *)(buf + i)));
-      s1 = _mm512_add_epi64(s1, _mm512_load_si512((const void *)(buf + i + 64)));
-      s2 = _mm512_add_epi64(s2, _mm512_load_si512((const void *)(buf + i + 128)));
-      s3 = _mm512_add_epi64(s3, _mm512_load_si512((const void *)(buf + i + 192)));
+    for (pattern = 0; pattern < kPatterns; ++pattern) {
+      double t0;
+      if (!pattern_fits(pattern, bytes)) continue;
+      t0 = now_s();
+      read_pattern(buf, bytes, pattern);
+      secs[pattern][rep] = now_s() - t0;
     }
-    __asm__ volatile("" : : "v"(s0), "v"(s1), "v"(s2), "v"(s3));
-#else
-    uint64_t s0 = 0, s1 = 0, w0, w1;
-    for (i = 0; i + 16 <= bytes; i += 16) {
-      memcpy(&w0, buf + i, 8);
-      memcpy(&w1, buf + i + 8, 8);
-      s0 += w0;
-      s1 += w1;
-    }
-    __asm__ volatile("" : : "r"(s0), "r"(s1));
-#endif
-    secs[rep] = now_s() - t0;
   }
   free(buf);
-  qsort(secs, (size_t)passes, sizeof secs[0], by_time);
-  *best = bytes / secs[0];
-  *median = bytes / secs[passes / 2];
+  *best = *median = 0;
+  for (pattern = 0; pattern < kPatterns; ++pattern) {
+    if (!pattern_fits(pattern, bytes)) continue;
+    qsort(secs[pattern], (size_t)passes, sizeof secs[pattern][0], by_time);
+    if (bytes / secs[pattern][0] > *best) *best = bytes / secs[pattern][0], *best_name = kPatternNames[pattern];
+    if (bytes / secs[pattern][passes / 2] > *median)
+      *median = bytes / secs[pattern][passes / 2], *median_name = kPatternNames[pattern];
+  }
   return 0;
 }
 
@@ -149,11 +197,14 @@ int main(int argc, char **argv) {
       return 2;
     }
     double best, median;
-    if (bandwidth((size_t)(bytes / 256 * 256), &best, &median) != 0) {
+    const char *best_name = "", *median_name = "";
+    if (bandwidth((size_t)(bytes / 256 * 256), &best, &median, &best_name, &median_name) != 0) {
       fprintf(stderr, "bandwidth: cannot allocate %lld bytes\n", bytes);
       return 1;
     }
-    printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g}\n", bytes, best, median);
+    printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g, \"best_pattern\": \"%s\", "
+           "\"median_pattern\": \"%s\"}\n",
+           bytes, best, median, best_name, median_name);
     return 0;
   }
   fprintf(stderr, "usage: %s peak | bandwidth BYTES\n", argv[0]);

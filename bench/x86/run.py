@@ -162,6 +162,7 @@ def main():
         # meets (the bandwidth drifts between minutes): a ratio compares like with like.
         roof_bw = last_json(sh(["taskset", "-c", "1", roof, "bandwidth", str(max(wbytes, 4096))]))
         bw, bw_median = roof_bw["bytes_per_s"], roof_bw["median_bytes_per_s"]
+        bw_orders = f'{roof_bw["best_pattern"]} / {roof_bw["median_pattern"]}'
         compute_ms, memory_ms, memory_median_ms = macs / peak * 1e3, wbytes / bw * 1e3, wbytes / bw_median * 1e3
         layer_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw) for l in layers) * 1e3
         layer_median_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw_median) for l in layers) * 1e3
@@ -193,7 +194,8 @@ def main():
                              "p10_ms": r["p10_ms"], "p90_ms": r["p90_ms"], "min_ms": r.get("min_ms", ""),
                              "runs": r["runs"], "vs_glider_int8": r["median_ms"] / base, "macs": macs,
                              "weight_bytes": wbytes, "compute_bound_ms": compute_ms, "memory_bound_ms": memory_ms,
-                             "memory_bound_median_bw_ms": memory_median_ms, "layer_bound_ms": layer_ms,
+                             "memory_bound_median_bw_ms": memory_median_ms, "read_orders_best_median": bw_orders,
+                             "layer_bound_ms": layer_ms,
                              "layer_bound_median_bw_ms": layer_median_ms})
 
     # ---- report ----
@@ -205,8 +207,8 @@ def main():
                      f"{r['p90_ms']:>8.3f} {r['vs_glider_int8']:>14.2f}")
     lines.append("")
     lines.append("Bounds, one thread. memory: the weights at the best pass's bandwidth, and (med) at the median")
-    lines.append("pass's; layer-wise: each layer's own bound, summed. glider's best run is set against the best")
-    lines.append("bandwidth, its median run against the median bandwidth.")
+    lines.append("pass's, each the fastest of roofline.c's read orders; layer-wise: each layer's own bound, summed.")
+    lines.append("glider's best run is set against the best bandwidth, its median run against the median bandwidth.")
     lines.append(f"{'model':22} {'MACs':>11} {'weight B':>11} {'compute ms':>11} {'memory ms':>10} {'(med)':>7} "
                  f"{'layer-wise':>11} {'(med)':>7} {'glider min':>11} {'median':>8} {'min / bound':>12} "
                  f"{'median / bound(med)':>20} {'median / layer-wise(med)':>25}")
@@ -219,6 +221,8 @@ def main():
                      f"{r['layer_bound_ms']:>11.3f} {r['layer_bound_median_bw_ms']:>7.3f} {r['min_ms']:>11.3f} "
                      f"{r['median_ms']:>8.3f} {r['min_ms'] / bound:>12.2f} {r['median_ms'] / bound_median:>20.2f} "
                      f"{r['median_ms'] / r['layer_bound_median_bw_ms']:>25.2f}")
+    lines.append("read orders (best pass / median pass): " + "; ".join(
+        f"{label} {next(x for x in rows if x['model'] == label)['read_orders_best_median']}" for label, _ in models))
     report = "\n".join(lines) + "\n"
     print(report)
     for name, write in (("results.txt", lambda f: f.write(report)),
