@@ -73,23 +73,33 @@ static void expect_same(const char *what, int trial, const void *a, const void *
   }
 }
 
-static void test_conv(int trial) {
+/* wide: rows of 28-140 output pixels, up to 8 x 8 windows and strides of 4, few input
+ * channels and at most 32 output channels: conv1-like shapes (the paper's model: RGB, 8 x 8,
+ * stride 4, 32 channels, 63 pixels a row), where every row runs many batches across row ends. */
+static void test_conv(int trial, int wide) {
   glider_window_params p;
   requant r;
   int32_t kn, i;
   uint8_t *in, *ref, *got;
   int8_t *w, *packed;
   int32_t *bias, *bc;
-  p.in_c = uniform(1, 9) * (uniform(0, 3) == 0 ? 8 : 1);
-  p.out_c = uniform(1, 70);
-  p.k_h = uniform(1, 5);
-  p.k_w = uniform(1, 5);
+  /* wide: mostly pixel steps of whole 4-byte words (in_c x stride_w = 4, 8, 12 or 16), where
+   * a window row's groups are whole words of the input row */
+  static const int32_t steps[][2] = {{3, 4}, {4, 1}, {4, 2}, {4, 3}, {2, 2}, {1, 4}, {8, 1}, {8, 2}, {2, 4}, {3, 1}};
+  const int step = uniform(0, 9);
+  p.in_c = wide ? steps[step][0] : uniform(1, 9) * (uniform(0, 3) == 0 ? 8 : 1);
+  p.out_c = wide ? uniform(1, 32) : uniform(1, 70);
+  p.k_h = wide ? uniform(1, 8) : uniform(1, 5);
+  p.k_w = wide ? uniform(1, 8) : uniform(1, 5);
   p.stride_h = uniform(1, 3);
-  p.stride_w = uniform(1, 3);
+  p.stride_w = wide ? steps[step][1] : uniform(1, 3);
   p.pad_top = uniform(0, 1) ? uniform(0, p.k_h - 1) : 0;
   p.pad_left = uniform(0, 1) ? uniform(0, p.k_w - 1) : 0;
-  p.in_h = uniform(p.k_h, 14);
-  p.in_w = uniform(p.k_w, 21);
+  p.in_h = uniform(p.k_h, wide ? 24 : 14);
+  /* wide rows: mostly just under a multiple of 32 pixels, a batch short at each row's end */
+  p.in_w = wide ? p.k_w + p.stride_w * (uniform(0, 3) ? 32 * uniform(1, 4) - uniform(1, 4) : uniform(27, 139)) +
+                      uniform(0, p.stride_w - 1)
+                : uniform(p.k_w, 21);
   p.out_h = (p.in_h + p.pad_top + uniform(0, p.pad_top) - p.k_h) / p.stride_h + 1;
   p.out_w = (p.in_w + p.pad_left + uniform(0, p.pad_left) - p.k_w) / p.stride_w + 1;
   kn = p.k_h * p.k_w * p.in_c;
@@ -104,6 +114,9 @@ static void test_conv(int trial) {
   for (i = 0; i < p.out_c * kn; ++i) w[i] = (int8_t)uniform(-128, 127);
   for (i = 0; i < p.out_c; ++i) bias[i] = uniform(-100000, 100000);
   make_requant(&r, p.out_c, 1);
+  if (wide && uniform(0, 3) != 0) /* shifts of the 32-bit requantisation path */
+    for (i = 0; i < p.out_c; ++i) r.shift[i] = i % 4 == 1 ? 63 : uniform(33, 63);
+  if (wide && uniform(0, 1)) r.q.out_zp = r.q.act_min = 0;
   glider_q8x86_pack_conv(w, p.out_c, p.k_h, p.k_w, p.in_c, packed);
   if (glider_q8x86_correct_bias(w, bias, p.out_c, kn, r.q.in_zp, bc) != 0) {
     fprintf(stderr, "FAIL conv trial %d: correct_bias refused a small layer\n", trial);
@@ -191,10 +204,11 @@ int main(void) {
     printf("skipped: this CPU cannot run the %s variant\n", glider_q8x86_variant());
     return 77;
   }
-  for (trial = 0; trial < 400; ++trial) test_conv(trial);
+  for (trial = 0; trial < 400; ++trial) test_conv(trial, 0);
+  for (trial = 400; trial < 600; ++trial) test_conv(trial, 1);
   for (trial = 0; trial < 300; ++trial) test_dense(trial);
   test_overflow_guard();
-  printf("%s: %s (400 conv + max-pool, 300 dense + compressed-row shapes)\n", glider_q8x86_variant(),
+  printf("%s: %s (600 conv + max-pool, 300 dense + compressed-row shapes)\n", glider_q8x86_variant(),
          failures ? "FAILED" : "bit-exact with the reference kernels");
   return failures ? 1 : 0;
 }
