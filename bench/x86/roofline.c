@@ -150,6 +150,7 @@ static void read_pattern(const uint8_t *buf, size_t bytes, int pattern) {
  * those patterns' names. This machine's bandwidth drifts by 10-20% between minutes (other
  * tenants share its L3 and memory), so the best pass is the machine's own limit and the
  * median the one a median latency meets. Returns 0, or -1 without memory. */
+static double order_best[kPatterns], order_median[kPatterns]; /* per order, for the JSON line */
 static int bandwidth(size_t bytes, double *best, double *median, const char **best_name, const char **median_name) {
   uint8_t *buf = NULL;
   enum { kMaxPasses = 4096 };
@@ -178,6 +179,8 @@ static int bandwidth(size_t bytes, double *best, double *median, const char **be
   for (pattern = 0; pattern < kPatterns; ++pattern) {
     if (!pattern_fits(pattern, bytes)) continue;
     qsort(secs[pattern], (size_t)passes, sizeof secs[pattern][0], by_time);
+    order_best[pattern] = bytes / secs[pattern][0];
+    order_median[pattern] = bytes / secs[pattern][passes / 2];
     if (bytes / secs[pattern][0] > *best) *best = bytes / secs[pattern][0], *best_name = kPatternNames[pattern];
     if (bytes / secs[pattern][passes / 2] > *median)
       *median = bytes / secs[pattern][passes / 2], *median_name = kPatternNames[pattern];
@@ -203,8 +206,15 @@ int main(int argc, char **argv) {
       return 1;
     }
     printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g, \"best_pattern\": \"%s\", "
-           "\"median_pattern\": \"%s\"}\n",
+           "\"median_pattern\": \"%s\", \"orders\": [",
            bytes, best, median, best_name, median_name);
+    for (int pattern = 0, first = 1; pattern < kPatterns; ++pattern) {
+      if (order_best[pattern] <= 0) continue;
+      printf("%s{\"order\": \"%s\", \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g}", first ? "" : ", ",
+             kPatternNames[pattern], order_best[pattern], order_median[pattern]);
+      first = 0;
+    }
+    printf("]}\n");
     return 0;
   }
   fprintf(stderr, "usage: %s peak | bandwidth BYTES\n", argv[0]);
