@@ -636,9 +636,10 @@ GLIDER_INLINE void dense_vectors(const dense_pass *d, int32_t v0, int32_t *sums,
 }
 #undef GLIDER_FOR_VECTORS
 
-/* A whole pass (FC1's case) in a function of its own at the start of a 4 KB page. Where the
- * linker happened to put its loop across a page boundary, the paper model ran 3-5% slower
- * (docs/results.md). */
+/* A whole pass (FC1's case) in a function of its own at the start of a 4 KB page, so that
+ * its loop lies at the same place in a page in every build. Where the linker happened to
+ * put it, the paper model ran up to 10% slower at some offsets (docs/results.md; at those
+ * the loop crossed a page boundary). */
 #if defined(__GNUC__)
 __attribute__((noinline, aligned(4096)))
 #endif
