@@ -167,9 +167,22 @@ def main():
         layer_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw) for l in layers) * 1e3
         layer_median_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw_median) for l in layers) * 1e3
 
-        # ---- latency, runtimes interleaved per thread count ----
         big = macs > 20e6
         warm, runs = (3, 10) if args.quick else ((30, 300) if big else (100, 1000))
+
+        # ---- paired rounds: bandwidth passes, then glider int8 on one thread, in turn, so
+        # that each ratio sets glider against the bandwidth of the same minute ----
+        paired = []
+        for _ in range(2 if args.quick else 5):
+            rb = last_json(sh(["taskset", "-c", "1", roof, "bandwidth", str(max(wbytes, 4096))]))
+            rg = last_json(sh(["taskset", "-c", "1", q8, image, "0", str(warm), str(max(10, runs // 3))],
+                              env={**os.environ, "OMP_NUM_THREADS": "1"}))
+            paired.append((rg["min_ms"] / max(compute_ms, wbytes / rb["bytes_per_s"] * 1e3),
+                           rg["median_ms"] / max(compute_ms, wbytes / rb["median_bytes_per_s"] * 1e3)))
+        paired_min = sorted(x[0] for x in paired)
+        paired_median = sorted(x[1] for x in paired)
+
+        # ---- latency, runtimes interleaved per thread count ----
         for threads in (1, 2):
             cpus = "1" if threads == 1 else "0,1"
             tenv = {**os.environ, "OMP_NUM_THREADS": str(threads), "OPENBLAS_NUM_THREADS": str(threads)}
@@ -196,7 +209,9 @@ def main():
                              "weight_bytes": wbytes, "compute_bound_ms": compute_ms, "memory_bound_ms": memory_ms,
                              "memory_bound_median_bw_ms": memory_median_ms, "read_orders_best_median": bw_orders,
                              "layer_bound_ms": layer_ms,
-                             "layer_bound_median_bw_ms": layer_median_ms})
+                             "layer_bound_median_bw_ms": layer_median_ms,
+                             "paired_min_over_bound": " ".join(f"{v:.3f}" for v in paired_min),
+                             "paired_median_over_bound_median": " ".join(f"{v:.3f}" for v in paired_median)})
 
     # ---- report ----
     lines = [f"int8 peak {peak / 1e9:.0f} GMAC/s (one thread, roofline.c); bandwidth measured at each model's "
@@ -221,6 +236,16 @@ def main():
                      f"{r['layer_bound_ms']:>11.3f} {r['layer_bound_median_bw_ms']:>7.3f} {r['min_ms']:>11.3f} "
                      f"{r['median_ms']:>8.3f} {r['min_ms'] / bound:>12.2f} {r['median_ms'] / bound_median:>20.2f} "
                      f"{r['median_ms'] / r['layer_bound_median_bw_ms']:>25.2f}")
+    lines.append("")
+    lines.append("Paired rounds (one thread): bandwidth passes, then glider int8, five times in turn; each ratio")
+    lines.append("sets glider's best (median) run of a round against that round's best (median) pass.")
+    lines.append(f"{'model':22} {'min / bound: median of rounds (range)':>40} {'median / bound(med): median (range)':>40}")
+    for label, _ in models:
+        r = next(x for x in rows if x["model"] == label and x["threads"] == 1 and x["runtime"] == "glider int8")
+        pm = [float(v) for v in r["paired_min_over_bound"].split()]
+        pd = [float(v) for v in r["paired_median_over_bound_median"].split()]
+        lines.append(f"{label:22} {f'{pm[len(pm) // 2]:.2f} ({pm[0]:.2f}-{pm[-1]:.2f})':>40} "
+                     f"{f'{pd[len(pd) // 2]:.2f} ({pd[0]:.2f}-{pd[-1]:.2f})':>40}")
     lines.append("read orders (best pass / median pass): " + "; ".join(
         f"{label} {next(x for x in rows if x['model'] == label)['read_orders_best_median']}" for label, _ in models))
     report = "\n".join(lines) + "\n"
