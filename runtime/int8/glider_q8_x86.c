@@ -160,6 +160,8 @@ typedef struct {
   const glider_q8_requant *q;
   int32_t kwp, groups, cop; /* padded window-row bytes, its 4-byte groups, padded channels */
   const int32_t *taps;       /* SIMD kernels: input offset of tap t = ky * groups + gi from the window origin */
+  const int32_t *rq_t, *rq_h; /* AVX-512 VNNI, or NULL: per channel, t = shift - 32 and the rounding term with the
+                               * output zero point folded in (requant16_folded) */
 } conv_geom;
 
 /* Input byte j (0 <= j < kwp) of window row ky for output (oy, ox); padded positions
@@ -291,6 +293,19 @@ GLIDER_INLINE __m512i requant16_hi(__m512i acc, const glider_q8_requant *q, int3
   return _mm512_add_epi32(_mm512_srav_epi32(_mm512_add_epi32(hi, half), t), _mm512_set1_epi32(q->out_zp));
 }
 
+/* requant16_hi with its per-channel constants made once per layer (conv_fold_requant):
+ * (hi + 2^(t-1) + zp 2^t) >> t = ((hi + 2^(t-1)) >> t) + zp, so the zero point needs no
+ * operation of its own. */
+GLIDER_INLINE __m512i requant16_folded(__m512i acc, const glider_q8_requant *q, const int32_t *rq_t,
+                                       const int32_t *rq_h, int32_t c0, __mmask16 m) {
+  const __m512i odd = _mm512_setr_epi32(1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
+  const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
+  const __m512i t = _mm512_maskz_loadu_epi32(m, rq_t + c0), h = _mm512_maskz_loadu_epi32(m, rq_h + c0);
+  const __m512i pe = _mm512_mul_epi32(acc, mul);
+  const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
+  return _mm512_srav_epi32(_mm512_add_epi32(_mm512_permutex2var_epi32(pe, odd, po), h), t);
+}
+
 /* Clamp to [act_min, act_max] and narrow to bytes: 16 channels. */
 GLIDER_INLINE __m128i clamp16_u8(__m512i v, const glider_q8_requant *q) {
   v = _mm512_min_epi32(_mm512_max_epi32(v, _mm512_set1_epi32(q->act_min)), _mm512_set1_epi32(q->act_max));
@@ -335,7 +350,7 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   for (c = 0; c < 4; ++c) {
     const int32_t left = p->out_c - (cb + c) * 16;
     m[c] = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (left > 0 ? left : 0)) - 1u);
-    hi[c] = nc > c && requant16_hi_applies(g->q, (cb + c) * 16, m[c]);
+    hi[c] = nc > c && !g->rq_t && requant16_hi_applies(g->q, (cb + c) * 16, m[c]);
   }
   /* whole 64-byte or 2 x 32-byte stores: every block full, the clamp within a byte */
   const int wide = p->out_c >= (cb + nc) * 16 && np % 2 == 0 && g->q->act_min >= 0 && g->q->act_max <= 255;
@@ -370,7 +385,9 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
    * each one. */
 #define GLIDER_REQUANT(i, c)                                                                        \
   if (np > i && nc > c)                                                                             \
-    a##i##c = hi[c] ? requant16_hi(a##i##c, g->q, (cb + c) * 16, m[c]) : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
+    a##i##c = g->rq_t ? requant16_folded(a##i##c, g->q, g->rq_t, g->rq_h, (cb + c) * 16, m[c])                  \
+              : hi[c] ? requant16_hi(a##i##c, g->q, (cb + c) * 16, m[c])                                        \
+                      : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
 #define GLIDER_REQUANT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_REQUANT, i)
   GLIDER_FOR_PIXELS(GLIDER_REQUANT_PIXEL)
   if (wide && nc == 4) { /* 64 channels of a pixel in one store */
@@ -503,6 +520,25 @@ static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t 
 
 #endif
 
+#if defined(GLIDER_Q8X86_AVX512VNNI)
+/* The constants of requant16_folded for every channel, if all of them may take it: each
+ * shift in [33, 63] (requant16_hi's path) and hi + 2^(t-1) + |zp| 2^t within int32 for any
+ * hi < 2^30. At most GLIDER_MAX_FOLDED channels (more run requant16_hi). */
+#define GLIDER_MAX_FOLDED 1024
+static int conv_fold_requant(const glider_q8_requant *q, int32_t n, int32_t *rq_t, int32_t *rq_h) {
+  const int64_t zp = q->out_zp < 0 ? -(int64_t)q->out_zp : q->out_zp;
+  int32_t c;
+  if (n > GLIDER_MAX_FOLDED) return 0;
+  for (c = 0; c < n; ++c) {
+    const int32_t t = q->shift[c] - 32;
+    if (t < 1 || t > 31 || zp * ((int64_t)1 << t) + ((int64_t)1 << (t - 1)) + ((1LL << 30) - 1) > INT32_MAX) return 0;
+    rq_t[c] = t;
+    rq_h[c] = (int32_t)(((int64_t)1 << (t - 1)) + (int64_t)q->out_zp * ((int64_t)1 << t));
+  }
+  return 1;
+}
+#endif
+
 /* Output rows [oy0, oy1): the SIMD kernel on the interior, the generic pixel code on
  * the borders. */
 static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
@@ -536,6 +572,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   int32_t i, bands, band;
 #if defined(GLIDER_Q8X86_AVX512VNNI)
   int32_t taps[GLIDER_MAX_TAPS];
+  int32_t rq_t[GLIDER_MAX_FOLDED], rq_h[GLIDER_MAX_FOLDED];
 #endif
   if (p->out_h <= 0 || p->out_w <= 0) return;
   g.p = p;
@@ -544,7 +581,9 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   g.groups = g.kwp / 4;
   g.cop = glider_q8x86_conv_cop(p->out_c);
   g.taps = NULL;
+  g.rq_t = g.rq_h = NULL;
 #if defined(GLIDER_Q8X86_AVX512VNNI)
+  if (conv_fold_requant(q, p->out_c, rq_t, rq_h)) g.rq_t = rq_t, g.rq_h = rq_h;
   /* A window of more taps than the table holds (over 4096: e.g. 7 x 7 x 336 channels) runs
    * on the generic pixel code. */
   if ((int64_t)p->k_h * g.groups <= GLIDER_MAX_TAPS) {
