@@ -312,15 +312,17 @@ GLIDER_INLINE __m128i clamp16_u8(__m512i v, const glider_q8_requant *q) {
   return _mm512_cvtepi32_epi8(v);
 }
 
-/* The same for 64 channels at once, a, b, c, d in order, when the clamp lies within
+/* The same for 64 channels at once, a, b, c, d in order, when the clamp [mn, mx] lies within
  * [0, 255] (u8 outputs): the saturating packs clamp to [0, 255] first, which changes
  * nothing, and leave 4-byte groups interleaved by 128-bit lane (a0-3 b0-3 c0-3 d0-3
- * a4-7 ..); one vpermd restores channel order. */
-GLIDER_INLINE __m512i clamp64_u8(__m512i a, __m512i b, __m512i c, __m512i d, const glider_q8_requant *q) {
+ * a4-7 ..); one vpermd restores channel order. clamp 0: [mn, mx] is [0, 255], the packs'
+ * own clamp (a ReLU with zero point 0). */
+GLIDER_INLINE __m512i clamp64_u8(__m512i a, __m512i b, __m512i c, __m512i d, __m512i mn, __m512i mx,
+                                  const int clamp) {
   const __m512i order = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
   const __m512i v = _mm512_permutexvar_epi32(
       order, _mm512_packus_epi16(_mm512_packs_epi32(a, b), _mm512_packs_epi32(c, d)));
-  return _mm512_min_epu8(_mm512_max_epu8(v, _mm512_set1_epi8((char)q->act_min)), _mm512_set1_epi8((char)q->act_max));
+  return clamp ? _mm512_min_epu8(_mm512_max_epu8(v, mn), mx) : v;
 }
 
 /* A batch of interior pixels, in raster order but not necessarily in one row: for each,
@@ -354,6 +356,8 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   }
   /* whole 64-byte or 2 x 32-byte stores: every block full, the clamp within a byte */
   const int wide = p->out_c >= (cb + nc) * 16 && np % 2 == 0 && g->q->act_min >= 0 && g->q->act_max <= 255;
+  const int clamp = g->q->act_min > 0 || g->q->act_max < 255;
+  const __m512i mn = _mm512_set1_epi8((char)g->q->act_min), mx = _mm512_set1_epi8((char)g->q->act_max);
 #define GLIDER_INIT(i, c) \
   if (np > i && nc > c) a##i##c = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
 #define GLIDER_INIT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_INIT, i)
@@ -392,12 +396,12 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   GLIDER_FOR_PIXELS(GLIDER_REQUANT_PIXEL)
   if (wide && nc == 4) { /* 64 channels of a pixel in one store */
 #define GLIDER_STORE64(i) \
-  if (np > i) _mm512_storeu_si512((void *)(b->o[i] + cb * 16), clamp64_u8(a##i##0, a##i##1, a##i##2, a##i##3, g->q));
+  if (np > i) _mm512_storeu_si512((void *)(b->o[i] + cb * 16), clamp64_u8(a##i##0, a##i##1, a##i##2, a##i##3, mn, mx, clamp));
     GLIDER_FOR_PIXELS(GLIDER_STORE64)
   } else if (wide && nc == 2) { /* 32 channels of two pixels */
 #define GLIDER_STORE2X32(i, j)                                                           \
   if (np > j) {                                                                          \
-    const __m512i v = clamp64_u8(a##i##0, a##i##1, a##j##0, a##j##1, g->q);              \
+    const __m512i v = clamp64_u8(a##i##0, a##i##1, a##j##0, a##j##1, mn, mx, clamp);     \
     _mm256_storeu_si256((__m256i *)(b->o[i] + cb * 16), _mm512_castsi512_si256(v));      \
     _mm256_storeu_si256((__m256i *)(b->o[j] + cb * 16), _mm512_extracti64x4_epi64(v, 1)); \
   }
