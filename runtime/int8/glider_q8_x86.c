@@ -264,38 +264,14 @@ GLIDER_INLINE __m512i requant16(__m512i acc, const glider_q8_requant *q, int32_t
   return _mm512_or_si512(_mm512_and_si512(pe, lo32), _mm512_slli_epi64(po, 32));
 }
 
-/* Whether requant16_hi may stand in for requant16 on channels [c0, c0+16): every shift in
- * [33, 63] and a small zero point. That is the usual case: a multiplier whose real value is
- * below 1/4. */
-GLIDER_INLINE int requant16_hi_applies(const glider_q8_requant *q, int32_t c0, __mmask16 m) {
-  const __m512i sh = _mm512_maskz_loadu_epi32(m, q->shift + c0);
-  return _mm512_mask_cmplt_epi32_mask(m, sh, _mm512_set1_epi32(33)) == 0 &&
-         _mm512_mask_cmpgt_epi32_mask(m, sh, _mm512_set1_epi32(63)) == 0 && q->out_zp >= -(1 << 24) &&
-         q->out_zp <= (1 << 24);
-}
-
-/* requant16 for shifts s >= 33, in 32-bit lanes after the product, before the clamp to
- * [act_min, act_max] (the stores clamp). 2^(s-1) is a multiple of 2^32, so
- * (P + 2^(s-1)) >> s = (hi32(P) + 2^(s-33)) >> (s-32) exactly, where hi32(P), the high
- * half of the 64-bit product, lies in (-2^30, 2^30): nothing overflows. Six vector
- * operations per 16 outputs once a batch's per-channel constants are loaded; still 14% of
- * conv1's time (docs/results.md). */
-GLIDER_INLINE __m512i requant16_hi(__m512i acc, const glider_q8_requant *q, int32_t c0, __mmask16 m) {
-  /* dwords 1, 3, .. 15 of pe (the high halves of the even lanes' products) to the even
-   * lanes, those of po to the odd ones: one vpermt2d */
-  const __m512i odd = _mm512_setr_epi32(1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
-  const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
-  const __m512i t = _mm512_sub_epi32(_mm512_maskz_loadu_epi32(m, q->shift + c0), _mm512_set1_epi32(32));
-  const __m512i pe = _mm512_mul_epi32(acc, mul);
-  const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
-  const __m512i hi = _mm512_permutex2var_epi32(pe, odd, po);
-  const __m512i half = _mm512_srli_epi32(_mm512_sllv_epi32(_mm512_set1_epi32(1), t), 1);
-  return _mm512_add_epi32(_mm512_srav_epi32(_mm512_add_epi32(hi, half), t), _mm512_set1_epi32(q->out_zp));
-}
-
-/* requant16_hi with its per-channel constants made once per layer (conv_fold_requant):
- * (hi + 2^(t-1) + zp 2^t) >> t = ((hi + 2^(t-1)) >> t) + zp, so the zero point needs no
- * operation of its own. */
+/* requant16 for shifts s in [33, 63] (a multiplier whose real value is below 1/4: the
+ * usual case), in 32-bit lanes after the product, before the clamp to [act_min, act_max]
+ * (the stores clamp). 2^(s-1) is a multiple of 2^32, so with t = s - 32
+ * (P + 2^(s-1)) >> s = (hi32(P) + 2^(t-1)) >> t exactly, where hi32(P), the high half of
+ * the 64-bit product, lies in (-2^30, 2^30); and adding zp 2^t before the shift adds zp
+ * after it, so the zero point needs no operation of its own. The per-channel t and
+ * 2^(t-1) + zp 2^t are made once per layer (conv_fold_requant), which also checks that
+ * nothing overflows: six vector operations per 16 outputs. */
 GLIDER_INLINE __m512i requant16_folded(__m512i acc, const glider_q8_requant *q, const int32_t *rq_t,
                                        const int32_t *rq_h, int32_t c0, __mmask16 m) {
   const __m512i odd = _mm512_setr_epi32(1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
@@ -303,6 +279,8 @@ GLIDER_INLINE __m512i requant16_folded(__m512i acc, const glider_q8_requant *q, 
   const __m512i t = _mm512_maskz_loadu_epi32(m, rq_t + c0), h = _mm512_maskz_loadu_epi32(m, rq_h + c0);
   const __m512i pe = _mm512_mul_epi32(acc, mul);
   const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
+  /* dwords 1, 3, .. 15 of pe (the high halves of the even lanes' products) to the even
+   * lanes, those of po to the odd ones: one vpermt2d */
   return _mm512_srav_epi32(_mm512_add_epi32(_mm512_permutex2var_epi32(pe, odd, po), h), t);
 }
 
@@ -345,14 +323,13 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   const glider_window_params *p = g->p;
   const __m512i zero = _mm512_setzero_si512();
   __mmask16 m[4];
-  int hi[4], c;
+  int c;
 #define GLIDER_DECL(i, c) __m512i a##i##c = zero;
 #define GLIDER_DECL_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_DECL, i)
   GLIDER_FOR_PIXELS(GLIDER_DECL_PIXEL)
   for (c = 0; c < 4; ++c) {
     const int32_t left = p->out_c - (cb + c) * 16;
     m[c] = left >= 16 ? (__mmask16)0xffff : (__mmask16)((1u << (left > 0 ? left : 0)) - 1u);
-    hi[c] = nc > c && !g->rq_t && requant16_hi_applies(g->q, (cb + c) * 16, m[c]);
   }
   /* whole 64-byte or 2 x 32-byte stores: every block full, the clamp within a byte */
   const int wide = p->out_c >= (cb + nc) * 16 && np % 2 == 0 && g->q->act_min >= 0 && g->q->act_max <= 255;
@@ -390,7 +367,6 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
 #define GLIDER_REQUANT(i, c)                                                                        \
   if (np > i && nc > c)                                                                             \
     a##i##c = g->rq_t ? requant16_folded(a##i##c, g->q, g->rq_t, g->rq_h, (cb + c) * 16, m[c])                  \
-              : hi[c] ? requant16_hi(a##i##c, g->q, (cb + c) * 16, m[c])                                        \
                       : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
 #define GLIDER_REQUANT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_REQUANT, i)
   GLIDER_FOR_PIXELS(GLIDER_REQUANT_PIXEL)
@@ -526,8 +502,8 @@ static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t 
 
 #if defined(GLIDER_Q8X86_AVX512VNNI)
 /* The constants of requant16_folded for every channel, if all of them may take it: each
- * shift in [33, 63] (requant16_hi's path) and hi + 2^(t-1) + |zp| 2^t within int32 for any
- * hi < 2^30. At most GLIDER_MAX_FOLDED channels (more run requant16_hi). */
+ * shift in [33, 63] and hi + 2^(t-1) + |zp| 2^t within int32 for any hi < 2^30. At most
+ * GLIDER_MAX_FOLDED channels (a wider layer, or any other shift, runs requant16). */
 #define GLIDER_MAX_FOLDED 1024
 static int conv_fold_requant(const glider_q8_requant *q, int32_t n, int32_t *rq_t, int32_t *rq_h) {
   const int64_t zp = q->out_zp < 0 ? -(int64_t)q->out_zp : q->out_zp;

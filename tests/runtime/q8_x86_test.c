@@ -43,7 +43,7 @@ static void make_requant(requant *r, int32_t n, int u8) {
   r->mult = malloc(sizeof(int32_t) * (size_t)n);
   r->shift = malloc(sizeof(int32_t) * (size_t)n);
   /* Every other layer has all shifts in [33, 63], multipliers of either sign and any size:
-   * the kernels' 32-bit requantisation path (requant16_hi) with its extremes. The others
+   * the kernels' 32-bit requantisation path (requant16_folded) with its extremes. The others
    * mix shift 0 (no rounding step) and shifts around 32, for the 64-bit path. */
   const int high = uniform(0, 1);
   for (i = 0; i < n; ++i) {
