@@ -145,13 +145,12 @@ static void read_pattern(const uint8_t *buf, size_t bytes, int pattern) {
 }
 
 /* Bytes per second reading `bytes` (a multiple of 256) over enough passes of each pattern,
- * the patterns in turn so that each meets the same minutes: the best pass of the best
- * pattern in *best, the median pass of the pattern with the best median in *median, and
- * those patterns' names. This machine's bandwidth drifts by 10-20% between minutes (other
- * tenants share its L3 and memory), so the best pass is the machine's own limit and the
- * median the one a median latency meets. Returns 0, or -1 without memory. */
-static double order_best[kPatterns], order_median[kPatterns]; /* per order, for the JSON line */
-static int bandwidth(size_t bytes, double *best, double *median, const char **best_name, const char **median_name) {
+ * the patterns in turn so that each meets the same minutes: per pattern, the best pass in
+ * best[] and the median one in median[] (0 for a pattern that does not fit). This
+ * machine's bandwidth drifts by 10-20% between minutes (other tenants share its L3 and
+ * memory), so the best pass is the machine's own limit and the median the one a median
+ * latency meets. Returns 0, or -1 without memory. */
+static int bandwidth(size_t bytes, double best[kPatterns], double median[kPatterns]) {
   uint8_t *buf = NULL;
   enum { kMaxPasses = 4096 };
   static double secs[kPatterns][kMaxPasses];
@@ -175,15 +174,12 @@ static int bandwidth(size_t bytes, double *best, double *median, const char **be
     }
   }
   free(buf);
-  *best = *median = 0;
   for (pattern = 0; pattern < kPatterns; ++pattern) {
+    best[pattern] = median[pattern] = 0;
     if (!pattern_fits(pattern, bytes)) continue;
     qsort(secs[pattern], (size_t)passes, sizeof secs[pattern][0], by_time);
-    order_best[pattern] = bytes / secs[pattern][0];
-    order_median[pattern] = bytes / secs[pattern][passes / 2];
-    if (bytes / secs[pattern][0] > *best) *best = bytes / secs[pattern][0], *best_name = kPatternNames[pattern];
-    if (bytes / secs[pattern][passes / 2] > *median)
-      *median = bytes / secs[pattern][passes / 2], *median_name = kPatternNames[pattern];
+    best[pattern] = bytes / secs[pattern][0];
+    median[pattern] = bytes / secs[pattern][passes / 2];
   }
   return 0;
 }
@@ -199,20 +195,23 @@ int main(int argc, char **argv) {
       fprintf(stderr, "bandwidth: BYTES must be 4096 .. 2^34\n");
       return 2;
     }
-    double best, median;
-    const char *best_name = "", *median_name = "";
-    if (bandwidth((size_t)(bytes / 256 * 256), &best, &median, &best_name, &median_name) != 0) {
+    double best[kPatterns], median[kPatterns];
+    int b = 0, m = 0, pattern;
+    if (bandwidth((size_t)(bytes / 256 * 256), best, median) != 0) {
       fprintf(stderr, "bandwidth: cannot allocate %lld bytes\n", bytes);
       return 1;
     }
+    for (pattern = 1; pattern < kPatterns; ++pattern) { /* the bound: the fastest order */
+      if (best[pattern] > best[b]) b = pattern;
+      if (median[pattern] > median[m]) m = pattern;
+    }
     printf("{\"bytes\": %lld, \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g, \"best_pattern\": \"%s\", "
            "\"median_pattern\": \"%s\", \"orders\": [",
-           bytes, best, median, best_name, median_name);
-    for (int pattern = 0, first = 1; pattern < kPatterns; ++pattern) {
-      if (order_best[pattern] <= 0) continue;
-      printf("%s{\"order\": \"%s\", \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g}", first ? "" : ", ",
-             kPatternNames[pattern], order_best[pattern], order_median[pattern]);
-      first = 0;
+           bytes, best[b], median[m], kPatternNames[b], kPatternNames[m]);
+    for (pattern = 0; pattern < kPatterns; ++pattern) {
+      if (best[pattern] <= 0) continue;
+      printf("%s{\"order\": \"%s\", \"bytes_per_s\": %.6g, \"median_bytes_per_s\": %.6g}", pattern ? ", " : "",
+             kPatternNames[pattern], best[pattern], median[pattern]);
     }
     printf("]}\n");
     return 0;
