@@ -30,9 +30,10 @@ gtest_discover_tests(glider_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 # code can be compiled as (runtime/int8/glider_q8_x86.h); a variant this CPU cannot run
 # reports "skipped" (exit 77). The OpenMP build runs with two threads.
 find_package(OpenMP COMPONENTS C)
-set(GLIDER_Q8X86_VARIANTS portable avx2 avx512vnni)
+set(GLIDER_Q8X86_VARIANTS portable avx2 avxvnni avx512vnni)
 set(GLIDER_Q8X86_FLAGS_portable "")
 set(GLIDER_Q8X86_FLAGS_avx2 -mavx2 -mfma)
+set(GLIDER_Q8X86_FLAGS_avxvnni -mavx2 -mfma -mavxvnni)
 set(GLIDER_Q8X86_FLAGS_avx512vnni -mavx512f -mavx512bw -mavx512vl -mavx512vnni)
 if(OpenMP_C_FOUND)
   list(APPEND GLIDER_Q8X86_VARIANTS avx512vnni_openmp)

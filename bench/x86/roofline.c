@@ -2,7 +2,8 @@
  *
  *   roofline peak                 int8 multiply-accumulates per second: 16 independent
  *                                 accumulator chains of vpdpbusd (AVX-512 VNNI, 64 MACs each),
- *                                 or vpmaddwd (AVX2, 16), or scalar C, as compiled;
+ *                                 12 of the 256-bit vpdpbusd (AVX-VNNI, 32), or vpmaddwd
+ *                                 (AVX2, 16), or scalar C, as compiled;
  *   roofline bandwidth BYTES      read bandwidth over a BYTES working set, read again and
  *                                 again as repeated inferences read their weights, in the
  *                                 fastest of five orders: the best pass and the median one.
@@ -52,6 +53,20 @@ static double peak(void) {
     for (j = 1; j < 16; ++j) a[0] = _mm512_add_epi32(a[0], a[j]);
     sink = _mm512_reduce_add_epi32(a[0]);
     if (best < 16.0 * 64 * iters / t) best = 16.0 * 64 * iters / t;
+#elif defined(__AVXVNNI__) && defined(__AVX2__)
+    __m256i a[12];
+    const __m256i x = _mm256_set1_epi8(3), w = _mm256_set1_epi8(-2);
+    int j;
+    for (j = 0; j < 12; ++j) a[j] = _mm256_set1_epi32(j);
+    t0 = now_s();
+    for (i = 0; i < iters; ++i) {
+      for (j = 0; j < 12; ++j) a[j] = _mm256_dpbusd_avx_epi32(a[j], x, w);
+      __asm__ volatile("" : "+x"(a[0]), "+x"(a[1]), "+x"(a[2]), "+x"(a[3]), "+x"(a[4]), "+x"(a[5]));
+    }
+    t = now_s() - t0;
+    for (j = 1; j < 12; ++j) a[0] = _mm256_add_epi32(a[0], a[j]);
+    sink = _mm256_extract_epi32(a[0], 0);
+    if (best < 12.0 * 32 * iters / t) best = 12.0 * 32 * iters / t;
 #elif defined(__AVX2__)
     __m256i a[12];
     const __m256i x = _mm256_set1_epi16(3), w = _mm256_set1_epi16(-2);

@@ -9,6 +9,9 @@
 #include <immintrin.h>
 #elif defined(__AVX2__)
 #define GLIDER_Q8X86_AVX2 1
+#if defined(__AVXVNNI__) /* the AVX2 variant with 256-bit VEX vpdpbusd for its products */
+#define GLIDER_Q8X86_AVXVNNI 1
+#endif
 #include <immintrin.h>
 #endif
 
@@ -43,6 +46,8 @@
 const char *glider_q8x86_variant(void) {
 #if defined(GLIDER_Q8X86_AVX512VNNI)
   return "avx512vnni";
+#elif defined(GLIDER_Q8X86_AVXVNNI)
+  return "avxvnni";
 #elif defined(GLIDER_Q8X86_AVX2)
   return "avx2";
 #else
@@ -160,7 +165,7 @@ typedef struct {
   const glider_q8_requant *q;
   int32_t kwp, groups, cop; /* padded window-row bytes, its 4-byte groups, padded channels */
   const int32_t *taps;       /* SIMD kernels: input offset of tap t = ky * groups + gi from the window origin */
-  const int32_t *rq_t, *rq_h; /* AVX-512 VNNI, or NULL: per channel, t = shift - 32 and the rounding term with the
+  const int32_t *rq_t, *rq_h; /* the VNNI variants, or NULL: per channel, t = shift - 32 and the rounding term with the
                                * output zero point folded in (requant16_folded) */
 } conv_geom;
 
@@ -245,6 +250,17 @@ static void conv_interior(const conv_geom *g, int32_t oy, int32_t *lo, int32_t *
   }
 }
 
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+/* A batch of interior pixels, in raster order but not necessarily in one row: for each,
+ * where its window starts in the input and where its output pixel starts. */
+#define GLIDER_BATCH 8
+#define GLIDER_MAX_TAPS 4096
+typedef struct {
+  const uint8_t *x[GLIDER_BATCH];
+  uint8_t *o[GLIDER_BATCH];
+} pixel_batch;
+#endif
+
 #if defined(GLIDER_Q8X86_AVX512VNNI)
 
 /* Requantise 16 accumulators of channels [c0, c0+16) (mask m: the real ones): the
@@ -302,15 +318,6 @@ GLIDER_INLINE __m512i clamp64_u8(__m512i a, __m512i b, __m512i c, __m512i d, __m
       order, _mm512_packus_epi16(_mm512_packs_epi32(a, b), _mm512_packs_epi32(c, d)));
   return clamp ? _mm512_min_epu8(_mm512_max_epu8(v, mn), mx) : v;
 }
-
-/* A batch of interior pixels, in raster order but not necessarily in one row: for each,
- * where its window starts in the input and where its output pixel starts. */
-#define GLIDER_BATCH 8
-#define GLIDER_MAX_TAPS 4096
-typedef struct {
-  const uint8_t *x[GLIDER_BATCH];
-  uint8_t *o[GLIDER_BATCH];
-} pixel_batch;
 
 /* The np pixels of a batch times channel blocks [cb, cb+nc) of 16: per 4-byte input
  * group, one broadcast per pixel and one vpdpbusd per pixel and block. The accumulators
@@ -407,6 +414,7 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
  * rather than run by a narrow kernel that waits on a few accumulator chains. The
  * constants at the call sites give each nc its own kernel: 8 pixels for up to 2 blocks,
  * 4 for 3-4 (measured best on Zen 5; 6 x 4 spills). */
+#define GLIDER_BLOCKS_PER_BATCH 4
 static int batch_size(int32_t nc) { return nc <= 2 ? 8 : 4; }
 static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
                             int32_t cb, int32_t nc) {
@@ -419,34 +427,9 @@ static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32
   }
 }
 
-/* The interior pixels of rows [oy0, oy1), in batches that run on across row ends: a row
- * whose width is not a multiple of the batch costs no narrow kernel. */
-static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
-                               const conv_geom *g, int32_t oy0, int32_t oy1) {
-  const glider_window_params *p = g->p;
-  const int32_t blocks = g->cop / 16;
-  int32_t cb, oy, ox, lo, hi;
-  for (cb = 0; cb < blocks; cb += 4) {
-    const int32_t nc = blocks - cb < 4 ? blocks - cb : 4;
-    pixel_batch b;
-    int n = 0;
-    for (oy = oy0; oy < oy1; ++oy) {
-      conv_interior(g, oy, &lo, &hi);
-      for (ox = lo; ox < hi; ++ox) {
-        b.x[n] = in + ((int64_t)(oy * p->stride_h - p->pad_top) * p->in_w + ox * p->stride_w - p->pad_left) * p->in_c;
-        b.o[n] = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
-        if (++n == batch_size(nc)) {
-          conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
-          n = 0;
-        }
-      }
-    }
-    if (n > 0) conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
-  }
-}
-
 #elif defined(GLIDER_Q8X86_AVX2)
 
+#if !defined(GLIDER_Q8X86_AVXVNNI)
 /* np interior pixels from (oy, ox), 8 channels from c0. The 4 input bytes of a group,
  * widened to int16 and repeated, meet 4 channels x 4 weights per vpmaddwd; the pair sums
  * are folded into channel sums at the end (hadd, then undo its lane interleave). */
@@ -485,7 +468,95 @@ GLIDER_INLINE void conv_block_avx2(const uint8_t *in, const int8_t *pw, const in
     }
   }
 }
+#endif
 
+#if defined(GLIDER_Q8X86_AVXVNNI)
+/* requant16_folded on 8 lanes (the AVX-VNNI variant): AVX2 has no two-source dword
+ * permute, so the even lanes' high halves are shifted down and blended with the odd
+ * lanes' products, whose high halves are already in place. m: the real channels. */
+GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c0, __m256i m) {
+  const __m256i mul = _mm256_maskload_epi32(g->q->multiplier + c0, m);
+  const __m256i t = _mm256_maskload_epi32(g->rq_t + c0, m), h = _mm256_maskload_epi32(g->rq_h + c0, m);
+  const __m256i pe = _mm256_mul_epi32(acc, mul);
+  const __m256i po = _mm256_mul_epi32(_mm256_srli_epi64(acc, 32), _mm256_srli_epi64(mul, 32));
+  return _mm256_srav_epi32(_mm256_add_epi32(_mm256_blend_epi32(_mm256_srli_epi64(pe, 32), po, 0xAA), h), t);
+}
+
+#define GLIDER_AVXVNNI_BATCH 5
+/* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8 (the
+ * second masked past out_c): per tap (a 4-byte group of the window) one broadcast per pixel
+ * and one vpdpbusd per pixel and vector, 10 accumulators of the 16 registers (5 pixels: conv2
+ * and conv3 of the paper model 5% faster than 4; 6 spill). Requantised 8
+ * lanes at a time when the layer's shifts allow the folded form and the clamp lies within
+ * a byte (the packs clamp to [0, 255] first); otherwise per output by the reference's
+ * function. */
+GLIDER_INLINE void conv_block_avxvnni(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                      int32_t c0) {
+  const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
+  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256i m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), lane);
+  const __m256i m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(left - 8), lane);
+  const int8_t *w = pw + (int64_t)c0 * 4;
+  __m256i a0[GLIDER_AVXVNNI_BATCH], a1[GLIDER_AVXVNNI_BATCH];
+  int32_t t;
+  int i, c;
+#pragma GCC unroll 8
+  for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) a0[i] = a1[i] = _mm256_setzero_si256();
+  for (t = 0; t < taps; ++t, w += g->cop * 4) {
+    const int32_t o = g->taps[t];
+    const __m256i w0 = _mm256_loadu_si256((const __m256i *)w), w1 = _mm256_loadu_si256((const __m256i *)(w + 32));
+#pragma GCC unroll 8
+    for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) {
+      const __m256i xb = _mm256_set1_epi32(load_i32(b->x[i] + o));
+      a0[i] = _mm256_dpbusd_avx_epi32(a0[i], xb, w0);
+      a1[i] = _mm256_dpbusd_avx_epi32(a1[i], xb, w1);
+    }
+  }
+  {
+    const __m256i b0 = _mm256_maskload_epi32(bc + c0, m0), b1 = _mm256_maskload_epi32(bc + c0 + 8, m1);
+    const int vec = g->rq_t && g->q->act_min >= 0 && g->q->act_max <= 255;
+    const __m128i mn = _mm_set1_epi8((char)g->q->act_min), mx = _mm_set1_epi8((char)g->q->act_max);
+#pragma GCC unroll 8
+    for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) {
+      uint8_t *o = b->o[i] + c0;
+      const __m256i s0 = _mm256_add_epi32(a0[i], b0), s1 = _mm256_add_epi32(a1[i], b1);
+      if (vec) {
+        /* packs: [r0 0-3, r1 0-3 | r0 4-7, r1 4-7] as int16; the qword permute puts the
+         * channels in order; packus narrows them to 16 bytes */
+        const __m256i w16 = _mm256_permute4x64_epi64(
+            _mm256_packs_epi32(requant8_folded(s0, g, c0, m0), requant8_folded(s1, g, c0 + 8, m1)), 0xD8);
+        const __m128i v = _mm_min_epu8(
+            _mm_max_epu8(_mm_packus_epi16(_mm256_castsi256_si128(w16), _mm256_extracti128_si256(w16, 1)), mn), mx);
+        if (left >= 16) {
+          _mm_storeu_si128((__m128i *)o, v);
+        } else {
+          uint8_t bytes[16];
+          _mm_storeu_si128((__m128i *)bytes, v);
+          memcpy(o, bytes, (size_t)left);
+        }
+      } else {
+        int32_t acc[16];
+        _mm256_storeu_si256((__m256i *)acc, s0);
+        _mm256_storeu_si256((__m256i *)(acc + 8), s1);
+        for (c = 0; c < 16 && c < left; ++c) o[c] = (uint8_t)glider_q8_requantize(acc[c], c0 + c, g->q);
+      }
+    }
+  }
+}
+
+/* One block of 16 channels per call; a short batch repeats its last pixel, as the AVX-512
+ * kernel's do. */
+#define GLIDER_BLOCKS_PER_BATCH 1
+static int batch_size(int32_t nc) { return (void)nc, GLIDER_AVXVNNI_BATCH; }
+static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                            int32_t cb, int32_t nc) {
+  (void)nc;
+  for (; n < GLIDER_AVXVNNI_BATCH; ++n) b->x[n] = b->x[n - 1], b->o[n] = b->o[n - 1];
+  conv_block_avxvnni(b, pw, bc, g, cb * 16);
+}
+#endif
+
+#if !defined(GLIDER_Q8X86_AVXVNNI)
 static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
                              int32_t oy, int32_t ox, int np) {
   int32_t c0;
@@ -497,11 +568,11 @@ static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t 
     }
   }
 }
-
+#endif
 #endif
 
-#if defined(GLIDER_Q8X86_AVX512VNNI)
-/* The constants of requant16_folded for every channel, if all of them may take it: each
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+/* The constants of requant16_folded (requant8_folded) for every channel, if all of them may take it: each
  * shift in [33, 63] and hi + 2^(t-1) + |zp| 2^t within int32 for any hi < 2^30. At most
  * GLIDER_MAX_FOLDED channels (a wider layer, or any other shift, runs requant16). */
 #define GLIDER_MAX_FOLDED 1024
@@ -519,18 +590,46 @@ static int conv_fold_requant(const glider_q8_requant *q, int32_t n, int32_t *rq_
 }
 #endif
 
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+/* The interior pixels of rows [oy0, oy1), in batches that run on across row ends: a row
+ * whose width is not a multiple of the batch costs no narrow kernel. */
+static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                               const conv_geom *g, int32_t oy0, int32_t oy1) {
+  const glider_window_params *p = g->p;
+  const int32_t blocks = g->cop / 16;
+  int32_t cb, oy, ox, lo, hi;
+  for (cb = 0; cb < blocks; cb += GLIDER_BLOCKS_PER_BATCH) {
+    const int32_t nc = blocks - cb < GLIDER_BLOCKS_PER_BATCH ? blocks - cb : GLIDER_BLOCKS_PER_BATCH;
+    pixel_batch b;
+    int n = 0;
+    for (oy = oy0; oy < oy1; ++oy) {
+      conv_interior(g, oy, &lo, &hi);
+      for (ox = lo; ox < hi; ++ox) {
+        b.x[n] = in + ((int64_t)(oy * p->stride_h - p->pad_top) * p->in_w + ox * p->stride_w - p->pad_left) * p->in_c;
+        b.o[n] = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
+        if (++n == batch_size(nc)) {
+          conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
+          n = 0;
+        }
+      }
+    }
+    if (n > 0) conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
+  }
+}
+#endif
+
 /* Output rows [oy0, oy1): the SIMD kernel on the interior, the generic pixel code on
  * the borders. */
 static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
                       int32_t oy0, int32_t oy1) {
   int32_t lo, hi, ox, oy;
-#if defined(GLIDER_Q8X86_AVX512VNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
   if (g->taps) conv_interior_vnni(in, pw, bc, out, g, oy0, oy1);
 #endif
   for (oy = oy0; oy < oy1; ++oy) {
     conv_interior(g, oy, &lo, &hi);
     for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
-#if defined(GLIDER_Q8X86_AVX512VNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
     if (!g->taps)
       for (ox = lo; ox < hi; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
 #elif defined(GLIDER_Q8X86_AVX2)
@@ -550,7 +649,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
   conv_geom g;
   int32_t i, bands, band;
-#if defined(GLIDER_Q8X86_AVX512VNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
   int32_t taps[GLIDER_MAX_TAPS];
   int32_t rq_t[GLIDER_MAX_FOLDED], rq_h[GLIDER_MAX_FOLDED];
 #endif
@@ -562,7 +661,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   g.cop = glider_q8x86_conv_cop(p->out_c);
   g.taps = NULL;
   g.rq_t = g.rq_h = NULL;
-#if defined(GLIDER_Q8X86_AVX512VNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
   if (conv_fold_requant(q, p->out_c, rq_t, rq_h)) g.rq_t = rq_t, g.rq_h = rq_h;
   /* A window of more taps than the table holds (over 4096: e.g. 7 x 7 x 336 channels) runs
    * on the generic pixel code. */
@@ -683,6 +782,62 @@ static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *s
     case 14: dense_vectors(d, v0, sums, 14); break;
     case 15: dense_vectors(d, v0, sums, 15); break;
     default: pass_vectors16(d, v0, sums); break;
+  }
+}
+#elif defined(GLIDER_Q8X86_AVXVNNI)
+/* Vectors [v, v + nv) of the pass (nv <= 4, a constant at each call), 8 row sums per
+ * accumulator: a group's 4 input bytes broadcast, then one vpdpbusd with a memory operand
+ * per 32 weight bytes; per chunk the nv vectors are nv x 512 bytes in a row. */
+GLIDER_INLINE void dense_rows_avxvnni(const dense_pass *d, int32_t v, int32_t *sums, const int nv) {
+  const int32_t chunks = dense_chunks(d->k);
+  __m256i acc[8];
+  int32_t c, g, i;
+#pragma GCC unroll 8
+  for (i = 0; i < 2 * nv; ++i) acc[i] = _mm256_setzero_si256();
+  const int32_t full = d->k / (4 * GLIDER_Q8X86_DENSE_CHUNK);
+  const int64_t chunk_bytes = (int64_t)GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4;
+  const int8_t *w = chunk_vector(d, 0, v);
+  for (c = 0; c < full; ++c, w += chunk_bytes) { /* whole chunks: the 8 broadcasts first */
+    __m256i x[GLIDER_Q8X86_DENSE_CHUNK];
+#pragma GCC unroll 8
+    for (g = 0; g < GLIDER_Q8X86_DENSE_CHUNK; ++g)
+      x[g] = _mm256_set1_epi32(load_i32(d->in + 4 * (c * GLIDER_Q8X86_DENSE_CHUNK + g)));
+#pragma GCC unroll 8
+    for (g = 0; g < GLIDER_Q8X86_DENSE_CHUNK; ++g) {
+#pragma GCC unroll 4
+      for (i = 0; i < nv; ++i) {
+        const int8_t *wi = w + (i * GLIDER_Q8X86_DENSE_CHUNK + g) * 64;
+        acc[2 * i] = _mm256_dpbusd_avx_epi32(acc[2 * i], x[g], _mm256_loadu_si256((const __m256i *)wi));
+        acc[2 * i + 1] = _mm256_dpbusd_avx_epi32(acc[2 * i + 1], x[g], _mm256_loadu_si256((const __m256i *)(wi + 32)));
+      }
+    }
+  }
+  for (; c < chunks; ++c) { /* the last chunk, short or holding the input's end */
+    const int32_t gc = chunk_groups(d, c);
+    w = chunk_vector(d, c, v);
+    for (g = 0; g < gc; ++g) {
+      const __m256i x = _mm256_set1_epi32(input_group(d->in, d->k, c * GLIDER_Q8X86_DENSE_CHUNK + g));
+#pragma GCC unroll 4
+      for (i = 0; i < nv; ++i) {
+        const int8_t *wi = w + ((int64_t)i * gc + g) * 64;
+        acc[2 * i] = _mm256_dpbusd_avx_epi32(acc[2 * i], x, _mm256_loadu_si256((const __m256i *)wi));
+        acc[2 * i + 1] = _mm256_dpbusd_avx_epi32(acc[2 * i + 1], x, _mm256_loadu_si256((const __m256i *)(wi + 32)));
+      }
+    }
+  }
+#pragma GCC unroll 8
+  for (i = 0; i < 2 * nv; ++i) _mm256_storeu_si256((__m256i *)(sums + 8 * i), acc[i]);
+}
+
+/* Four vectors (64 rows) at a time: 8 accumulators, each waiting on one vpdpbusd in 8. */
+static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *sums) {
+  int32_t v;
+  for (v = 0; v + 4 <= nv; v += 4) dense_rows_avxvnni(d, v0 + v, sums + 16 * v, 4);
+  switch (nv - v) {
+    case 3: dense_rows_avxvnni(d, v0 + v, sums + 16 * v, 3); break;
+    case 2: dense_rows_avxvnni(d, v0 + v, sums + 16 * v, 2); break;
+    case 1: dense_rows_avxvnni(d, v0 + v, sums + 16 * v, 1); break;
+    default: break;
   }
 }
 #elif defined(GLIDER_Q8X86_AVX2)

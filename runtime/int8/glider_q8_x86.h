@@ -3,6 +3,9 @@
  *
  *   avx512vnni  -mavx512f -mavx512bw -mavx512vl -mavx512vnni (or -march=native where the CPU
  *               has them): vpdpbusd, 64 u8 x s8 products per instruction, exact in int32;
+ *   avxvnni     -mavx2 -mavxvnni without AVX-512 (-march=native on Intel's Alder Lake and
+ *               later client cores, which have no AVX-512): the 256-bit VEX vpdpbusd, 32
+ *               products per instruction, on the same layouts;
  *   avx2        -mavx2: u8/s8 widened to int16 and vpmaddwd (vpmaddubsw would saturate);
  *   portable    anything else: plain C on the same layouts.
  *

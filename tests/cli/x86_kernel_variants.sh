@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The x86 int8 code with each kernel variant of runtime/int8/glider_q8_x86.c (portable,
-# AVX2, AVX-512 VNNI, and VNNI with two OpenMP threads): bit-exact with glider's int8
-# reference on models with padding, max-pools, odd channel counts, a pruned FC1 and the
-# paper's strides. A variant this CPU cannot run is reported and skipped.
+# AVX2, AVX-VNNI, AVX-512 VNNI, and AVX-512 VNNI with two OpenMP threads): bit-exact with
+# glider's int8 reference on models with padding, max-pools, odd channel counts, a pruned
+# FC1 and the paper's strides. A variant this CPU cannot run is reported and skipped.
 set -euo pipefail
 glider="$1"; work="$2"
 rm -rf "$work" && mkdir -p "$work"
@@ -12,6 +12,7 @@ models=("$root/models/zoo/paper-64x48-t128/model.json" "$root/models/zoo/gotodoo
 has() { grep -qw "$1" /proc/cpuinfo; }
 variants=("portable|-O2")
 if has avx2; then variants+=("avx2|-O3 -mavx2 -mfma"); else echo "skip avx2: not on this CPU"; fi
+if has avx2 && has avx_vnni; then variants+=("avxvnni|-O3 -mavx2 -mfma -mavxvnni"); else echo "skip avxvnni: not on this CPU"; fi
 if has avx512f && has avx512bw && has avx512vl && has avx512_vnni; then
   variants+=("avx512vnni|-O3 -mavx512f -mavx512bw -mavx512vl -mavx512vnni"
              "avx512vnni+openmp|-O3 -march=native -fopenmp")

@@ -1,8 +1,8 @@
 /* The host kernels (glider_q8_x86.c) against the reference kernels (glider_q8.c) on random
  * shapes: strides, padding, channel counts that are not multiples of 4, 8 or 16, inputs
  * whose window rows end at the buffer's end, dense tails. Built once per variant
- * (tests/CMakeLists.txt: portable, avx2, avx512vnni, and with OpenMP); every output must be
- * bit-identical. Exit 77 (skipped) when this CPU cannot run the variant. */
+ * (tests/CMakeLists.txt: portable, avx2, avxvnni, avx512vnni, and with OpenMP); every
+ * output must be bit-identical. Exit 77 (skipped) when this CPU cannot run the variant. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -25,6 +25,9 @@ static int cpu_can_run(void) {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
          __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni");
+#elif defined(__AVXVNNI__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni");
 #elif defined(__AVX2__) && defined(__GNUC__)
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2");
