@@ -485,11 +485,10 @@ GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c
 #define GLIDER_AVXVNNI_BATCH 5
 /* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8 (the
  * second masked past out_c): per tap (a 4-byte group of the window) one broadcast per pixel
- * and one vpdpbusd per pixel and vector, 10 accumulators of the 16 registers (5 pixels: conv2
- * and conv3 of the paper model 5% faster than 4; 6 spill). Requantised 8
- * lanes at a time when the layer's shifts allow the folded form and the clamp lies within
- * a byte (the packs clamp to [0, 255] first); otherwise per output by the reference's
- * function. */
+ * and one vpdpbusd per pixel and vector, 10 accumulators of the 16 registers (5 pixels:
+ * the paper model's conv2 and conv3 5% faster than with 4; 6 spill). Requantised 8 lanes
+ * at a time when the layer's shifts allow the folded form and the clamp lies within a byte
+ * (the packs clamp to [0, 255] first); otherwise per output by the reference's function. */
 GLIDER_INLINE void conv_block_avxvnni(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
                                       int32_t c0) {
   const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
@@ -572,9 +571,10 @@ static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t 
 #endif
 
 #if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
-/* The constants of requant16_folded (requant8_folded) for every channel, if all of them may take it: each
- * shift in [33, 63] and hi + 2^(t-1) + |zp| 2^t within int32 for any hi < 2^30. At most
- * GLIDER_MAX_FOLDED channels (a wider layer, or any other shift, runs requant16). */
+/* The constants of requant16_folded (requant8_folded in the AVX-VNNI variant) for every
+ * channel, if all of them may take it: each shift in [33, 63] and hi + 2^(t-1) + |zp| 2^t
+ * within int32 for any hi < 2^30. At most GLIDER_MAX_FOLDED channels (a wider layer, or any
+ * other shift, runs the exact 64-bit requantisation). */
 #define GLIDER_MAX_FOLDED 1024
 static int conv_fold_requant(const glider_q8_requant *q, int32_t n, int32_t *rq_t, int32_t *rq_h) {
   const int64_t zp = q->out_zp < 0 ? -(int64_t)q->out_zp : q->out_zp;
@@ -789,14 +789,13 @@ static void pass_vectors(const dense_pass *d, int32_t v0, int32_t nv, int32_t *s
  * accumulator: a group's 4 input bytes broadcast, then one vpdpbusd with a memory operand
  * per 32 weight bytes; per chunk the nv vectors are nv x 512 bytes in a row. */
 GLIDER_INLINE void dense_rows_avxvnni(const dense_pass *d, int32_t v, int32_t *sums, const int nv) {
-  const int32_t chunks = dense_chunks(d->k);
+  const int32_t chunks = dense_chunks(d->k), full = d->k / (4 * GLIDER_Q8X86_DENSE_CHUNK);
+  const int64_t chunk_bytes = (int64_t)GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4;
+  const int8_t *w = chunk_vector(d, 0, v);
   __m256i acc[8];
   int32_t c, g, i;
 #pragma GCC unroll 8
   for (i = 0; i < 2 * nv; ++i) acc[i] = _mm256_setzero_si256();
-  const int32_t full = d->k / (4 * GLIDER_Q8X86_DENSE_CHUNK);
-  const int64_t chunk_bytes = (int64_t)GLIDER_Q8X86_DENSE_CHUNK * d->rows * 4;
-  const int8_t *w = chunk_vector(d, 0, v);
   for (c = 0; c < full; ++c, w += chunk_bytes) { /* whole chunks: the 8 broadcasts first */
     __m256i x[GLIDER_Q8X86_DENSE_CHUNK];
 #pragma GCC unroll 8
