@@ -54,15 +54,27 @@ def deployed_layers(glider, model):
     return layers
 
 
-def build_glider(glider, model, quant, work):
+def build_glider(glider, model, quant, work, arch=("-march=native",), name="latency"):
+    """The emitted code with the timing harness; arch replaces -march=native (another
+    kernel variant of the same emitted files)."""
     out = os.path.join(work, f"glider_{quant}")
-    sh([glider, "compile", model, "--target", "x86", "--quant", quant, "--embed-limit-mb", "0", "-o", out])
-    exe = os.path.join(out, "latency")
+    if name == "latency":
+        sh([glider, "compile", model, "--target", "x86", "--quant", quant, "--embed-limit-mb", "0", "-o", out])
+    exe = os.path.join(out, name)
     sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c")]
     weights = os.path.abspath(os.path.join(out, "policy_weights.bin"))
-    sh(["cc", *CFLAGS, "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', os.path.join(HERE, "glider_latency.c"),
+    flags = [f for f in CFLAGS if f != "-march=native"] + list(arch)
+    sh(["cc", *flags, "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', os.path.join(HERE, "glider_latency.c"),
         *sources, "-o", exe, "-lm"])
     return exe
+
+
+def cpu_flags():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return set(next(l for l in f if l.startswith("flags")).split(":", 1)[1].split())
+    except (OSError, StopIteration):
+        return set()
 
 
 def instruction_text(model):
@@ -135,6 +147,11 @@ def main():
             " ".join(CFLAGS[1:4])], env={**os.environ, "OMP_NUM_THREADS": "2"})
         q8 = build_glider(glider, model, "int8", work)
         f32 = build_glider(glider, model, "float", work)
+        # the AVX-VNNI variant (256-bit vpdpbusd, no AVX-512: Intel's client cores), when this
+        # CPU can run it beside the native one: the same emitted files, checked bit-exact below
+        q8_vnni256 = None
+        if {"avx2", "avx_vnni", "avx512f"} <= cpu_flags():
+            q8_vnni256 = build_glider(glider, model, "int8", work, ("-mavx2", "-mfma", "-mavxvnni"), "latency_avxvnni")
         onnx = os.path.join(work, "policy.onnx")
         sh(["/usr/bin/python3", os.path.join(HERE, "torch_policy.py"), model, "--image", image, "--instruction", text,
             "--export", onnx, "--logits", os.path.join(work, "torch.json")])
@@ -143,6 +160,11 @@ def main():
             "--warmup", "0", "--logits", os.path.join(work, "ort.json")], env=ort_env)
         sh([f32, image, "0", "0", "1", os.path.join(work, "glider_float.json")])
         sh([q8, image, "0", "0", "1", os.path.join(work, "glider_int8.json")])
+        if q8_vnni256:
+            sh([q8_vnni256, image, "0", "0", "1", os.path.join(work, "glider_int8_avxvnni.json")])
+            if logits_of(os.path.join(work, "glider_int8_avxvnni.json")) != logits_of(
+                    os.path.join(work, "glider_int8.json")):
+                sys.exit(f"bench/x86: {label}: the AVX-VNNI build's int8 logits differ from the native build's")
         ref = logits_of(os.path.join(work, "torch.json"))
         for name in ("ort", "glider_float"):
             err = max_rel(ref, logits_of(os.path.join(work, name + ".json")))
@@ -188,6 +210,9 @@ def main():
             tenv = {**os.environ, "OMP_NUM_THREADS": str(threads), "OPENBLAS_NUM_THREADS": str(threads)}
             results = {}
             results["glider int8"] = sh(["taskset", "-c", cpus, q8, image, "0", str(warm), str(runs)], env=tenv)
+            if q8_vnni256:
+                results["glider int8 (avxvnni build)"] = sh(["taskset", "-c", cpus, q8_vnni256, image, "0", str(warm),
+                                                             str(runs)], env=tenv)
             results["glider float"] = sh(["taskset", "-c", cpus, f32, image, "0", str(warm),
                                           str(max(10, runs // 10))], env=tenv)
             results["onnxruntime fp32"] = sh(["taskset", "-c", cpus, "node", os.path.join(HERE, "ort_policy.js"), onnx,
@@ -216,9 +241,9 @@ def main():
     # ---- report ----
     lines = [f"int8 peak {peak / 1e9:.0f} GMAC/s (one thread, roofline.c); bandwidth measured at each model's "
              "weight size", ""]
-    lines.append(f"{'model':22} {'thr':>3} {'runtime':26} {'median ms':>10} {'p10':>8} {'p90':>8} {'x glider int8':>14}")
+    lines.append(f"{'model':22} {'thr':>3} {'runtime':28} {'median ms':>10} {'p10':>8} {'p90':>8} {'x glider int8':>14}")
     for r in rows:
-        lines.append(f"{r['model']:22} {r['threads']:>3} {r['runtime']:26} {r['median_ms']:>10.3f} {r['p10_ms']:>8.3f} "
+        lines.append(f"{r['model']:22} {r['threads']:>3} {r['runtime']:28} {r['median_ms']:>10.3f} {r['p10_ms']:>8.3f} "
                      f"{r['p90_ms']:>8.3f} {r['vs_glider_int8']:>14.2f}")
     lines.append("")
     lines.append("Bounds, one thread. memory: the weights at the best pass's bandwidth, and (med) at the median")
