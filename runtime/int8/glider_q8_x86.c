@@ -81,6 +81,20 @@ static inline __m512i glider_dpbusd_mem(__m512i acc, __m512i x, const int8_t *w)
 }
 #endif
 
+#if defined(GLIDER_Q8X86_AVXVNNI)
+/* The 256-bit VEX vpdpbusd (AVX-VNNI), through a one-instruction asm under GCC for the same
+ * reason as glider_dpbusd: GCC 12 copied the intrinsic's accumulators between registers
+ * and to the stack in the conv kernel (conv2 0.129 -> 0.107 ms with the asm). */
+static inline __m256i glider_dpbusd256(__m256i acc, __m256i x, __m256i w) {
+#if defined(__GNUC__) && !defined(__clang__)
+  __asm__("%{vex%} vpdpbusd %2, %1, %0" : "+x"(acc) : "x"(x), "x"(w)); /* %{ %}: literal braces */
+  return acc;
+#else
+  return _mm256_dpbusd_avx_epi32(acc, x, w);
+#endif
+}
+#endif
+
 static inline int32_t load_i32(const void *p) {
   int32_t v;
   memcpy(&v, p, sizeof v);
@@ -165,7 +179,7 @@ typedef struct {
   const glider_q8_requant *q;
   int32_t kwp, groups, cop; /* padded window-row bytes, its 4-byte groups, padded channels */
   const int32_t *taps;       /* SIMD kernels: input offset of tap t = ky * groups + gi from the window origin */
-  const int32_t *rq_t, *rq_h; /* the VNNI variants, or NULL: per channel, t = shift - 32 and the rounding term with the
+  const int32_t *rq_t, *rq_h; /* the SIMD variants, or NULL: per channel, t = shift - 32 and the rounding term with the
                                * output zero point folded in (requant16_folded) */
 } conv_geom;
 
@@ -250,7 +264,7 @@ static void conv_interior(const conv_geom *g, int32_t oy, int32_t *lo, int32_t *
   }
 }
 
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
 /* A batch of interior pixels, in raster order but not necessarily in one row: for each,
  * where its window starts in the input and where its output pixel starts. */
 #define GLIDER_BATCH 8
@@ -416,7 +430,7 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
  * 4 for 3-4 (measured best on Zen 5; 6 x 4 spills). */
 #define GLIDER_BLOCKS_PER_BATCH 4
 static int batch_size(int32_t nc) { return nc <= 2 ? 8 : 4; }
-static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+static void conv_batch(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
                             int32_t cb, int32_t nc) {
   for (; n < batch_size(nc); ++n) b->x[n] = b->x[n - 1], b->o[n] = b->o[n - 1];
   switch (nc) {
@@ -429,50 +443,8 @@ static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32
 
 #elif defined(GLIDER_Q8X86_AVX2)
 
-#if !defined(GLIDER_Q8X86_AVXVNNI)
-/* np interior pixels from (oy, ox), 8 channels from c0. The 4 input bytes of a group,
- * widened to int16 and repeated, meet 4 channels x 4 weights per vpmaddwd; the pair sums
- * are folded into channel sums at the end (hadd, then undo its lane interleave). */
-GLIDER_INLINE void conv_block_avx2(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
-                                   const conv_geom *g, int32_t oy, int32_t ox, int32_t c0, const int np) {
-  const glider_window_params *p = g->p;
-  __m256i lo[4], hi[4];
-  int i, ky, gi, c;
-#pragma GCC unroll 4
-  for (i = 0; i < np; ++i) lo[i] = hi[i] = _mm256_setzero_si256();
-  for (ky = 0; ky < p->k_h; ++ky) {
-    const uint8_t *x[4];
-    const int8_t *wk = pw + ((int64_t)ky * g->groups * g->cop + c0) * 4;
-    const int32_t row = (oy * p->stride_h + ky - p->pad_top) * p->in_w;
-#pragma GCC unroll 4
-    for (i = 0; i < np; ++i) x[i] = in + (int64_t)(row + (ox + i) * p->stride_w - p->pad_left) * p->in_c;
-    for (gi = 0; gi < g->groups; ++gi) {
-      const int8_t *w = wk + (int64_t)gi * g->cop * 4;
-      const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)w));
-      const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(w + 16)));
-#pragma GCC unroll 4
-      for (i = 0; i < np; ++i) {
-        const __m256i xv = _mm256_cvtepu8_epi16(_mm_set1_epi32(load_i32(x[i] + gi * 4)));
-        lo[i] = _mm256_add_epi32(lo[i], _mm256_madd_epi16(xv, wl));
-        hi[i] = _mm256_add_epi32(hi[i], _mm256_madd_epi16(xv, wh));
-      }
-    }
-  }
-#pragma GCC unroll 4
-  for (i = 0; i < np; ++i) {
-    int32_t acc[8];
-    uint8_t *o = out + ((int64_t)oy * p->out_w + ox + i) * p->out_c;
-    _mm256_storeu_si256((__m256i *)acc, _mm256_permute4x64_epi64(_mm256_hadd_epi32(lo[i], hi[i]), 0xD8));
-    for (c = 0; c < 8 && c0 + c < p->out_c; ++c) {
-      o[c0 + c] = (uint8_t)glider_q8_requantize(acc[c] + bc[c0 + c], c0 + c, g->q);
-    }
-  }
-}
-#endif
-
-#if defined(GLIDER_Q8X86_AVXVNNI)
-/* requant16_folded on 8 lanes (the AVX-VNNI variant): AVX2 has no two-source dword
- * permute, so the even lanes' high halves are shifted down and blended with the odd
+/* requant16_folded on 8 lanes (the AVX2 and AVX-VNNI variants): AVX2 has no two-source
+ * dword permute, so the even lanes' high halves are shifted down and blended with the odd
  * lanes' products, whose high halves are already in place. m: the real channels. */
 GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c0, __m256i m) {
   const __m256i mul = _mm256_maskload_epi32(g->q->multiplier + c0, m);
@@ -482,96 +454,156 @@ GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c
   return _mm256_srav_epi32(_mm256_add_epi32(_mm256_blend_epi32(_mm256_srli_epi64(pe, 32), po, 0xAA), h), t);
 }
 
-#define GLIDER_AVXVNNI_BATCH 5
-/* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8 (the
- * second masked past out_c): per tap (a 4-byte group of the window) one broadcast per pixel
- * and one vpdpbusd per pixel and vector, 10 accumulators of the 16 registers (5 pixels:
- * the paper model's conv2 and conv3 5% faster than with 4; 6 spill). Requantised 8 lanes
- * at a time when the layer's shifts allow the folded form and the clamp lies within a byte
- * (the packs clamp to [0, 255] first); otherwise per output by the reference's function. */
-GLIDER_INLINE void conv_block_avxvnni(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
-                                      int32_t c0) {
+/* What a block's stores need, read once before any store (a byte store may alias the
+ * requantisation parameters, and the compiler would read them again after each one): vec,
+ * whether the folded form applies and the clamp lies within a byte (the packs clamp to
+ * [0, 255] first); the clamp's bounds as bytes. */
+typedef struct {
+  int vec;
+  __m128i mn, mx;
+} store_consts;
+GLIDER_INLINE store_consts store_consts_of(const conv_geom *g) {
+  store_consts k;
+  k.vec = g->rq_t && g->q->act_min >= 0 && g->q->act_max <= 255;
+  k.mn = _mm_set1_epi8((char)g->q->act_min);
+  k.mx = _mm_set1_epi8((char)g->q->act_max);
+  return k;
+}
+
+/* The channels [c0, c0 + 8) of one pixel (s: their sums with the bias; m: the real ones,
+ * left of them from c0 on) requantised and stored at o: 8 lanes at a time in the folded
+ * form when k.vec, otherwise per output by the reference's function. */
+GLIDER_INLINE void store8_avx2(uint8_t *o, __m256i s, const conv_geom *g, int32_t c0, __m256i m, int32_t left,
+                               const store_consts *k) {
+  int32_t c;
+  if (k->vec) {
+    const __m256i r = requant8_folded(s, g, c0, m);
+    const __m128i w16 = _mm_packs_epi32(_mm256_castsi256_si128(r), _mm256_extracti128_si256(r, 1));
+    const __m128i v = _mm_min_epu8(_mm_max_epu8(_mm_packus_epi16(w16, w16), k->mn), k->mx);
+    if (left >= 8) {
+      _mm_storel_epi64((__m128i *)o, v);
+    } else {
+      uint8_t bytes[16];
+      _mm_storeu_si128((__m128i *)bytes, v);
+      memcpy(o, bytes, (size_t)left);
+    }
+  } else {
+    int32_t acc[8];
+    _mm256_storeu_si256((__m256i *)acc, s);
+    for (c = 0; c < 8 && c < left; ++c) o[c] = (uint8_t)glider_q8_requantize(acc[c], c0 + c, g->q);
+  }
+}
+
+/* The real channels of [c0, c0 + 8) as a lane mask, and how many there are from c0 on. */
+GLIDER_INLINE __m256i channel_mask8(const conv_geom *g, int32_t c0) {
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(g->p->out_c - c0), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
+}
+
+#if defined(GLIDER_Q8X86_AVXVNNI)
+/* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8:
+ * per tap (a 4-byte group of the window) one broadcast per pixel and one vpdpbusd per
+ * pixel and vector, 10 accumulators of the 16 registers (5 pixels: the paper model's conv2
+ * and conv3 5% faster than with 4; 6 spill). */
+#define GLIDER_SIMD_BATCH 5
+GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                   int32_t c0) {
   const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
-  const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(left), lane);
-  const __m256i m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(left - 8), lane);
+  const __m256i m0 = channel_mask8(g, c0), m1 = channel_mask8(g, c0 + 8);
   const int8_t *w = pw + (int64_t)c0 * 4;
-  __m256i a0[GLIDER_AVXVNNI_BATCH], a1[GLIDER_AVXVNNI_BATCH];
+  __m256i a0[GLIDER_SIMD_BATCH], a1[GLIDER_SIMD_BATCH];
   int32_t t;
-  int i, c;
+  int i;
 #pragma GCC unroll 8
-  for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) a0[i] = a1[i] = _mm256_setzero_si256();
+  for (i = 0; i < GLIDER_SIMD_BATCH; ++i) a0[i] = a1[i] = _mm256_setzero_si256();
   for (t = 0; t < taps; ++t, w += g->cop * 4) {
     const int32_t o = g->taps[t];
     const __m256i w0 = _mm256_loadu_si256((const __m256i *)w), w1 = _mm256_loadu_si256((const __m256i *)(w + 32));
 #pragma GCC unroll 8
-    for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) {
+    for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
       const __m256i xb = _mm256_set1_epi32(load_i32(b->x[i] + o));
-      a0[i] = _mm256_dpbusd_avx_epi32(a0[i], xb, w0);
-      a1[i] = _mm256_dpbusd_avx_epi32(a1[i], xb, w1);
+      a0[i] = glider_dpbusd256(a0[i], xb, w0);
+      a1[i] = glider_dpbusd256(a1[i], xb, w1);
     }
   }
   {
     const __m256i b0 = _mm256_maskload_epi32(bc + c0, m0), b1 = _mm256_maskload_epi32(bc + c0 + 8, m1);
-    const int vec = g->rq_t && g->q->act_min >= 0 && g->q->act_max <= 255;
-    const __m128i mn = _mm_set1_epi8((char)g->q->act_min), mx = _mm_set1_epi8((char)g->q->act_max);
+    const store_consts k = store_consts_of(g);
 #pragma GCC unroll 8
-    for (i = 0; i < GLIDER_AVXVNNI_BATCH; ++i) {
-      uint8_t *o = b->o[i] + c0;
+    for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
       const __m256i s0 = _mm256_add_epi32(a0[i], b0), s1 = _mm256_add_epi32(a1[i], b1);
-      if (vec) {
-        /* packs: [r0 0-3, r1 0-3 | r0 4-7, r1 4-7] as int16; the qword permute puts the
-         * channels in order; packus narrows them to 16 bytes */
+      if (k.vec && left >= 16) {
+        /* both halves in one pack: packs gives [r0 0-3, r1 0-3 | r0 4-7, r1 4-7] as int16,
+         * the qword permute puts them in order, packus narrows them to 16 bytes (conv1 of
+         * the paper model, 32 channels: 0.106 ms, against 0.117 with two store8_avx2) */
         const __m256i w16 = _mm256_permute4x64_epi64(
             _mm256_packs_epi32(requant8_folded(s0, g, c0, m0), requant8_folded(s1, g, c0 + 8, m1)), 0xD8);
-        const __m128i v = _mm_min_epu8(
-            _mm_max_epu8(_mm_packus_epi16(_mm256_castsi256_si128(w16), _mm256_extracti128_si256(w16, 1)), mn), mx);
-        if (left >= 16) {
-          _mm_storeu_si128((__m128i *)o, v);
-        } else {
-          uint8_t bytes[16];
-          _mm_storeu_si128((__m128i *)bytes, v);
-          memcpy(o, bytes, (size_t)left);
-        }
+        const __m128i v = _mm_packus_epi16(_mm256_castsi256_si128(w16), _mm256_extracti128_si256(w16, 1));
+        _mm_storeu_si128((__m128i *)(b->o[i] + c0), _mm_min_epu8(_mm_max_epu8(v, k.mn), k.mx));
       } else {
-        int32_t acc[16];
-        _mm256_storeu_si256((__m256i *)acc, s0);
-        _mm256_storeu_si256((__m256i *)(acc + 8), s1);
-        for (c = 0; c < 16 && c < left; ++c) o[c] = (uint8_t)glider_q8_requantize(acc[c], c0 + c, g->q);
+        store8_avx2(b->o[i] + c0, s0, g, c0, m0, left, &k);
+        if (left > 8) store8_avx2(b->o[i] + c0 + 8, s1, g, c0 + 8, m1, left - 8, &k);
       }
     }
   }
 }
+#else
+/* A batch of 4 interior pixels, 16 channels from c0 in two halves of 8: the 4 input bytes
+ * of a tap, widened to int16 and repeated, meet 4 channels x 4 weights per vpmaddwd; the
+ * pair sums are folded into channel sums at the end (hadd, then undo its lane interleave).
+ * 8 accumulators per half. */
+#define GLIDER_SIMD_BATCH 4
+GLIDER_INLINE void conv_half_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                  int32_t c0) {
+  const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
+  const __m256i m = channel_mask8(g, c0);
+  const int8_t *w = pw + (int64_t)c0 * 4;
+  __m256i lo[GLIDER_SIMD_BATCH], hi[GLIDER_SIMD_BATCH];
+  int32_t t;
+  int i;
+#pragma GCC unroll 4
+  for (i = 0; i < GLIDER_SIMD_BATCH; ++i) lo[i] = hi[i] = _mm256_setzero_si256();
+  for (t = 0; t < taps; ++t, w += g->cop * 4) {
+    const int32_t o = g->taps[t];
+    const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)w));
+    const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(w + 16)));
+#pragma GCC unroll 4
+    for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
+      const __m256i xv = _mm256_cvtepu8_epi16(_mm_set1_epi32(load_i32(b->x[i] + o)));
+      lo[i] = _mm256_add_epi32(lo[i], _mm256_madd_epi16(xv, wl));
+      hi[i] = _mm256_add_epi32(hi[i], _mm256_madd_epi16(xv, wh));
+    }
+  }
+  {
+    const __m256i bv = _mm256_maskload_epi32(bc + c0, m);
+    const store_consts k = store_consts_of(g);
+#pragma GCC unroll 4
+    for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
+      const __m256i s = _mm256_permute4x64_epi64(_mm256_hadd_epi32(lo[i], hi[i]), 0xD8);
+      store8_avx2(b->o[i] + c0, _mm256_add_epi32(s, bv), g, c0, m, left, &k);
+    }
+  }
+}
+GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                   int32_t c0) {
+  conv_half_avx2(b, pw, bc, g, c0);
+  if (g->p->out_c > c0 + 8) conv_half_avx2(b, pw, bc, g, c0 + 8);
+}
+#endif
 
 /* One block of 16 channels per call; a short batch repeats its last pixel, as the AVX-512
  * kernel's do. */
 #define GLIDER_BLOCKS_PER_BATCH 1
-static int batch_size(int32_t nc) { return (void)nc, GLIDER_AVXVNNI_BATCH; }
-static void conv_batch_vnni(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g,
-                            int32_t cb, int32_t nc) {
+static int batch_size(int32_t nc) { return (void)nc, GLIDER_SIMD_BATCH; }
+static void conv_batch(pixel_batch *b, int n, const int8_t *pw, const int32_t *bc, const conv_geom *g, int32_t cb,
+                       int32_t nc) {
   (void)nc;
-  for (; n < GLIDER_AVXVNNI_BATCH; ++n) b->x[n] = b->x[n - 1], b->o[n] = b->o[n - 1];
-  conv_block_avxvnni(b, pw, bc, g, cb * 16);
+  for (; n < GLIDER_SIMD_BATCH; ++n) b->x[n] = b->x[n - 1], b->o[n] = b->o[n - 1];
+  conv_block_avx2(b, pw, bc, g, cb * 16);
 }
 #endif
 
-#if !defined(GLIDER_Q8X86_AVXVNNI)
-static void conv_pixels_avx2(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
-                             int32_t oy, int32_t ox, int np) {
-  int32_t c0;
-  for (c0 = 0; c0 < g->p->out_c; c0 += 8) {
-    if (np == 4) {
-      conv_block_avx2(in, pw, bc, out, g, oy, ox, c0, 4);
-    } else {
-      conv_block_avx2(in, pw, bc, out, g, oy, ox, c0, 1);
-    }
-  }
-}
-#endif
-#endif
-
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
-/* The constants of requant16_folded (requant8_folded in the AVX-VNNI variant) for every
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
+/* The constants of requant16_folded (requant8_folded in the AVX2 variants) for every
  * channel, if all of them may take it: each shift in [33, 63] and hi + 2^(t-1) + |zp| 2^t
  * within int32 for any hi < 2^30. At most GLIDER_MAX_FOLDED channels (a wider layer, or any
  * other shift, runs the exact 64-bit requantisation). */
@@ -590,11 +622,11 @@ static int conv_fold_requant(const glider_q8_requant *q, int32_t n, int32_t *rq_
 }
 #endif
 
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
 /* The interior pixels of rows [oy0, oy1), in batches that run on across row ends: a row
  * whose width is not a multiple of the batch costs no narrow kernel. */
-static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
-                               const conv_geom *g, int32_t oy0, int32_t oy1) {
+static void conv_interior_batches(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out,
+                                  const conv_geom *g, int32_t oy0, int32_t oy1) {
   const glider_window_params *p = g->p;
   const int32_t blocks = g->cop / 16;
   int32_t cb, oy, ox, lo, hi;
@@ -608,12 +640,12 @@ static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_
         b.x[n] = in + ((int64_t)(oy * p->stride_h - p->pad_top) * p->in_w + ox * p->stride_w - p->pad_left) * p->in_c;
         b.o[n] = out + ((int64_t)oy * p->out_w + ox) * p->out_c;
         if (++n == batch_size(nc)) {
-          conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
+          conv_batch(&b, n, pw, bc, g, cb, nc);
           n = 0;
         }
       }
     }
-    if (n > 0) conv_batch_vnni(&b, n, pw, bc, g, cb, nc);
+    if (n > 0) conv_batch(&b, n, pw, bc, g, cb, nc);
   }
 }
 #endif
@@ -623,22 +655,16 @@ static void conv_interior_vnni(const uint8_t *in, const int8_t *pw, const int32_
 static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, uint8_t *out, const conv_geom *g,
                       int32_t oy0, int32_t oy1) {
   int32_t lo, hi, ox, oy;
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
-  if (g->taps) conv_interior_vnni(in, pw, bc, out, g, oy0, oy1);
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
+  if (g->taps) conv_interior_batches(in, pw, bc, out, g, oy0, oy1);
 #endif
   for (oy = oy0; oy < oy1; ++oy) {
     conv_interior(g, oy, &lo, &hi);
     for (ox = 0; ox < lo; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
     if (!g->taps)
       for (ox = lo; ox < hi; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
-#elif defined(GLIDER_Q8X86_AVX2)
-    for (ox = lo; ox < hi;) {
-      const int np = hi - ox >= 4 ? 4 : 1;
-      conv_pixels_avx2(in, pw, bc, out, g, oy, ox, np);
-      ox += np;
-    }
-#elif !defined(GLIDER_Q8X86_AVX512VNNI)
+#else
     for (ox = lo; ox < hi; ++ox) conv_pixel_interior(in, pw, bc, out, g, oy, ox);
 #endif
     for (ox = hi > lo ? hi : lo; ox < g->p->out_w; ++ox) conv_pixel_generic(in, pw, bc, out, g, oy, ox);
@@ -649,7 +675,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
   conv_geom g;
   int32_t i, bands, band;
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
   int32_t taps[GLIDER_MAX_TAPS];
   int32_t rq_t[GLIDER_MAX_FOLDED], rq_h[GLIDER_MAX_FOLDED];
 #endif
@@ -661,7 +687,7 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   g.cop = glider_q8x86_conv_cop(p->out_c);
   g.taps = NULL;
   g.rq_t = g.rq_h = NULL;
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
   if (conv_fold_requant(q, p->out_c, rq_t, rq_h)) g.rq_t = rq_t, g.rq_h = rq_h;
   /* A window of more taps than the table holds (over 4096: e.g. 7 x 7 x 336 channels) runs
    * on the generic pixel code. */

@@ -10,6 +10,10 @@
 #include "glider_q8.h"
 #include "glider_q8_x86.h"
 
+#if defined(__AVXVNNI__) && defined(__GNUC__)
+#include <cpuid.h>
+#endif
+
 static uint64_t rng_state = 0x9E3779B97F4A7C15ULL;
 
 static uint32_t next_u32(void) { /* xorshift64*: a fixed sequence, no libc rand() */
@@ -26,8 +30,11 @@ static int cpu_can_run(void) {
   return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
          __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vnni");
 #elif defined(__AVXVNNI__) && defined(__GNUC__)
+  /* AVX-VNNI is CPUID leaf 7, subleaf 1, EAX bit 4 (clang 14 has no "avxvnni" for
+   * __builtin_cpu_supports); the registers it uses are AVX2's */
+  unsigned a = 0, b = 0, c = 0, d = 0;
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni");
+  return __builtin_cpu_supports("avx2") && __get_cpuid_count(7, 1, &a, &b, &c, &d) && (a >> 4 & 1u);
 #elif defined(__AVX2__) && defined(__GNUC__)
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2");
