@@ -674,7 +674,7 @@ static void conv_rows(const uint8_t *in, const int8_t *pw, const int32_t *bc, ui
 void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
                               uint8_t *out, const glider_window_params *p, const glider_q8_requant *q) {
   conv_geom g;
-  int32_t i, bands, band;
+  int32_t i, bands;
 #if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
   int32_t taps[GLIDER_MAX_TAPS];
   int32_t rq_t[GLIDER_MAX_FOLDED], rq_h[GLIDER_MAX_FOLDED];
@@ -699,16 +699,17 @@ void glider_q8_conv2d_hwc_x86(const uint8_t *in, const int8_t *packed_weight, co
   }
 #endif
   /* Bands of rows of about 256 output pixels or more (a band's last batch may be padded,
-   * a small part of it), a multiple of the thread count. */
+   * a small part of it), a multiple of the thread count, their rows shared out as evenly
+   * as they divide: band i is rows [i h / bands, (i + 1) h / bands). (Bands of
+   * ceil(h / bands) rows gave the paper model's conv2, 22 rows in 4 bands, 12 rows to one
+   * thread and 10 to the other.) */
   bands = (int32_t)(((int64_t)p->out_h * p->out_w + 255) / 256);
 #if defined(_OPENMP)
   bands = (bands + omp_get_max_threads() - 1) / omp_get_max_threads() * omp_get_max_threads();
 #endif
   if (bands > p->out_h) bands = p->out_h;
-  band = (p->out_h + bands - 1) / bands;
-  bands = (p->out_h + band - 1) / band;
   GLIDER_PARALLEL_FOR(i, bands, (int64_t)p->out_h * p->out_w * p->out_c * p->k_h * p->k_w * p->in_c, {
-    const int32_t oy0 = i * band, oy1 = oy0 + band < p->out_h ? oy0 + band : p->out_h;
+    const int32_t oy0 = (int32_t)((int64_t)i * p->out_h / bands), oy1 = (int32_t)((int64_t)(i + 1) * p->out_h / bands);
     conv_rows(in, packed_weight, bias_corrected, out, &g, oy0, oy1);
   })
 }
