@@ -301,12 +301,10 @@ GLIDER_INLINE __m512i requant16(__m512i acc, const glider_q8_requant *q, int32_t
  * the 64-bit product, lies in (-2^30, 2^30); and adding zp 2^t before the shift adds zp
  * after it, so the zero point needs no operation of its own. The per-channel t and
  * 2^(t-1) + zp 2^t are made once per layer (conv_fold_requant), which also checks that
- * nothing overflows: six vector operations per 16 outputs. */
-GLIDER_INLINE __m512i requant16_folded(__m512i acc, const glider_q8_requant *q, const int32_t *rq_t,
-                                       const int32_t *rq_h, int32_t c0, __mmask16 m) {
+ * nothing overflows, and a kernel loads them (mul, t, h) once per channel block: six vector
+ * operations per 16 outputs. */
+GLIDER_INLINE __m512i requant16_folded(__m512i acc, __m512i mul, __m512i t, __m512i h) {
   const __m512i odd = _mm512_setr_epi32(1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31);
-  const __m512i mul = _mm512_maskz_loadu_epi32(m, q->multiplier + c0);
-  const __m512i t = _mm512_maskz_loadu_epi32(m, rq_t + c0), h = _mm512_maskz_loadu_epi32(m, rq_h + c0);
   const __m512i pe = _mm512_mul_epi32(acc, mul);
   const __m512i po = _mm512_mul_epi32(_mm512_srli_epi64(acc, 32), _mm512_srli_epi64(mul, 32));
   /* dwords 1, 3, .. 15 of pe (the high halves of the even lanes' products) to the even
@@ -356,8 +354,19 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   const int wide = p->out_c >= (cb + nc) * 16 && np % 2 == 0 && g->q->act_min >= 0 && g->q->act_max <= 255;
   const int clamp = g->q->act_min > 0 || g->q->act_max < 255;
   const __m512i mn = _mm512_set1_epi8((char)g->q->act_min), mx = _mm512_set1_epi8((char)g->q->act_max);
+  /* a block's bias and requantisation constants, loaded once rather than per pixel and
+   * accumulator (the compiler had loaded them again for every accumulator, and tested
+   * g->rq_t for each: conv1 of the paper model 0.058 -> 0.054 ms, conv2 and conv3 2% less) */
+  const int folded = g->rq_t != NULL;
+  __m512i bias[4], mul[4], rt[4], rh[4];
+  for (c = 0; c < nc; ++c) {
+    bias[c] = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
+    mul[c] = folded ? _mm512_maskz_loadu_epi32(m[c], g->q->multiplier + (cb + c) * 16) : zero;
+    rt[c] = folded ? _mm512_maskz_loadu_epi32(m[c], g->rq_t + (cb + c) * 16) : zero;
+    rh[c] = folded ? _mm512_maskz_loadu_epi32(m[c], g->rq_h + (cb + c) * 16) : zero;
+  }
 #define GLIDER_INIT(i, c) \
-  if (np > i && nc > c) a##i##c = _mm512_maskz_loadu_epi32(m[c], bc + (cb + c) * 16);
+  if (np > i && nc > c) a##i##c = bias[c];
 #define GLIDER_INIT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_INIT, i)
   GLIDER_FOR_PIXELS(GLIDER_INIT_PIXEL)
   {
@@ -387,8 +396,7 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
    * each one. */
 #define GLIDER_REQUANT(i, c)                                                                        \
   if (np > i && nc > c)                                                                             \
-    a##i##c = g->rq_t ? requant16_folded(a##i##c, g->q, g->rq_t, g->rq_h, (cb + c) * 16, m[c])                  \
-                      : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
+    a##i##c = folded ? requant16_folded(a##i##c, mul[c], rt[c], rh[c]) : requant16(a##i##c, g->q, (cb + c) * 16, m[c]);
 #define GLIDER_REQUANT_PIXEL(i) GLIDER_FOR_BLOCKS(GLIDER_REQUANT, i)
   GLIDER_FOR_PIXELS(GLIDER_REQUANT_PIXEL)
   if (wide && nc == 4) { /* 64 channels of a pixel in one store */
