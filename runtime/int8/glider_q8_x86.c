@@ -453,10 +453,8 @@ static void conv_batch(pixel_batch *b, int n, const int8_t *pw, const int32_t *b
 
 /* requant16_folded on 8 lanes (the AVX2 and AVX-VNNI variants): AVX2 has no two-source
  * dword permute, so the even lanes' high halves are shifted down and blended with the odd
- * lanes' products, whose high halves are already in place. m: the real channels. */
-GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c0, __m256i m) {
-  const __m256i mul = _mm256_maskload_epi32(g->q->multiplier + c0, m);
-  const __m256i t = _mm256_maskload_epi32(g->rq_t + c0, m), h = _mm256_maskload_epi32(g->rq_h + c0, m);
+ * lanes' products, whose high halves are already in place. */
+GLIDER_INLINE __m256i requant8_folded(__m256i acc, __m256i mul, __m256i t, __m256i h) {
   const __m256i pe = _mm256_mul_epi32(acc, mul);
   const __m256i po = _mm256_mul_epi32(_mm256_srli_epi64(acc, 32), _mm256_srli_epi64(mul, 32));
   return _mm256_srav_epi32(_mm256_add_epi32(_mm256_blend_epi32(_mm256_srli_epi64(pe, 32), po, 0xAA), h), t);
@@ -465,7 +463,8 @@ GLIDER_INLINE __m256i requant8_folded(__m256i acc, const conv_geom *g, int32_t c
 /* What a block's stores need, read once before any store (a byte store may alias the
  * requantisation parameters, and the compiler would read them again after each one): vec,
  * whether the folded form applies and the clamp lies within a byte (the packs clamp to
- * [0, 255] first); the clamp's bounds as bytes. */
+ * [0, 255] first); the clamp's bounds as bytes; and per 8 channels (half8_of) the folded
+ * form's multipliers, t and rounding terms, loaded once per batch rather than per pixel. */
 typedef struct {
   int vec;
   __m128i mn, mx;
@@ -477,16 +476,29 @@ GLIDER_INLINE store_consts store_consts_of(const conv_geom *g) {
   k.mx = _mm_set1_epi8((char)g->q->act_max);
   return k;
 }
+typedef struct {
+  __m256i mul, t, h;
+} half8;
+GLIDER_INLINE half8 half8_of(const conv_geom *g, const store_consts *k, int32_t c0, __m256i m) {
+  half8 r;
+  r.mul = r.t = r.h = _mm256_setzero_si256();
+  if (k->vec) {
+    r.mul = _mm256_maskload_epi32(g->q->multiplier + c0, m);
+    r.t = _mm256_maskload_epi32(g->rq_t + c0, m);
+    r.h = _mm256_maskload_epi32(g->rq_h + c0, m);
+  }
+  return r;
+}
 
-/* The channels [c0, c0 + 8) of one pixel (s: their sums with the bias; m: the real ones,
- * left of them from c0 on) requantised and stored at o: 8 lanes at a time in the folded
- * form when k.vec, otherwise per output by the reference's function. */
-GLIDER_INLINE void store8_avx2(uint8_t *o, __m256i s, const conv_geom *g, int32_t c0, __m256i m, int32_t left,
-                               const store_consts *k) {
+/* The channels [c0, c0 + 8) of one pixel (s: their sums with the bias; left: the real ones
+ * from c0 on) requantised and stored at o: 8 lanes at a time in the folded form when
+ * k->vec, otherwise per output by the reference's function. */
+GLIDER_INLINE void store8_avx2(uint8_t *o, __m256i s, const conv_geom *g, int32_t c0, int32_t left,
+                               const store_consts *k, const half8 *r) {
   int32_t c;
   if (k->vec) {
-    const __m256i r = requant8_folded(s, g, c0, m);
-    const __m128i w16 = _mm_packs_epi32(_mm256_castsi256_si128(r), _mm256_extracti128_si256(r, 1));
+    const __m256i q = requant8_folded(s, r->mul, r->t, r->h);
+    const __m128i w16 = _mm_packs_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
     const __m128i v = _mm_min_epu8(_mm_max_epu8(_mm_packus_epi16(w16, w16), k->mn), k->mx);
     if (left >= 8) {
       _mm_storel_epi64((__m128i *)o, v);
@@ -536,6 +548,7 @@ GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const
   {
     const __m256i b0 = _mm256_maskload_epi32(bc + c0, m0), b1 = _mm256_maskload_epi32(bc + c0 + 8, m1);
     const store_consts k = store_consts_of(g);
+    const half8 r0 = half8_of(g, &k, c0, m0), r1 = half8_of(g, &k, c0 + 8, m1);
 #pragma GCC unroll 8
     for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
       const __m256i s0 = _mm256_add_epi32(a0[i], b0), s1 = _mm256_add_epi32(a1[i], b1);
@@ -544,12 +557,12 @@ GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const
          * the qword permute puts them in order, packus narrows them to 16 bytes (conv1 of
          * the paper model, 32 channels: 0.106 ms, against 0.117 with two store8_avx2) */
         const __m256i w16 = _mm256_permute4x64_epi64(
-            _mm256_packs_epi32(requant8_folded(s0, g, c0, m0), requant8_folded(s1, g, c0 + 8, m1)), 0xD8);
+            _mm256_packs_epi32(requant8_folded(s0, r0.mul, r0.t, r0.h), requant8_folded(s1, r1.mul, r1.t, r1.h)), 0xD8);
         const __m128i v = _mm_packus_epi16(_mm256_castsi256_si128(w16), _mm256_extracti128_si256(w16, 1));
         _mm_storeu_si128((__m128i *)(b->o[i] + c0), _mm_min_epu8(_mm_max_epu8(v, k.mn), k.mx));
       } else {
-        store8_avx2(b->o[i] + c0, s0, g, c0, m0, left, &k);
-        if (left > 8) store8_avx2(b->o[i] + c0 + 8, s1, g, c0 + 8, m1, left - 8, &k);
+        store8_avx2(b->o[i] + c0, s0, g, c0, left, &k, &r0);
+        if (left > 8) store8_avx2(b->o[i] + c0 + 8, s1, g, c0 + 8, left - 8, &k, &r1);
       }
     }
   }
@@ -584,10 +597,11 @@ GLIDER_INLINE void conv_half_avx2(const pixel_batch *b, const int8_t *pw, const 
   {
     const __m256i bv = _mm256_maskload_epi32(bc + c0, m);
     const store_consts k = store_consts_of(g);
+    const half8 r = half8_of(g, &k, c0, m);
 #pragma GCC unroll 4
     for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
       const __m256i s = _mm256_permute4x64_epi64(_mm256_hadd_epi32(lo[i], hi[i]), 0xD8);
-      store8_avx2(b->o[i] + c0, _mm256_add_epi32(s, bv), g, c0, m, left, &k);
+      store8_avx2(b->o[i] + c0, _mm256_add_epi32(s, bv), g, c0, left, &k, &r);
     }
   }
 }
