@@ -95,11 +95,15 @@ static inline __m256i glider_dpbusd256(__m256i acc, __m256i x, __m256i w) {
 }
 #endif
 
+#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVX2)
+/* (only the SIMD kernels read 4-byte groups: clang's -Wunused-function stopped a portable
+ * build with -Werror) */
 static inline int32_t load_i32(const void *p) {
   int32_t v;
   memcpy(&v, p, sizeof v);
   return v;
 }
+#endif
 
 /* ---- compile-time helpers ---- */
 
