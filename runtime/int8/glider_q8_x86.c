@@ -360,7 +360,8 @@ GLIDER_INLINE void conv_block_vnni(const pixel_batch *b, const int8_t *pw, const
   const __m512i mn = _mm512_set1_epi8((char)g->q->act_min), mx = _mm512_set1_epi8((char)g->q->act_max);
   /* a block's bias and requantisation constants, loaded once rather than per pixel and
    * accumulator (the compiler had loaded them again for every accumulator, and tested
-   * g->rq_t for each: conv1 of the paper model 0.058 -> 0.054 ms, conv2 and conv3 2% less) */
+   * g->rq_t for each: conv1 of the paper model 0.058 -> 0.052-0.053 ms, conv2 and conv3 2-4%
+   * less) */
   const int folded = g->rq_t != NULL;
   __m512i bias[4], mul[4], rt[4], rh[4];
   for (c = 0; c < nc; ++c) {
