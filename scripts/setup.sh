@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(
-  build-essential cmake pkg-config git
+  build-essential cmake pkg-config git clang
   libeigen3-dev nlohmann-json3-dev libcli11-dev libnlopt-dev libnlopt-cxx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev zlib1g-dev libsuitesparse-dev libonnx-dev libprotobuf-dev protobuf-compiler python3-onnx

@@ -19,20 +19,30 @@ if has avx512f && has avx512bw && has avx512vl && has avx512_vnni; then
 else
   echo "skip avx512vnni: not on this CPU"
 fi
+# users build the emitted code with other compilers too: clang's warnings differ from gcc's
+# (-Wunused-function stopped a portable -Werror build once)
+if command -v clang > /dev/null; then
+  variants+=("portable+clang|-O2|clang" "native+clang|-O3 -march=native|clang")
+else
+  echo "skip clang: not installed"
+fi
 "$glider" compile "${models[0]}" --target x86 --quant int8 -o "$work/code" > /dev/null
 grep -q "glider_q8_conv2d_hwc_x86" "$work/code/policy.c"
 grep -q "glider_q8_dense_i32_x86" "$work/code/policy.c"
 n=0
 for v in "${variants[@]}"; do
-  name="${v%%|*}"; flags="${v#*|}"
+  IFS='|' read -r name flags compiler <<< "$v"
+  cc_args=()
+  if [ -n "${compiler:-}" ]; then cc_args=(--cc "$compiler"); fi
   for m in "${models[@]}"; do
-    OMP_NUM_THREADS=2 "$glider" golden "$m" --target x86 --quant int8 --inputs 3 --cflags "$flags" > "$work/g.txt" || {
+    OMP_NUM_THREADS=2 "$glider" golden "$m" --target x86 --quant int8 --inputs 3 --cflags "$flags" "${cc_args[@]}" \
+      > "$work/g.txt" || {
       cat "$work/g.txt"; echo "FAIL: $name on $m"; exit 1; }
     grep -q "bit-exact" "$work/g.txt" || { cat "$work/g.txt"; echo "FAIL: $name on $m not bit-exact"; exit 1; }
     n=$((n + 1))
   done
   OMP_NUM_THREADS=2 "$glider" golden "${models[0]}" --target x86 --quant int8 --fc-density 0.25 --inputs 3 \
-    --cflags "$flags" > "$work/g.txt" || { cat "$work/g.txt"; echo "FAIL: $name pruned"; exit 1; }
+    --cflags "$flags" "${cc_args[@]}" > "$work/g.txt" || { cat "$work/g.txt"; echo "FAIL: $name pruned"; exit 1; }
   grep -q "bit-exact" "$work/g.txt"
   n=$((n + 1))
   echo "$name: bit-exact on ${#models[@]} models and a pruned FC1"
