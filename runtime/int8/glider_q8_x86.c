@@ -524,32 +524,60 @@ GLIDER_INLINE __m256i channel_mask8(const conv_geom *g, int32_t c0) {
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(g->p->out_c - c0), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7));
 }
 
+/* Pixels per batch: AVX-VNNI 5 (the paper model's conv2 and conv3 5% faster than with 4;
+ * 6 spill), AVX2 4. */
 #if defined(GLIDER_Q8X86_AVXVNNI)
-/* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8:
- * per tap (a 4-byte group of the window) one broadcast per pixel and one vpdpbusd per
- * pixel and vector, 10 accumulators of the 16 registers (5 pixels: the paper model's conv2
- * and conv3 5% faster than with 4; 6 spill). */
 #define GLIDER_SIMD_BATCH 5
-GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
-                                   int32_t c0) {
-  const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
-  const __m256i m0 = channel_mask8(g, c0), m1 = channel_mask8(g, c0 + 8);
-  const int8_t *w = pw + (int64_t)c0 * 4;
-  __m256i a0[GLIDER_SIMD_BATCH], a1[GLIDER_SIMD_BATCH];
+#else
+#define GLIDER_SIMD_BATCH 4
+#endif
+
+/* The tap loop of both AVX2 variants' conv kernels, for a batch of GLIDER_SIMD_BATCH pixels
+ * and the weights w of its channels (pw + 4 c0): per tap (a 4-byte group of the window) the
+ * block's two weight vectors, then per pixel its 4 input bytes into two accumulators.
+ * AVX-VNNI: one vpdpbusd per vector, a0 and a1 the sums of channels [c0, c0 + 8) and
+ * [c0 + 8, c0 + 16). AVX2: the bytes widened to int16 and repeated, one vpmaddwd per vector
+ * (4 channels x 4 weights), a0 and a1 the pair sums of [c0, c0 + 4) and [c0 + 4, c0 + 8). */
+GLIDER_INLINE void conv_taps_avx2(const pixel_batch *b, const int8_t *w, const conv_geom *g, __m256i *a0,
+                                  __m256i *a1) {
+  const int32_t taps = g->p->k_h * g->groups;
   int32_t t;
   int i;
 #pragma GCC unroll 8
   for (i = 0; i < GLIDER_SIMD_BATCH; ++i) a0[i] = a1[i] = _mm256_setzero_si256();
   for (t = 0; t < taps; ++t, w += g->cop * 4) {
     const int32_t o = g->taps[t];
+#if defined(GLIDER_Q8X86_AVXVNNI)
     const __m256i w0 = _mm256_loadu_si256((const __m256i *)w), w1 = _mm256_loadu_si256((const __m256i *)(w + 32));
+#else
+    const __m256i w0 = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)w));
+    const __m256i w1 = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(w + 16)));
+#endif
 #pragma GCC unroll 8
     for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
+#if defined(GLIDER_Q8X86_AVXVNNI)
       const __m256i xb = _mm256_set1_epi32(load_i32(b->x[i] + o));
       a0[i] = glider_dpbusd256(a0[i], xb, w0);
       a1[i] = glider_dpbusd256(a1[i], xb, w1);
+#else
+      const __m256i xv = _mm256_cvtepu8_epi16(_mm_set1_epi32(load_i32(b->x[i] + o)));
+      a0[i] = _mm256_add_epi32(a0[i], _mm256_madd_epi16(xv, w0));
+      a1[i] = _mm256_add_epi32(a1[i], _mm256_madd_epi16(xv, w1));
+#endif
     }
   }
+}
+
+#if defined(GLIDER_Q8X86_AVXVNNI)
+/* A batch of 5 interior pixels (pixel_batch), 16 channels from c0 in two vectors of 8:
+ * 10 accumulators of the 16 registers. */
+GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
+                                   int32_t c0) {
+  const int32_t left = g->p->out_c - c0;
+  const __m256i m0 = channel_mask8(g, c0), m1 = channel_mask8(g, c0 + 8);
+  __m256i a0[GLIDER_SIMD_BATCH], a1[GLIDER_SIMD_BATCH];
+  int i;
+  conv_taps_avx2(b, pw + (int64_t)c0 * 4, g, a0, a1);
   {
     const __m256i b0 = _mm256_maskload_epi32(bc + c0, m0), b1 = _mm256_maskload_epi32(bc + c0 + 8, m1);
     const store_consts k = store_consts_of(g);
@@ -573,32 +601,16 @@ GLIDER_INLINE void conv_block_avx2(const pixel_batch *b, const int8_t *pw, const
   }
 }
 #else
-/* A batch of 4 interior pixels, 16 channels from c0 in two halves of 8: the 4 input bytes
- * of a tap, widened to int16 and repeated, meet 4 channels x 4 weights per vpmaddwd; the
- * pair sums are folded into channel sums at the end (hadd, then undo its lane interleave).
- * 8 accumulators per half. */
-#define GLIDER_SIMD_BATCH 4
+/* A batch of 4 interior pixels, 16 channels from c0 in two halves of 8, 8 accumulators per
+ * half; the pair sums are folded into channel sums at the end (hadd, then undo its lane
+ * interleave). */
 GLIDER_INLINE void conv_half_avx2(const pixel_batch *b, const int8_t *pw, const int32_t *bc, const conv_geom *g,
                                   int32_t c0) {
-  const int32_t left = g->p->out_c - c0, taps = g->p->k_h * g->groups;
+  const int32_t left = g->p->out_c - c0;
   const __m256i m = channel_mask8(g, c0);
-  const int8_t *w = pw + (int64_t)c0 * 4;
   __m256i lo[GLIDER_SIMD_BATCH], hi[GLIDER_SIMD_BATCH];
-  int32_t t;
   int i;
-#pragma GCC unroll 4
-  for (i = 0; i < GLIDER_SIMD_BATCH; ++i) lo[i] = hi[i] = _mm256_setzero_si256();
-  for (t = 0; t < taps; ++t, w += g->cop * 4) {
-    const int32_t o = g->taps[t];
-    const __m256i wl = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)w));
-    const __m256i wh = _mm256_cvtepi8_epi16(_mm_loadu_si128((const __m128i *)(w + 16)));
-#pragma GCC unroll 4
-    for (i = 0; i < GLIDER_SIMD_BATCH; ++i) {
-      const __m256i xv = _mm256_cvtepu8_epi16(_mm_set1_epi32(load_i32(b->x[i] + o)));
-      lo[i] = _mm256_add_epi32(lo[i], _mm256_madd_epi16(xv, wl));
-      hi[i] = _mm256_add_epi32(hi[i], _mm256_madd_epi16(xv, wh));
-    }
-  }
+  conv_taps_avx2(b, pw + (int64_t)c0 * 4, g, lo, hi);
   {
     const __m256i bv = _mm256_maskload_epi32(bc + c0, m);
     const store_consts k = store_consts_of(g);
