@@ -54,12 +54,16 @@ def deployed_layers(glider, model):
     return layers
 
 
-def build_glider(glider, model, quant, work, arch=("-march=native",), name="latency"):
-    """The emitted code with the timing harness; arch replaces -march=native (another
-    kernel variant of the same emitted files)."""
+def compile_glider(glider, model, quant, work):
+    """The emitted x86 code's directory."""
     out = os.path.join(work, f"glider_{quant}")
-    if name == "latency":
-        sh([glider, "compile", model, "--target", "x86", "--quant", quant, "--embed-limit-mb", "0", "-o", out])
+    sh([glider, "compile", model, "--target", "x86", "--quant", quant, "--embed-limit-mb", "0", "-o", out])
+    return out
+
+
+def build_latency(out, name="latency", arch=("-march=native",)):
+    """The emitted code in out with the timing harness; arch replaces -march=native (another
+    kernel variant of the same emitted files)."""
     exe = os.path.join(out, name)
     sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c")]
     weights = os.path.abspath(os.path.join(out, "policy_weights.bin"))
@@ -145,13 +149,14 @@ def main():
         # ---- agreement, before any timing ----
         sh([glider, "golden", model, "--target", "x86", "--quant", "int8", "--inputs", "3", "--cflags",
             " ".join(CFLAGS[1:4])], env={**os.environ, "OMP_NUM_THREADS": "2"})
-        q8 = build_glider(glider, model, "int8", work)
-        f32 = build_glider(glider, model, "float", work)
+        q8_dir = compile_glider(glider, model, "int8", work)
+        q8 = build_latency(q8_dir)
+        f32 = build_latency(compile_glider(glider, model, "float", work))
         # the AVX-VNNI variant (256-bit vpdpbusd, no AVX-512: Intel's client cores), when this
         # CPU can run it beside the native one: the same emitted files, checked bit-exact below
         q8_vnni256 = None
         if {"avx2", "avx_vnni", "avx512f"} <= cpu_flags():
-            q8_vnni256 = build_glider(glider, model, "int8", work, ("-mavx2", "-mfma", "-mavxvnni"), "latency_avxvnni")
+            q8_vnni256 = build_latency(q8_dir, "latency_avxvnni", ("-mavx2", "-mfma", "-mavxvnni"))
         onnx = os.path.join(work, "policy.onnx")
         sh(["/usr/bin/python3", os.path.join(HERE, "torch_policy.py"), model, "--image", image, "--instruction", text,
             "--export", onnx, "--logits", os.path.join(work, "torch.json")])
