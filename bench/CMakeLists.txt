@@ -6,3 +6,11 @@ target_compile_definitions(glider_bench_tuners PRIVATE GLIDER_SOURCE_DIR="${PROJ
 find_package(benchmark REQUIRED)
 add_executable(glider_bench_envs envs/env_steps.cpp)
 target_link_libraries(glider_bench_envs PRIVATE glider_envs benchmark::benchmark)
+
+# x86/overlap.c (docs/results.md, "Overlapping FC1 with the convolutions"): built here so
+# that it keeps compiling; it checks at start that the CPU has AVX-512 VNNI.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_executable(glider_bench_overlap x86/overlap.c)
+  target_compile_options(glider_bench_overlap PRIVATE -O2 -Wall -Wextra -Werror -mavx512f -mavx512bw -mavx512vl -mavx512vnni)
+  set_target_properties(glider_bench_overlap PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+endif()

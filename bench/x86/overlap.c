@@ -16,7 +16,8 @@
  *   mixed+pf    the same with the next piece prefetched (prefetcht1) among the products;
  *
  * and mixed / max(products, stream): 1.00 is a perfect overlap, about 2 is none.
- * AVX-512 VNNI only; build: cc -std=c99 -O2 -march=native overlap.c -o overlap. */
+ * AVX-512 VNNI only; build: cc -std=c99 -O2 -march=native overlap.c -o overlap (or the
+ * project's build: build/bin/glider_bench_overlap). */
 #define _POSIX_C_SOURCE 200112L /* posix_memalign */
 #include <stdint.h>
 #include <stdio.h>
@@ -113,6 +114,12 @@ int main(int argc, char **argv) {
   int8_t *weights = NULL;
   int32_t sink = 0;
   size_t i, j;
+#if defined(__GNUC__)
+  if (!__builtin_cpu_supports("avx512vnni")) {
+    fprintf(stderr, "overlap: this CPU has no AVX-512 VNNI\n");
+    return 77;
+  }
+#endif
   if (bytes < 65536 || posix_memalign((void **)&weights, 4096, bytes) != 0) {
     fprintf(stderr, "overlap: give at least 0.0625 MB, and as much as this machine can allocate\n");
     return 2;
