@@ -13,7 +13,8 @@
  *   products    the products alone;
  *   stream      the stream alone;
  *   mixed       the two interleaved, piece by piece;
- *   mixed+pf    the same with the next piece prefetched (prefetcht1) among the products;
+ *   mixed+pf    the same with the next piece prefetched (prefetcht1), spread over the
+ *               products' rounds;
  *
  * and mixed / max(products, stream): 1.00 is a perfect overlap, about 2 is none.
  * AVX-512 VNNI only; build: cc -std=c99 -O2 -march=native overlap.c -o overlap (or the
@@ -38,10 +39,10 @@ enum { ROUNDS_PER_KB = 12, MAX_SET = 48 * 1024 };
 static int8_t filter[MAX_SET] __attribute__((aligned(64)));
 
 /* `rounds` rounds of 12 products; each round's weights are the next 64 bytes of the filter
- * set (set_bytes > 0) or a constant. Every `every` rounds, one prefetch of the next line of
- * [pf, pf_end). */
+ * set (set_bytes > 0) or a constant. Each round prefetches the next `per_round` lines of
+ * [pf, pf_end) (pf NULL: none). */
 __attribute__((noinline)) static __m512i products(int rounds, int set_bytes, const int8_t *pf, const int8_t *pf_end,
-                                                  int every) {
+                                                  int per_round) {
   static int at;
   const __m512i x = _mm512_set1_epi32(0x01010101), w0 = _mm512_set1_epi32(0x01020304);
   __m512i a0 = x, a1 = x, a2 = x, a3 = x, a4 = x, a5 = x, a6 = x, a7 = x, a8 = x, a9 = x, a10 = x, a11 = x;
@@ -52,9 +53,9 @@ __attribute__((noinline)) static __m512i products(int rounds, int set_bytes, con
       w = _mm512_load_si512((const void *)(filter + at));
       at = at + 64 < set_bytes ? at + 64 : 0;
     }
-    if (pf && i % every == 0 && pf < pf_end) {
-      _mm_prefetch((const char *)pf, _MM_HINT_T1);
-      pf += 64;
+    if (pf) {
+      int k;
+      for (k = 0; k < per_round && pf < pf_end; ++k, pf += 64) _mm_prefetch((const char *)pf, _MM_HINT_T1);
     }
     a0 = _mm512_dpbusd_epi32(a0, x, w), a1 = _mm512_dpbusd_epi32(a1, x, w), a2 = _mm512_dpbusd_epi32(a2, x, w);
     a3 = _mm512_dpbusd_epi32(a3, x, w), a4 = _mm512_dpbusd_epi32(a4, x, w), a5 = _mm512_dpbusd_epi32(a5, x, w);
@@ -84,8 +85,8 @@ enum { PRODUCTS = 1, STREAM = 2, PREFETCH = 4 };
 
 /* The best of 15 passes over the stream, pieces of `piece` bytes, in milliseconds. */
 static double pass_ms(const int8_t *weights, size_t bytes, size_t piece, int set_bytes, int what, int32_t *sink) {
-  const int rounds = (int)(piece / 1024 * ROUNDS_PER_KB);
-  const int every = rounds / (int)(piece / 64) > 0 ? rounds / (int)(piece / 64) : 1;
+  const int rounds = (int)(piece / 1024 * ROUNDS_PER_KB), lines = (int)(piece / 64);
+  const int per_round = (lines + rounds - 1) / rounds;
   double best = 1e30;
   int rep;
   for (rep = 0; rep < 15; ++rep) {
@@ -96,7 +97,7 @@ static double pass_ms(const int8_t *weights, size_t bytes, size_t piece, int set
     for (at = 0; at + piece <= bytes; at += piece) { /* products first, then their piece */
       const int8_t *next = weights + (at + piece < bytes ? at + piece : 0);
       if (what & PRODUCTS)
-        acc = _mm512_add_epi32(acc, products(rounds, set_bytes, what & PREFETCH ? next : NULL, next + piece, every));
+        acc = _mm512_add_epi32(acc, products(rounds, set_bytes, what & PREFETCH ? next : NULL, next + piece, per_round));
       if (what & STREAM) acc = _mm512_add_epi32(acc, stream(weights + at, piece));
     }
     const double t = now_ms() - t0;
@@ -107,21 +108,28 @@ static double pass_ms(const int8_t *weights, size_t bytes, size_t piece, int set
   return best;
 }
 
+static volatile int32_t kept; /* the sums, so that the compiler keeps the work */
+
 int main(int argc, char **argv) {
-  const size_t bytes = (size_t)(argc > 1 ? atof(argv[1]) : 18.0) * 1024 * 1024 / 65536 * 65536;
+  const double mb = argc > 1 ? atof(argv[1]) : 18.0;
   static const size_t pieces[] = {1024, 4096, 16384};
   static const int sets[] = {0, 16384, 32768, 40960};
   int8_t *weights = NULL;
   int32_t sink = 0;
-  size_t i, j;
+  size_t bytes, i, j;
 #if defined(__GNUC__)
   if (!__builtin_cpu_supports("avx512vnni")) {
     fprintf(stderr, "overlap: this CPU has no AVX-512 VNNI\n");
     return 77;
   }
 #endif
-  if (bytes < 65536 || posix_memalign((void **)&weights, 4096, bytes) != 0) {
-    fprintf(stderr, "overlap: give at least 0.0625 MB, and as much as this machine can allocate\n");
+  if (!(mb >= 0.0625 && mb <= 4096)) {
+    fprintf(stderr, "overlap: the stream's size in MB must lie in [0.0625, 4096], not '%s'\n", argv[1]);
+    return 2;
+  }
+  bytes = (size_t)(mb * 1048576.0) / 65536 * 65536; /* whole pieces of every size */
+  if (posix_memalign((void **)&weights, 4096, bytes) != 0) {
+    fprintf(stderr, "overlap: cannot allocate %.1f MB\n", bytes / 1048576.0);
     return 2;
   }
   memset(weights, 1, bytes);
@@ -139,7 +147,8 @@ int main(int argc, char **argv) {
     }
   }
   free(weights);
-  return sink == 42 ? 1 : 0; /* keeps the sums alive */
+  kept = sink;
+  return 0;
 }
 #else
 int main(void) {
