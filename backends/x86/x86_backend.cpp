@@ -29,6 +29,7 @@ struct Ctx {
   std::map<std::string, std::string> storage;  // value -> buffer expression
   std::map<std::string, std::string> weight;   // constant -> pointer expression
   std::map<std::string, std::string> x86_bias;  // node -> its corrected bias constant (glider_q8_x86.h)
+  std::set<std::string> x86_cols;               // dense nodes with weights in the column layout
   std::ostringstream params;                   // static const kernel parameters
   std::ostringstream body;                     // statements of PREFIX_run
 
@@ -181,7 +182,8 @@ void emit_q_dense_common(Ctx& c, const Node& n, const std::string& row) {
   }
   const bool i32 = n.quant->dtype == ir::DType::I32;
   const auto fast = c.x86_bias.find(n.name);
-  std::string kernel = i32 ? "glider_q8_dense_i32_" : "glider_q8_dense_";
+  const bool cols = c.x86_cols.count(n.name) > 0;
+  std::string kernel = std::string(cols ? "glider_q8_dense_cols_" : "glider_q8_dense_") + (i32 ? "i32_" : "");
   std::string b;
   if (fast != c.x86_bias.end()) {
     kernel += "x86";
@@ -307,11 +309,34 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   return blob + payload;
 }
 
+// Whether `value` is a ReLU's output, through flattens: then about half of it is zero.
+bool after_relu(const ir::Graph& g, const std::string& value) {
+  for (const Node* p = g.find_node(value); p != nullptr; p = g.find_node(p->inputs[0])) {
+    if (p->op == OpKind::Relu || ir::has_relu(*p)) return true;
+    if (p->op != OpKind::Flatten) return false;
+  }
+  return false;
+}
+
+// Dense weights go in the column layout (glider_q8_dense_cols_x86 skips the columns of zero
+// inputs) where the layer streams them, at least 1 MiB and 64 rows, and its inputs are a
+// ReLU's with zero point 0, so that a zero input is a zero byte. On the paper model's FC1
+// (18 MB, 49% of its inputs nonzero on the bench frame) it took 0.116-0.122 ms against the
+// row layout's 0.170-0.174; with no zero inputs it is slower, 0.19 against 0.17, and even
+// at 70% nonzero (docs/results.md).
+constexpr int64_t kColsMinWeightBytes = int64_t{1} << 20;
+bool use_cols_layout(const ir::Graph& g, const Node& n, int32_t rows, int32_t k, int32_t zp) {
+  return n.op != OpKind::Conv2d && zp == 0 && rows >= 64 && int64_t{rows} * k >= kColsMinWeightBytes &&
+         after_relu(g, n.inputs[0]);
+}
+
 // The host kernels' constants (glider_q8_x86.h): packed conv and dense weights NAME.x86 and
 // corrected biases (dense_bias_table: the corrected table) BIAS.x86. A layer whose partial sums could
 // leave int32 once the zero point moves into the bias keeps the reference kernel and its
-// constants. Returns node -> corrected bias constant; replaced constants leave `consts`.
-std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g, std::map<std::string, ir::Tensor>& consts) {
+// constants. Returns node -> corrected bias constant, and in `cols` the dense nodes packed
+// in the column layout; replaced constants leave `consts`.
+std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g, std::map<std::string, ir::Tensor>& consts,
+                                                             std::set<std::string>& cols) {
   std::map<std::string, std::string> fast;
   std::set<std::string> replaced, kept;
   for (const Node& n : g.nodes) {
@@ -346,6 +371,11 @@ std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g,
       packed.shape = {glider_q8x86_conv_packed_size(kh, kw, cin, rows)};
       packed.i8.resize(static_cast<size_t>(packed.shape[0]));
       glider_q8x86_pack_conv(w.i8.data(), rows, kh, kw, cin, packed.i8.data());
+    } else if (use_cols_layout(g, n, rows, k, zp)) {
+      packed.shape = {glider_q8x86_dense_cols_packed_size(k, rows)};
+      packed.i8.resize(static_cast<size_t>(packed.shape[0]));
+      glider_q8x86_pack_dense_cols(w.i8.data(), rows, k, packed.i8.data());
+      cols.insert(n.name);
     } else {
       packed.shape = {glider_q8x86_dense_packed_size(k, rows)};
       packed.i8.resize(static_cast<size_t>(packed.shape[0]));
@@ -373,9 +403,10 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
       if (ir::attr_or(n, "sparse", {0})[0] == 1) consts.erase(n.inputs[1]);
   }
   std::map<std::string, std::string> x86_bias;
-  if (q8) x86_bias = add_host_kernel_constants(g, consts);
+  std::set<std::string> x86_cols;
+  if (q8) x86_bias = add_host_kernel_constants(g, consts, x86_cols);
   const std::string P = opt.prefix, PU = upper(opt.prefix);
-  Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, std::move(x86_bias), {}, {}};
+  Ctx c{g, opt, q8, make_idents(g, consts), {}, {}, std::move(x86_bias), std::move(x86_cols), {}, {}};
 
   uint64_t weight_bytes = 0;
   for (const auto& [name, t] : consts) weight_bytes += aligned(t.byte_size());

@@ -73,6 +73,51 @@ def build_latency(out, name="latency", arch=("-march=native",)):
     return exe
 
 
+def skipped_work(out, image):
+    """The weight bytes (and as many MACs) that the column-layout dense kernels skip on this
+    frame: for each layer the backend put in that layout (glider_q8_dense_cols_x86, which
+    reads only the columns of nonzero inputs), its rows times its zero inputs. A probe runs
+    the emitted code once on the frame and counts the zero bytes of each such layer's input
+    buffer. Returns (skipped bytes, [(buffer, inputs, nonzero inputs, rows)])."""
+    src = open(os.path.join(out, "policy.c")).read()
+    calls = re.findall(r"glider_q8_dense_cols(?:_i32)?_x86\((\w+), .*?, (\d+), (\d+), &", src)
+    if not calls:
+        return 0, []
+    probe = os.path.join(os.path.dirname(out), "cols_probe.c")  # beside the code: build_latency takes its *.c
+    counts = "".join(f'  count("{b}", {b}, {k});\n' for b, k, _ in calls)
+    with open(probe + ".tmp", "w") as f:
+        f.write(f"""/* bench/x86/run.py: the zero inputs of the column-layout dense layers on one frame */
+#include <stdio.h>
+#include "policy.c"
+static void count(const char *name, const uint8_t *in, long k) {{
+  long i, nz = 0;
+  for (i = 0; i < k; ++i) nz += in[i] != 0;
+  printf("%s %ld %ld\\n", name, k, nz);
+}}
+int main(int argc, char **argv) {{
+  static uint8_t image[POLICY_IMAGE_BYTES];
+  int32_t logits[POLICY_NUM_ACTIONS];
+  FILE *f = argc > 1 ? fopen(argv[1], "rb") : NULL;
+  if (!f || fread(image, 1, sizeof image, f) != sizeof image || policy_init() != 0 || policy_run(image, 0, logits) < 0)
+    return 1;
+  fclose(f);
+{counts}  return 0;
+}}
+""")
+    os.replace(probe + ".tmp", probe)
+    exe = os.path.join(os.path.dirname(out), "cols_probe")
+    weights = os.path.abspath(os.path.join(out, "policy_weights.bin"))
+    sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c") and f != "policy.c"]
+    sh(["cc", "-std=c99", "-O2", "-march=native", "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', probe, *sources,
+        "-o", exe, "-lm"])
+    layers, skipped = [], 0
+    for line, (_, _, rows) in zip(sh([exe, image]).strip().splitlines(), calls):
+        name, k, nz = line.split()
+        layers.append((name, int(k), int(nz), int(rows)))
+        skipped += (int(k) - int(nz)) * int(rows)
+    return skipped, layers
+
+
 def cpu_flags():
     try:
         with open("/proc/cpuinfo") as f:
@@ -193,6 +238,12 @@ def main():
         compute_ms, memory_ms, memory_median_ms = macs / peak * 1e3, wbytes / bw * 1e3, wbytes / bw_median * 1e3
         layer_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw) for l in layers) * 1e3
         layer_median_ms = sum(max(l["macs"] / peak, l["weight_bytes"] / bw_median) for l in layers) * 1e3
+        # The bounds above count every weight and MAC. On this frame glider skips the columns
+        # of zero inputs in its column-layout layers: the bound of the work it does.
+        skipped, cols_layers = skipped_work(q8_dir, image)
+        done_ms = max((macs - skipped) / peak, (wbytes - skipped) / bw) * 1e3
+        done_median_ms = max((macs - skipped) / peak, (wbytes - skipped) / bw_median) * 1e3
+        cols_text = "; ".join(f"{b}: {nz} of {k} inputs nonzero" for b, k, nz, _ in cols_layers) or "none"
 
         big = macs > 20e6
         warm, runs = (3, 10) if args.quick else ((30, 300) if big else (100, 1000))
@@ -240,6 +291,8 @@ def main():
                              "memory_bound_median_bw_ms": memory_median_ms, "read_orders_best_median": bw_orders,
                              "layer_bound_ms": layer_ms,
                              "layer_bound_median_bw_ms": layer_median_ms,
+                             "skipped_weight_bytes": skipped, "column_layers": cols_text,
+                             "done_bound_ms": done_ms, "done_bound_median_bw_ms": done_median_ms,
                              "paired_min_over_bound": " ".join(f"{v:.3f}" for v in paired_min),
                              "paired_median_over_bound_median": " ".join(f"{v:.3f}" for v in paired_median)})
 
@@ -266,6 +319,17 @@ def main():
                      f"{r['layer_bound_ms']:>11.3f} {r['layer_bound_median_bw_ms']:>7.3f} {r['min_ms']:>11.3f} "
                      f"{r['median_ms']:>8.3f} {r['min_ms'] / bound:>12.2f} {r['median_ms'] / bound_median:>20.2f} "
                      f"{r['median_ms'] / r['layer_bound_median_bw_ms']:>25.2f}")
+    lines.append("")
+    lines.append("The work glider does on this frame, one thread: the column-layout dense layers read only the")
+    lines.append("columns (and do only the MACs) of their nonzero inputs; the bound of what is left, as above.")
+    lines.append(f"{'model':22} {'skipped B':>11} {'bound ms':>9} {'(med)':>7} {'min / bound':>12} "
+                 f"{'median / bound(med)':>20}  column-layout layers")
+    for label, _ in models:
+        r = next(x for x in rows if x["model"] == label and x["threads"] == 1 and x["runtime"] == "glider int8")
+        done = max(r["done_bound_ms"], 1e-9)
+        done_median = max(r["done_bound_median_bw_ms"], 1e-9)
+        lines.append(f"{label:22} {r['skipped_weight_bytes']:>11,} {done:>9.3f} {done_median:>7.3f} "
+                     f"{r['min_ms'] / done:>12.2f} {r['median_ms'] / done_median:>20.2f}  {r['column_layers']}")
     lines.append("")
     lines.append("Paired rounds (one thread): bandwidth passes, then glider int8, five times in turn; each ratio")
     lines.append("sets glider's best (median) run of a round against that round's best (median) pass.")

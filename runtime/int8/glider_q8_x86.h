@@ -62,6 +62,21 @@ static inline int64_t glider_q8x86_dense_packed_size(int32_t k, int32_t n) {
   return (int64_t)glider_q8x86_dense_np(n) * glider_q8x86_dense_kp(k);
 }
 
+/* Dense weights by column, for a layer whose inputs are often zero (ReLU outputs with zero
+ * point 0: about half of them on the paper model's FC1). Rows padded with zero rows to a
+ * multiple of 64 (NPC) and taken in passes of up to 256 (the last pass holds what is
+ * left); within a pass each input's weights are contiguous:
+ *
+ *   [pass][input][rows of the pass] int8
+ *
+ * glider_q8_dense_cols_x86 reads only the columns of the inputs that are not zero, so the
+ * bytes it streams fall with the input's zeros (its products are the same as
+ * glider_q8_dense_x86's: a zero input adds nothing, whatever the zero point). */
+static inline int32_t glider_q8x86_dense_cols_np(int32_t n) { return (n + 63) / 64 * 64; }
+static inline int64_t glider_q8x86_dense_cols_packed_size(int32_t k, int32_t n) {
+  return (int64_t)glider_q8x86_dense_cols_np(n) * k;
+}
+
 /* Compile-time helpers (the backend calls them; the emitted code does not).
  * pack_conv: weights [out_c][k_h][k_w][in_c] into the packed layout above
  * (glider_q8x86_conv_packed_size bytes, zero-filled padding).
@@ -72,6 +87,9 @@ void glider_q8x86_pack_conv(const int8_t *weight, int32_t out_c, int32_t k_h, in
 /* pack_dense: weights [n][k] row-major into the packed dense layout above
  * (glider_q8x86_dense_packed_size bytes, zero-filled padding). */
 void glider_q8x86_pack_dense(const int8_t *weight, int32_t n, int32_t k, int8_t *packed);
+/* pack_dense_cols: weights [n][k] row-major into the column layout above
+ * (glider_q8x86_dense_cols_packed_size bytes, zero-filled padding). */
+void glider_q8x86_pack_dense_cols(const int8_t *weight, int32_t n, int32_t k, int8_t *packed);
 int glider_q8x86_correct_bias(const int8_t *weight, const int32_t *bias, int32_t n, int32_t k, int32_t in_zp,
                               int32_t *bias_corrected);
 
@@ -84,6 +102,13 @@ void glider_q8_dense_x86(const uint8_t *in, const int8_t *packed_weight, const i
                          int32_t k, int32_t n, const glider_q8_requant *q);
 void glider_q8_dense_i32_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected, int32_t *out,
                              int32_t k, int32_t n, const glider_q8_requant *q);
+
+/* Dense on the column layout (glider_q8x86_pack_dense_cols), corrected bias; outputs equal
+ * glider_q8_dense_x86's. */
+void glider_q8_dense_cols_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
+                              uint8_t *out, int32_t k, int32_t n, const glider_q8_requant *q);
+void glider_q8_dense_cols_i32_x86(const uint8_t *in, const int8_t *packed_weight, const int32_t *bias_corrected,
+                                  int32_t *out, int32_t k, int32_t n, const glider_q8_requant *q);
 
 /* Compressed-row dense (as glider_q8_dense_csr_ref: plain bias, zero point inside). */
 void glider_q8_dense_csr_x86(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,

@@ -161,7 +161,9 @@ static void test_dense(int trial) {
   uint8_t *in = malloc((size_t)k), *ref = malloc((size_t)n), *got = malloc((size_t)n);
   int8_t *w = malloc((size_t)n * k), *val = malloc((size_t)n * k);
   int8_t *packed = malloc((size_t)glider_q8x86_dense_packed_size(k, n));
-  for (i = 0; i < k; ++i) in[i] = (uint8_t)uniform(0, 255);
+  /* the column layout's kernel skips zero inputs: ReLU-like inputs (half zero), none, all */
+  const int zeros = uniform(0, 5);
+  for (i = 0; i < k; ++i) in[i] = zeros == 5 ? 0 : zeros >= 3 && uniform(0, 1) ? 0 : (uint8_t)uniform(0, 255);
   for (i = 0; i < n * k; ++i) w[i] = uniform(0, 2) == 0 ? 0 : (int8_t)uniform(-128, 127);
   for (i = 0; i < n; ++i) bias[i] = uniform(-100000, 100000);
   make_requant(&r, n, 1);
@@ -178,6 +180,17 @@ static void test_dense(int trial) {
   glider_q8_dense_i32_ref(in, w, bias, ref32, k, n, &ri.q);
   glider_q8_dense_i32_x86(in, packed, bc, got32, k, n, &ri.q);
   expect_same("dense_i32", trial, ref32, got32, sizeof(int32_t) * (size_t)n);
+  { /* the same weights in the column layout */
+    int8_t *cols = malloc((size_t)glider_q8x86_dense_cols_packed_size(k, n));
+    glider_q8x86_pack_dense_cols(w, n, k, cols);
+    memset(got, 0xAB, (size_t)n);
+    glider_q8_dense_cols_x86(in, cols, bc, got, k, n, &r.q);
+    expect_same("dense_cols", trial, ref, got, (size_t)n);
+    memset(got32, 0xAB, sizeof(int32_t) * (size_t)n);
+    glider_q8_dense_cols_i32_x86(in, cols, bc, got32, k, n, &ri.q);
+    expect_same("dense_cols_i32", trial, ref32, got32, sizeof(int32_t) * (size_t)n);
+    free(cols);
+  }
   if (k <= 65535) { /* the same weights as compressed rows */
     int32_t nnz = 0, j;
     for (i = 0; i < n; ++i) {
@@ -218,7 +231,7 @@ int main(void) {
   for (trial = 400; trial < 600; ++trial) test_conv(trial, 1);
   for (trial = 0; trial < 300; ++trial) test_dense(trial);
   test_overflow_guard();
-  printf("%s: %s (600 conv + max-pool, 300 dense + compressed-row shapes)\n", glider_q8x86_variant(),
+  printf("%s: %s (600 conv + max-pool, 300 dense + column + compressed-row shapes)\n", glider_q8x86_variant(),
          failures ? "FAILED" : "bit-exact with the reference kernels");
   return failures ? 1 : 0;
 }
