@@ -194,6 +194,7 @@ void emit_q_dense_common(Ctx& c, const Node& n, const std::string& row) {
     kernel += "ref";
   }
   const std::string weight = fast != c.x86_bias.end() ? c.w(n.inputs[1] + ".x86") : c.w(n.inputs[1]);
+  if (cols) c.body << "  /* weights by column: only the columns of nonzero inputs are read */\n";
   c.body << "  " << kernel << "(" << c.buf(n.inputs[0]) << ", " << weight << ", " << b << ", "
          << c.buf(n.name) << ", " << w[1] << ", " << w[0] << ", " << requant_ref(c, n) << ");\n";
 }
@@ -322,8 +323,8 @@ bool after_relu(const ir::Graph& g, const std::string& value) {
 // inputs) where the layer streams them, at least 1 MiB and 64 rows, and its inputs are a
 // ReLU's with zero point 0, so that a zero input is a zero byte. On the paper model's FC1
 // (18 MB, 49% of its inputs nonzero on the bench frame) it took 0.116-0.122 ms against the
-// row layout's 0.170-0.174; with no zero inputs it is slower, 0.19 against 0.17, and even
-// at 70% nonzero (docs/results.md).
+// row layout's 0.170-0.174. It gains from about 80% nonzero down; with no zero input it is
+// slower, 0.19 against 0.17 ms (docs/results.md, "Dense on the column layout").
 constexpr int64_t kColsMinWeightBytes = int64_t{1} << 20;
 bool use_cols_layout(const ir::Graph& g, const Node& n, int32_t rows, int32_t k, int32_t zp) {
   return n.op != OpKind::Conv2d && zp == 0 && rows >= 64 && int64_t{rows} * k >= kColsMinWeightBytes &&
