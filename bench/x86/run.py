@@ -61,15 +61,16 @@ def compile_glider(glider, model, quant, work):
     return out
 
 
-def build_latency(out, name="latency", arch=("-march=native",)):
-    """The emitted code in out with the timing harness; arch replaces -march=native (another
-    kernel variant of the same emitted files)."""
-    exe = os.path.join(out, name)
-    sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c")]
+def build_latency(out, name="latency", arch=("-march=native",), harness=os.path.join(HERE, "glider_latency.c"),
+                  exe_dir=None, skip=()):
+    """The emitted code in out with the timing harness (or another: skip names the emitted
+    files it includes itself); arch replaces -march=native (another kernel variant of the same
+    emitted files). The executable goes in exe_dir (default: out)."""
+    exe = os.path.join(exe_dir or out, name)
+    sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c") and f not in skip]
     weights = os.path.abspath(os.path.join(out, "policy_weights.bin"))
     flags = [f for f in CFLAGS if f != "-march=native"] + list(arch)
-    sh(["cc", *flags, "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', os.path.join(HERE, "glider_latency.c"),
-        *sources, "-o", exe, "-lm"])
+    sh(["cc", *flags, "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', harness, *sources, "-o", exe, "-lm"])
     return exe
 
 
@@ -105,11 +106,7 @@ int main(int argc, char **argv) {{
 }}
 """)
     os.replace(probe + ".tmp", probe)
-    exe = os.path.join(os.path.dirname(out), "cols_probe")
-    weights = os.path.abspath(os.path.join(out, "policy_weights.bin"))
-    sources = [os.path.join(out, f) for f in sorted(os.listdir(out)) if f.endswith(".c") and f != "policy.c"]
-    sh(["cc", "-std=c99", "-O2", "-march=native", "-I", out, f'-DPOLICY_WEIGHTS_FILE="{weights}"', probe, *sources,
-        "-o", exe, "-lm"])
+    exe = build_latency(out, "cols_probe", harness=probe, exe_dir=os.path.dirname(out), skip=("policy.c",))
     layers, skipped = [], 0
     for line, (_, _, rows) in zip(sh([exe, image]).strip().splitlines(), calls):
         name, k, nz = line.split()

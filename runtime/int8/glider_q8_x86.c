@@ -1101,11 +1101,6 @@ static int32_t cols_lane(int32_t r) {
 #endif
 }
 
-#if defined(GLIDER_Q8X86_AVX512VNNI) || defined(GLIDER_Q8X86_AVXVNNI)
-/* A group's 4 input bytes as one word, for the broadcast. */
-static int32_t cols_group_word(const uint8_t *x) { return load_i32(x); }
-#endif
-
 #if defined(GLIDER_Q8X86_AVX512VNNI)
 /* The list's products for nb (1-4, a constant at each call) blocks of 64 rows of a pass,
  * the columns `stride` bytes apart, into lanes (64 nb sums, cols_lane order): per group of
@@ -1132,7 +1127,7 @@ GLIDER_INLINE void cols_unit_chunk(const int8_t *w, int32_t stride, const cols_l
   if (nb > (i) / 4) _mm512_storeu_si512((void *)(lanes + 16 * (i)), a##i);
   GLIDER_FOR_SUMS(GLIDER_LOAD)
   for (t = 0; t < l->m; t += 4) {
-    const __m512i xb = _mm512_set1_epi32(cols_group_word(l->x + t));
+    const __m512i xb = _mm512_set1_epi32(load_i32(l->x + t));
     const int8_t *c0 = w + (int64_t)l->idx[t] * stride, *c1 = w + (int64_t)l->idx[t + 1] * stride;
     const int8_t *c2 = w + (int64_t)l->idx[t + 2] * stride, *c3 = w + (int64_t)l->idx[t + 3] * stride;
     int u, qq;
@@ -1169,7 +1164,7 @@ static void cols_block(const int8_t *w, int32_t stride, const cols_list *l, int3
   for (h = 0; h < 2; ++h)
     for (kk = 0; kk < 4; ++kk) a[4 * h + kk] = _mm256_loadu_si256((const __m256i *)(lanes + 16 * kk + 8 * h));
   for (t = 0; t < l->m; t += 4) {
-    const __m256i xb = _mm256_set1_epi32(cols_group_word(l->x + t));
+    const __m256i xb = _mm256_set1_epi32(load_i32(l->x + t));
     const int8_t *c0 = w + (int64_t)l->idx[t] * stride, *c1 = w + (int64_t)l->idx[t + 1] * stride;
     const int8_t *c2 = w + (int64_t)l->idx[t + 2] * stride, *c3 = w + (int64_t)l->idx[t + 3] * stride;
     int u;
@@ -1233,8 +1228,21 @@ static void cols_unit(const int8_t *w, int32_t stride, int32_t nb, const cols_li
 }
 #endif
 
-/* Units [u0, u1) of a layer whose passes are split into `pieces` units each (unit u: pass
- * u / pieces, a share of its blocks), GLIDER_COLS_BATCH units per sweep over the input. */
+/* Unit u of a layer whose passes are split into `pieces` units each: pass u / pieces (its
+ * rows, the columns' stride) and a share [b0, b1) of its 64-row blocks. */
+typedef struct {
+  int32_t pass, stride, b0, b1;
+} cols_span;
+static cols_span cols_span_of(int32_t np, int32_t pieces, int32_t u) {
+  cols_span s;
+  s.pass = u / pieces;
+  s.stride = cols_pass_rows(np, s.pass);
+  s.b0 = s.stride / 64 * (u % pieces) / pieces;
+  s.b1 = s.stride / 64 * (u % pieces + 1) / pieces;
+  return s;
+}
+
+/* Units [u0, u1), GLIDER_COLS_BATCH units per sweep over the input. */
 static void cols_units(const uint8_t *in, const int8_t *packed, const int32_t *bc, uint8_t *out_u8, int32_t *out_i32,
                        int32_t k, int32_t n, const glider_q8_requant *q, int32_t pieces, int32_t u0, int32_t u1) {
   const int32_t np = glider_q8x86_dense_cols_np(n);
@@ -1247,17 +1255,16 @@ static void cols_units(const uint8_t *in, const int8_t *packed, const int32_t *b
     for (j = 0; j < k; j += GLIDER_COLS_CHUNK) {
       cols_list_inputs(in, j, k - j < GLIDER_COLS_CHUNK ? k : j + GLIDER_COLS_CHUNK, &list);
       for (u = first; u < last; ++u) {
-        const int32_t p = u / pieces, stride = cols_pass_rows(np, p), blocks = stride / 64;
-        const int32_t b0 = blocks * (u % pieces) / pieces, b1 = blocks * (u % pieces + 1) / pieces;
-        if (b1 > b0)
-          cols_unit(packed + (int64_t)p * GLIDER_COLS_PASS * k + 64 * b0, stride, b1 - b0, &list, lanes[u - first]);
+        const cols_span sp = cols_span_of(np, pieces, u);
+        if (sp.b1 > sp.b0)
+          cols_unit(packed + (int64_t)sp.pass * GLIDER_COLS_PASS * k + 64 * sp.b0, sp.stride, sp.b1 - sp.b0, &list,
+                    lanes[u - first]);
       }
     }
     for (u = first; u < last; ++u) {
-      const int32_t p = u / pieces, blocks = cols_pass_rows(np, p) / 64;
-      const int32_t b0 = blocks * (u % pieces) / pieces, b1 = blocks * (u % pieces + 1) / pieces;
-      const int32_t row0 = p * GLIDER_COLS_PASS + 64 * b0;
-      for (r = 0; r < 64 * (b1 - b0) && row0 + r < n; ++r) {
+      const cols_span sp = cols_span_of(np, pieces, u);
+      const int32_t row0 = sp.pass * GLIDER_COLS_PASS + 64 * sp.b0;
+      for (r = 0; r < 64 * (sp.b1 - sp.b0) && row0 + r < n; ++r) {
         const int32_t v = glider_q8_requantize(lanes[u - first][cols_lane(r)] + bc[row0 + r], row0 + r, q);
         if (out_u8) {
           out_u8[row0 + r] = (uint8_t)v;
