@@ -42,8 +42,9 @@ find_package(PNG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(ONNX REQUIRED)
 
-# Layers, in dependency order: runtime depends on nothing; frontend -> ir <- passes <- backends.
+# Layers, in dependency order: runtime and support depend on nothing; frontend -> ir <- passes <- backends.
 add_subdirectory(runtime)
+add_subdirectory(support)
 add_subdirectory(ir)
 add_subdirectory(frontend)
 add_subdirectory(passes)

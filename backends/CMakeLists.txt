@@ -6,5 +6,5 @@ add_library(glider_backends STATIC
   gap8/gap8_backend.cpp
   x86/x86_backend.cpp
 )
-target_link_libraries(glider_backends PUBLIC glider_ir glider_passes PRIVATE glider_runtime_embedded glider_runtime)
+target_link_libraries(glider_backends PUBLIC glider_ir glider_passes PRIVATE glider_runtime_embedded glider_runtime nlohmann_json::nlohmann_json)
 target_compile_definitions(glider_backends PRIVATE GLIDER_VERSION="${PROJECT_VERSION}")

@@ -1,5 +1,7 @@
 #include "frontend/image_io.h"
 
+#include "support/png.h"
+
 #include <png.h>
 
 #include <cstdio>
@@ -39,26 +41,11 @@ Image read_png(const std::string& path) {
 }
 
 void write_png(const std::string& path, const Image& image) {
-  png_image png{};
-  png.version = PNG_IMAGE_VERSION;
-  png.width = static_cast<png_uint_32>(image.width);
-  png.height = static_cast<png_uint_32>(image.height);
-  switch (image.channels) {
-    case 1: png.format = PNG_FORMAT_GRAY; break;
-    case 2: png.format = PNG_FORMAT_GA; break;
-    case 3: png.format = PNG_FORMAT_RGB; break;
-    case 4: png.format = PNG_FORMAT_RGBA; break;
-    default: user_error(path + ": PNG needs 1 to 4 channels, the image has " + std::to_string(image.channels));
+  std::string png, error;
+  if (!support::encode_png(image.width, image.height, image.channels, image.pixels.data(), &png, &error)) {
+    user_error(path + ": " + error);
   }
-  png_alloc_size_t size = 0;
-  if (!png_image_write_to_memory(&png, nullptr, &size, 0, image.pixels.data(), 0, nullptr)) {
-    user_error(path + ": PNG encoding failed (" + png.message + ")");
-  }
-  std::vector<uint8_t> out(size);
-  if (!png_image_write_to_memory(&png, out.data(), &size, 0, image.pixels.data(), 0, nullptr)) {
-    user_error(path + ": PNG encoding failed (" + png.message + ")");
-  }
-  write_file_atomic(path, out.data(), size);
+  write_file_atomic(path, png);
 }
 
 std::vector<uint8_t> to_model_input(const Image& image, const ir::Input& input, const std::string& source) {

@@ -7,7 +7,8 @@
 
 namespace glider::frontend {
 
-// `.json`: the native format (docs/model-format.md); `.onnx`: ONNX (docs/onnx.md).
+// `.json`: the native format (docs/model-format.md); `.onnx`: ONNX (docs/onnx.md); `.ir`:
+// IR text (ir/printer.h), verified.
 // UserError for anything else.
 ir::Graph load_model(const std::string& path);
 

@@ -1,5 +1,7 @@
 #include "frontend/npy.h"
 
+#include "support/npy.h"
+
 #include <cctype>
 #include <cstring>
 
@@ -93,23 +95,7 @@ NpyArray parse_npy_u8(const std::vector<uint8_t>& bytes, const std::string& sour
 NpyArray read_npy_u8(const std::string& path) { return parse_npy_u8(read_file(path, uint64_t{8} << 30), path); }
 
 void write_npy_u8(const std::string& path, const NpyArray& a) {
-  // Python's tuple repr: (N, H, W, C), or (N,) for one dimension.
-  std::string shape = "(";
-  for (size_t i = 0; i < a.shape.size(); ++i) shape += (i ? ", " : "") + std::to_string(a.shape[i]);
-  shape += a.shape.size() == 1 ? ",)" : ")";
-  std::string header = "{'descr': '|u1', 'fortran_order': False, 'shape': " + shape + ", }";
-  // Pad so that the data starts at a multiple of 64 bytes, newline-terminated (format 1.0).
-  const size_t total = 10 + header.size() + 1;
-  header.append((64 - total % 64) % 64, ' ');
-  header += '\n';
-  std::string out = "\x93NUMPY";
-  out += static_cast<char>(1);
-  out += static_cast<char>(0);
-  out += static_cast<char>(header.size() & 0xff);
-  out += static_cast<char>((header.size() >> 8) & 0xff);
-  out += header;
-  out.append(reinterpret_cast<const char*>(a.data.data()), a.data.size());
-  write_file_atomic(path, out);
+  write_file_atomic(path, support::npy_u8_bytes(a.shape, a.data.data(), a.data.size()));
 }
 
 std::vector<std::vector<uint8_t>> images_of(const NpyArray& a, const ir::Input& input, const std::string& source) {

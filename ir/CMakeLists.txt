@@ -11,4 +11,4 @@ add_library(glider_ir STATIC
   verifier.cpp
 )
 target_include_directories(glider_ir PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(glider_ir PUBLIC Eigen3::Eigen)
+target_link_libraries(glider_ir PUBLIC Eigen3::Eigen glider_support)

@@ -518,27 +518,39 @@ void evalq_concat(const Node&, const std::vector<const Tensor*>& in, const std::
 
 int64_t no_macs(const Node&, const std::vector<ValueType>&, const ValueType&, int64_t) { return 0; }
 
-constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0}};
+constexpr OpInfo::AttrSpec kNoAttrs[] = {{nullptr, 0, nullptr}};
 // "tile" = [rows, cols, channels, loop order, core split] and "mem" = [weights, input,
-// output in L3] are written by the tile pass (passes/tile.h).
-constexpr OpInfo::AttrSpec kConvAttrs[] = {{"mem", 3}, {"pad", 4}, {"relu", 1}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
+// output in L3] are written by the tile pass (passes/tile.h); "relu" = [1] by fuse.
+constexpr OpInfo::AttrSpec kConvAttrs[] = {{"mem", 3, "tile"},    {"pad", 4, nullptr},  {"relu", 1, "fuse"},
+                                           {"stride", 2, nullptr}, {"tile", 5, "tile"}, {nullptr, 0, nullptr}};
 // "sparse" = [1]: the weights were pruned (passes/sparsify.h); backends store them compressed.
-constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3}, {"relu", 1}, {"sparse", 1}, {"tile", 5}, {nullptr, 0}};
-constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2}, {"mem", 3}, {"pad", 4}, {"stride", 2}, {"tile", 5}, {nullptr, 0}};
+constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3, "tile"},  {"relu", 1, "fuse"},  {"sparse", 1, "sparsify"},
+                                            {"tile", 5, "tile"}, {nullptr, 0, nullptr}};
+constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2, nullptr}, {"mem", 3, "tile"},  {"pad", 4, nullptr},
+                                           {"stride", 2, nullptr}, {"tile", 5, "tile"}, {nullptr, 0, nullptr}};
+
+// Traits: tiled kind, role, requantises, fused ReLU.
+constexpr OpTraits kText{TiledKind::None, OpRole::TextEncoder, false, false};
+constexpr OpTraits kConvTraits{TiledKind::Conv, OpRole::Compute, true, true};
+constexpr OpTraits kPlain{TiledKind::None, OpRole::Compute, false, false};
+constexpr OpTraits kPoolTraits{TiledKind::Pool, OpRole::Compute, false, false};
+constexpr OpTraits kView{TiledKind::None, OpRole::View, false, false};
+constexpr OpTraits kCopy{TiledKind::None, OpRole::Copy, false, false};
+constexpr OpTraits kDenseTraits{TiledKind::Dense, OpRole::Compute, true, true};
 
 // Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.
 constexpr OpInfo kOps[] = {
-    {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, nullptr, no_macs},
-    {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, nullptr, macs_gru},
-    {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, evalq_conv2d, macs_conv2d},
-    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs},
-    {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, evalq_maxpool2d, no_macs},
-    {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, evalq_flatten, no_macs},
-    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, evalq_concat, no_macs},
-    {OpKind::Dense, "dense", 3, 3, kDenseAttrs, infer_dense, eval_dense, evalq_dense, macs_dense},
-    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, evalq_vector_map, no_macs},
+    {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, nullptr, no_macs, kText},
+    {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, nullptr, macs_gru, kText},
+    {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, evalq_conv2d, macs_conv2d, kConvTraits},
+    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs, kPlain},
+    {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, evalq_maxpool2d, no_macs, kPoolTraits},
+    {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, evalq_flatten, no_macs, kView},
+    {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, evalq_concat, no_macs, kCopy},
+    {OpKind::Dense, "dense", 3, 3, kDenseAttrs, infer_dense, eval_dense, evalq_dense, macs_dense, kDenseTraits},
+    {OpKind::VectorMap, "vector_map", 2, 2, kNoAttrs, infer_vector_map, eval_vector_map, evalq_vector_map, no_macs, kCopy},
     {OpKind::DenseBiasTable, "dense_bias_table", 4, 4, kDenseAttrs, infer_dense_bias_table, eval_dense_bias_table,
-     evalq_dense_bias_table, macs_dense},
+     evalq_dense_bias_table, macs_dense, kDenseTraits},
 };
 static_assert(sizeof(kOps) / sizeof(kOps[0]) == static_cast<size_t>(OpKind::kCount),
               "every OpKind needs a row in kOps");
@@ -552,6 +564,21 @@ constexpr bool table_in_kind_order() {
 static_assert(table_in_kind_order(), "kOps rows must be in OpKind order");
 
 }  // namespace
+
+const char* attr_writer(OpKind kind, std::string_view attr) {
+  for (const OpInfo::AttrSpec* a = op_info(kind).attrs; a->name; ++a) {
+    if (attr == a->name) return a->written_by;
+  }
+  return nullptr;
+}
+
+void set_pass_attr(Node& node, const char* attr, std::vector<int64_t> value, const char* pass) {
+  const char* writer = attr_writer(node.op, attr);
+  GLIDER_INTERNAL_CHECK(writer != nullptr && std::string_view(writer) == pass,
+                        std::string("pass ") + pass + " writes attribute " + attr + " on " + op_info(node.op).name +
+                            " node " + node.name + ", which the op table does not allow");
+  node.attrs[attr] = std::move(value);
+}
 
 const OpInfo& op_info(OpKind kind) {
   GLIDER_INTERNAL_CHECK(static_cast<int>(kind) < kNumOps, "op_info: bad OpKind");

@@ -1,5 +1,7 @@
 // The op registry: one table row per OpKind (STYLE.md item 5) holding the op's name,
-// arity, attributes, type inference, float reference evaluator and MAC count. Backends
+// arity, attributes (and which pass writes each), type inference, float and integer
+// reference evaluators, MAC count and traits (tiled kind, view/copy, requantising, fused
+// ReLU). Backends
 // keep their own per-op tables indexed by OpKind, with the same static_assert on size.
 #pragma once
 
@@ -12,6 +14,25 @@
 
 namespace glider::ir {
 
+// How the tile pass cuts an op into tiles (passes/layer_shape.h), or None if it is not tiled.
+enum class TiledKind : uint8_t { None, Conv, Pool, Dense };
+
+// What an op is to a backend.
+enum class OpRole : uint8_t {
+  Compute,      // a kernel computes it
+  View,         // its output is its input's bytes with another shape: no code, no buffer
+  Copy,         // bytes copied between layers (a vector map row, a concat)
+  TextEncoder,  // reads the instruction's tokens at run time: removed by gru_to_vector_map
+};
+
+// The traits passes and backends query instead of testing op kinds one by one.
+struct OpTraits {
+  TiledKind tiled = TiledKind::None;
+  OpRole role = OpRole::Compute;
+  bool requantises = false;  // int8: the output is requantised per channel (multiplier, shift; passes/quantize.h)
+  bool fused_relu = false;   // takes a fused ReLU (relu=[1], written by passes/fuse.h)
+};
+
 struct OpInfo {
   OpKind kind;
   const char* name;
@@ -21,6 +42,7 @@ struct OpInfo {
   struct AttrSpec {
     const char* name;
     int length;
+    const char* written_by;  // the pass that sets it; nullptr: the model (frontend) does
   };
   const AttrSpec* attrs;
   // Output type from the input types. Throws UserError naming the node on mismatch.
@@ -35,6 +57,7 @@ struct OpInfo {
   // Multiply-accumulates per inference; `seq_len` stands in for a dynamic token count.
   int64_t (*macs)(const Node& node, const std::vector<ValueType>& inputs, const ValueType& out,
                   int64_t seq_len);
+  OpTraits traits;
 };
 
 constexpr int kNumOps = static_cast<int>(OpKind::kCount);
@@ -42,6 +65,13 @@ constexpr int kNumOps = static_cast<int>(OpKind::kCount);
 const OpInfo& op_info(OpKind kind);
 std::optional<OpKind> parse_op(std::string_view name);
 inline const char* op_name(OpKind kind) { return op_info(kind).name; }
+inline const OpTraits& op_traits(OpKind kind) { return op_info(kind).traits; }
+// The pass that may write attribute `attr` on an op of this kind, or nullptr if the op has
+// no such attribute or the model sets it.
+const char* attr_writer(OpKind kind, std::string_view attr);
+// Sets attribute `attr` on `node` from pass `pass`: an internal error unless the op table
+// says that pass writes it.
+void set_pass_attr(Node& node, const char* attr, std::vector<int64_t> value, const char* pass);
 
 // Attribute value with a default, for ops whose attributes are optional.
 std::vector<int64_t> attr_or(const Node& node, const char* name, std::vector<int64_t> fallback);

@@ -1,5 +1,8 @@
 #include "ir/support.h"
 
+#include "support/file.h"
+#include "support/fnv1a.h"
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -47,56 +50,15 @@ std::string read_text_file(const std::string& path, uint64_t max_bytes) {
 }
 
 void write_file_atomic(const std::string& path, const void* data, size_t size) {
-  namespace fs = std::filesystem;
-  const fs::path target(path);
-  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) user_error(path + ": cannot create directory " + dir.string() + ": " + ec.message());
-
-  std::string tmp = (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
-  const int fd = mkstemp(tmp.data());
-  if (fd < 0) user_error(path + ": cannot create a temporary file: " + std::strerror(errno));
-  const char* p = static_cast<const char*>(data);
-  size_t left = size;
-  while (left > 0) {
-    const ssize_t n = ::write(fd, p, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const std::string why = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      user_error(path + ": write failed: " + why);
-    }
-    p += n;
-    left -= static_cast<size_t>(n);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    ::unlink(tmp.c_str());
-    user_error(path + ": cannot flush the file to disk");
-  }
-  // mkstemp creates 0600; give the output ordinary permissions.
-  ::chmod(tmp.c_str(), 0644);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    user_error(path + ": cannot rename the temporary file into place: " + why);
-  }
+  std::string error;
+  if (!support::write_file_atomic(path, data, size, &error)) user_error(path + ": " + error);
 }
 
 void write_file_atomic(const std::string& path, std::string_view contents) {
   write_file_atomic(path, contents.data(), contents.size());
 }
 
-uint64_t fnv1a64(const void* data, size_t size, uint64_t seed) {
-  const auto* p = static_cast<const uint8_t*>(data);
-  uint64_t h = seed;
-  for (size_t i = 0; i < size; ++i) {
-    h ^= p[i];
-    h *= 0x100000001b3ULL;
-  }
-  return h;
-}
+uint64_t fnv1a64(const void* data, size_t size, uint64_t seed) { return support::fnv1a64(data, size, seed); }
 
 std::string hex64(uint64_t value) {
   char buf[17];

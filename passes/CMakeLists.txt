@@ -6,6 +6,8 @@ add_library(glider_passes STATIC
   fuse.cpp
   graph_rewrite.cpp
   gru_to_vector_map.cpp
+  lower.cpp
+  lowered.cpp
   plan_memory.cpp
   pipeline.cpp
   prune_outputs.cpp

@@ -8,9 +8,7 @@ namespace glider::passes {
 
 namespace {
 
-bool fusable(ir::OpKind op) {
-  return op == ir::OpKind::Conv2d || op == ir::OpKind::Dense || op == ir::OpKind::DenseBiasTable;
-}
+bool fusable(ir::OpKind op) { return ir::op_traits(op).fused_relu; }
 
 bool is_output(const ir::Graph& g, const std::string& name) {
   for (const ir::Output& o : g.outputs) {
@@ -41,7 +39,7 @@ ir::Graph fuse(const ir::Graph& graph, const FuseOptions&, std::string* why_not)
   for (ir::Node& n : out.nodes) {
     if (renamed.count(n.name)) continue;
     for (const auto& [relu, src] : renamed) {
-      if (n.name == src) n.attrs["relu"] = {1};
+      if (n.name == src) ir::set_pass_attr(n, "relu", {1}, "fuse");
     }
     for (std::string& in : n.inputs) {
       auto it = renamed.find(in);

@@ -1,7 +1,7 @@
 // The pass pipeline (DESIGN.md section 3), in one place: each pass runs in order, the
 // verifier checks its result, and the IR is logged after each pass that changed it
-// when asked (--print-after-all, --print-after=NAME). Later issues append quantize,
-// sparsify, tile, plan_memory and lower here.
+// when asked (--print-after-all, --print-after=NAME). With a target (tile.target) the
+// graph is finally lowered (passes/lower.h); `lowered` receives that form.
 #pragma once
 
 #include <iosfwd>
@@ -14,6 +14,7 @@
 #include "passes/fold_vector_map_into_fc.h"
 #include "passes/fuse.h"
 #include "passes/gru_to_vector_map.h"
+#include "passes/lowered.h"
 #include "passes/prune_outputs.h"
 #include "passes/quantize.h"
 #include "passes/sparsify.h"
@@ -34,6 +35,7 @@ struct PipelineOptions {
   bool time_passes = false;
   ir::PrintOptions print;
   std::ostream* log = nullptr;  // where IR dumps, timings and skip reasons go; null: nowhere
+  LoweredGraph* lowered = nullptr;  // receives the lowered IR when a target is set
 };
 
 struct PassRecord {
@@ -46,8 +48,13 @@ struct PassRecord {
 // The names of the passes, in pipeline order.
 const std::vector<std::string>& pass_names();
 
-// Runs the float pipeline. Throws UserError for bad input, InternalError if a pass
+// Runs the pipeline. Throws UserError for bad input, InternalError if a pass
 // produced a graph the verifier rejects.
 ir::Graph run_pipeline(const ir::Graph& graph, const PipelineOptions& options, std::vector<PassRecord>* records = nullptr);
+
+// The passes named, in the order given (`glider opt --passes`); each is verified and logged
+// as in run_pipeline. UserError naming an unknown pass.
+ir::Graph run_passes(const ir::Graph& graph, const std::vector<std::string>& names, const PipelineOptions& options,
+                     std::vector<PassRecord>* records = nullptr);
 
 }  // namespace glider::passes

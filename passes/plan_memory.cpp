@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "ir/support.h"
+#include "ir/ops.h"
 #include "passes/cost_model.h"
 
 namespace glider::passes {
@@ -36,7 +37,7 @@ std::vector<Activation> activations(const ir::Graph& g) {
       auto b = buffer_of.find(in);
       if (b != buffer_of.end()) acts[b->second].last = std::max(acts[b->second].last, idx);
     }
-    if (n.op == ir::OpKind::Flatten) {
+    if (ir::op_traits(n.op).role == ir::OpRole::View) {
       buffer_of[n.name] = buffer_of.at(n.inputs[0]);
       continue;
     }

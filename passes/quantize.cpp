@@ -19,7 +19,7 @@ using ir::OpKind;
 using ir::QuantInfo;
 using ir::Tensor;
 
-bool requantising(OpKind op) { return op == OpKind::Conv2d || op == OpKind::Dense || op == OpKind::DenseBiasTable; }
+bool requantising(OpKind op) { return ir::op_traits(op).requantises; }
 
 // Activation statistics of one value over the calibration run.
 struct Range {
@@ -186,7 +186,7 @@ ir::Graph quantize(const ir::Graph& g, const QuantizeOptions& opt, std::string* 
     if (o.role == "action_logits") logits = o.name;
   }
   const Node* head = g.find_node(logits);
-  if (!head || (head->op != OpKind::Dense && head->op != OpKind::DenseBiasTable)) {
+  if (!head || ir::op_traits(head->op).tiled != ir::TiledKind::Dense) {
     user_error("quantize: the action logits must come from a dense layer");
   }
 
@@ -205,7 +205,7 @@ ir::Graph quantize(const ir::Graph& g, const QuantizeOptions& opt, std::string* 
     const QuantInfo q = activation(all, false);
     forced[n.name] = q;
     for (std::string in : n.inputs) {
-      for (const Node* p = g.find_node(in); p && p->op == OpKind::Flatten; p = g.find_node(in)) in = p->inputs[0];
+      for (const Node* p = g.find_node(in); p && ir::op_traits(p->op).role == ir::OpRole::View; p = g.find_node(in)) in = p->inputs[0];
       const Node* p = g.find_node(in);
       if (!p || !(requantising(p->op) || p->op == OpKind::VectorMap) || g.users(p->name).size() != 1) {
         user_error("quantize: concat " + quote(n.name) + " reads " + quote(in) +

@@ -9,6 +9,7 @@
 #include <set>
 #include <sstream>
 
+#include "ir/ops.h"
 #include "ir/support.h"
 
 namespace glider::passes {
@@ -19,7 +20,7 @@ struct CsFree {
 };
 using CsPtr = std::unique_ptr<cs_di, CsFree>;
 
-bool is_fc(const ir::Node& n) { return n.op == ir::OpKind::Dense || n.op == ir::OpKind::DenseBiasTable; }
+bool is_fc(const ir::Node& n) { return ir::op_traits(n.op).tiled == ir::TiledKind::Dense; }
 
 // The weight entries to keep: the `keep` largest magnitudes, ties by position.
 std::vector<uint8_t> keep_mask(const std::vector<float>& w, int64_t keep) {
@@ -118,7 +119,7 @@ ir::Graph sparsify(const ir::Graph& graph, const SparsifyOptions& options, std::
       kept[i] = w.f32[i];
     }
     rows_of(kept, rows, cols, n.name);  // compresses and checks the pruned matrix
-    n.attrs["sparse"] = {1};
+    ir::set_pass_attr(n, "sparse", {1}, "sparsify");
     changed = true;
   }
   if (!changed) return skip("no dense layer to prune (the output heads are kept dense unless named)");

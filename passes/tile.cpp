@@ -54,7 +54,7 @@ std::optional<LayerShape> placed_layer(const ir::Graph& g, const ir::Node& n, co
   if (!l) return l;
   l->weights_in_l3 = plan.in_l3(weights_key(n.name));
   std::string input = n.inputs[0];
-  for (const ir::Node* src = g.find_node(input); src && src->op == ir::OpKind::Flatten; src = g.find_node(input)) {
+  for (const ir::Node* src = g.find_node(input); src && ir::op_traits(src->op).role == ir::OpRole::View; src = g.find_node(input)) {
     input = src->inputs[0];  // a view: the buffer is its input's
   }
   l->input_in_l3 = plan.in_l3(input);
@@ -111,8 +111,9 @@ ir::Graph tile(const ir::Graph& g, const TileOptions& opt, std::string* why_not)
       row.result = tune_layer(l, target, opt.tuner);
     }
     const Tiling& t = row.result.tiling;
-    n.attrs["tile"] = {t.rows, t.cols, t.channels, static_cast<int64_t>(t.order), static_cast<int64_t>(t.split)};
-    n.attrs["mem"] = {l.weights_in_l3, l.input_in_l3, l.output_in_l3};
+    ir::set_pass_attr(n, "tile", {t.rows, t.cols, t.channels, static_cast<int64_t>(t.order), static_cast<int64_t>(t.split)},
+                      "tile");
+    ir::set_pass_attr(n, "mem", {l.weights_in_l3, l.input_in_l3, l.output_in_l3}, "tile");
     rows.push_back(row);
   }
   if (opt.report) *opt.report = rows;

@@ -1,6 +1,7 @@
 # The test suite, all through CTest. Labels:
 #   unit     fast C++ tests (GoogleTest)
 #   cli      the glider command line end to end (emits, builds and runs C)
+#   lit      pass tests: IR text in, glider opt, CHECK lines out (tests/lit)
 #   torch    regenerates the PyTorch fixtures; needs Debian's python3-torch (not in the
 #            default run: `ctest -L torch`)
 find_package(GTest REQUIRED)
@@ -9,9 +10,11 @@ include(GoogleTest)
 add_executable(glider_unit_tests
   unit/backend_test.cpp
   unit/bad_input_test.cpp
+  unit/differential_test.cpp
   unit/int8_kernels_test.cpp
   unit/interpreter_torch_test.cpp
   unit/ir_test.cpp
+  unit/lower_test.cpp
   unit/onnx_test.cpp
   unit/passes_test.cpp
   unit/quantize_test.cpp
@@ -109,3 +112,15 @@ set_tests_properties(torch.regenerate_onnx_fixtures PROPERTIES LABELS torch TIME
 add_test(NAME torch.regenerate_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)
 set_tests_properties(torch.regenerate_fixture PROPERTIES LABELS torch TIMEOUT 600)
+
+# Pass tests, lit style (tests/lit/lit.py): each tests/lit/*.ir holds its input IR, the
+# glider commands and the expected output as CHECK lines.
+file(GLOB GLIDER_LIT_CASES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lit/*.ir)
+foreach(case ${GLIDER_LIT_CASES})
+  get_filename_component(case_file ${case} NAME)
+  string(REGEX REPLACE "\\.ir$" "" case_name ${case_file})
+  add_test(NAME lit.${case_name}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/lit/lit.py $<TARGET_FILE:glider> ${case}
+                   ${CMAKE_CURRENT_BINARY_DIR}/lit_work/${case_name})
+  set_tests_properties(lit.${case_name} PROPERTIES LABELS lit TIMEOUT 300)
+endforeach()

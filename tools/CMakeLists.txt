@@ -4,6 +4,8 @@ add_library(glider_driver STATIC
   glider/commands.cpp
   glider/golden.cpp
   glider/process.cpp
+  glider/session.cpp
+  glider/sim_report.cpp
   glider/tiles_file.cpp
 )
 target_include_directories(glider_driver PUBLIC ${PROJECT_SOURCE_DIR})

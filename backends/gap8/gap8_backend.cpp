@@ -7,8 +7,9 @@
 #include "backends/c_emit.h"
 #include "ir/ops.h"
 #include "ir/support.h"
-#include "passes/sparsify.h"
+#include "passes/lower.h"
 #include "passes/plan_memory.h"
+#include "passes/sparsify.h"
 #include "passes/tile.h"
 #include "runtime/embedded.h"
 
@@ -22,9 +23,11 @@ using passes::LoopOrder;
 int64_t align4(int64_t n) { return (n + 3) & ~int64_t{3}; }
 int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
 
-// One tiled layer and its L1 layout (blocking DMA: one buffer per tensor).
+// One tiled layer with its L1 layout, as lowered (passes/lower.h; blocking DMA: one
+// buffer per tensor).
 struct Layer {
   const ir::Node* node = nullptr;
+  const passes::LoweredLayer* lowered = nullptr;
   passes::LayerShape l;
   passes::Tiling t;
   int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, end = 0;
@@ -38,50 +41,51 @@ struct Layer {
   std::vector<uint32_t> tiles;
 };
 
-Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tiling& t) {
+Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tiling& t, const passes::LoweredLayer& lowered) {
   Layer y;
   y.node = &n;
+  y.lowered = &lowered;
   y.l = l;
   y.t = t;
-  if (l.kind == LayerKind::Dense) {
-    y.in_bytes = t.cols;
-    y.w_bytes = t.channels * t.cols;
-    y.ch_bytes = t.channels * 4;
-    y.out_bytes = t.channels * l.out_elem;
-    if (ceil_div(l.in_c, t.cols) > 1) y.acc_bytes = (t.order == LoopOrder::InputsOuter ? l.out_c : t.channels) * 4;
-  } else {
-    y.in_bytes = std::min(l.in_h, (t.rows - 1) * l.sh + l.kh) * std::min(l.in_w, (t.cols - 1) * l.sw + l.kw) * l.in_c;
-    if (l.kind == LayerKind::Conv) {
-      y.w_bytes = t.channels * l.kh * l.kw * l.in_c;
-      y.ch_bytes = t.channels * 4;
+  auto place = [&](const char* name, int64_t* off, int64_t* bytes) {
+    if (const passes::Buffer* b = lowered.find_buffer(name)) {
+      GLIDER_INTERNAL_CHECK(b->copies == 1, "gap8 backend: blocking DMA, but buffer " + std::string(name) + " of " + n.name +
+                                                " is double-buffered");
+      *off = b->offset;
+      if (bytes) *bytes = b->bytes;
     }
-    y.out_bytes = t.rows * t.cols * t.channels;
-  }
-  int64_t off = 0;
-  auto take = [&](int64_t bytes) {
-    const int64_t at = off;
-    off = align4(off + bytes);
-    return at;
   };
-  y.in_off = take(y.in_bytes);
-  y.w_off = take(y.w_bytes);
-  y.bias_off = take(y.ch_bytes);
-  y.mult_off = take(y.ch_bytes);
-  y.shift_off = take(y.ch_bytes);
-  y.out_off = take(y.out_bytes);
-  y.acc_off = take(y.acc_bytes);
-  y.end = off;
+  place("input", &y.in_off, &y.in_bytes);
+  place("weights", &y.w_off, &y.w_bytes);
+  place("bias", &y.bias_off, &y.ch_bytes);
+  place("multiplier", &y.mult_off, nullptr);
+  place("shift", &y.shift_off, nullptr);
+  place("output", &y.out_off, &y.out_bytes);
+  place("acc", &y.acc_off, &y.acc_bytes);
+  y.end = lowered.l1_bytes;
   return y;
 }
 
 std::string str(int64_t v) { return std::to_string(v); }
+
+// The layer's lowered IR as a comment above its function: what the code below does.
+std::string lowered_comment(const passes::LoweredLayer& lowered) {
+  std::string text = passes::print_lowered(lowered), out = "/* lowered IR (passes/lowered.h):\n";
+  size_t pos = 0;
+  while (pos < text.size()) {
+    const size_t end = text.find('\n', pos);
+    out += " *   " + text.substr(pos, end - pos) + "\n";
+    pos = end + 1;
+  }
+  return out + " */\n";
+}
 
 class Emitter {
  public:
   Emitter(const ir::Graph& g, const EmitOptions& opt, const ir::Target& target)
       : g_(g), opt_(opt), target_(target), P(opt.prefix), PU(upper(opt.prefix)) {}
 
-  std::vector<EmittedFile> run();
+  EmitResult run();
 
  private:
   void check();
@@ -98,6 +102,7 @@ class Emitter {
   const EmitOptions& opt_;
   const ir::Target& target_;
   const std::string P, PU;
+  passes::LoweredGraph lowered_;
   passes::MemoryPlan plan_;
   std::map<std::string, ir::Tensor> consts_;
   std::map<std::string, std::string> ident_;
@@ -116,12 +121,9 @@ void Emitter::check() {
                "needs them); set dma.overlap to \"blocking\"");
   }
   for (const ir::Node& n : g_.nodes) {
-    // Flatten is a view; a vector map and a concat (the vector map kept, --fold never)
-    // are byte copies the master core makes between layers.
-    if (n.op == ir::OpKind::Flatten || n.op == ir::OpKind::VectorMap || n.op == ir::OpKind::Concat) continue;
-    if (!passes::layer_shape(g_, n)) {
-      user_error("gap8 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) + ") has no GAP8 kernel");
-    }
+    const std::string why = unsupported(g_, n);
+    if (!why.empty()) user_error("gap8 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) + "): " + why);
+    if (ir::op_traits(n.op).role != ir::OpRole::Compute) continue;
     if (!passes::tiling_of(n)) {
       user_error("gap8 backend: layer " + quote(n.name) + " has no tiles; compile with --target-desc (and --tiles), "
                  "or run glider tune first");
@@ -177,6 +179,7 @@ void Emitter::emit_window_layer(const Layer& y) {
   const ir::QuantInfo& q = *n.quant;
   const std::string ind = "    ";
 
+  fn_ << lowered_comment(*y.lowered);
   fn_ << "/* " << n.name << ": " << ir::op_name(n.op) << " u8" << ir::shape_str(n.shape) << ", tiles " << t.rows << "x"
       << t.cols << "x" << t.channels << " (" << nty << "x" << ntx << "x" << ntc << "), "
       << (t.order == LoopOrder::WeightsOuter ? "weights outer" : "inputs outer") << ", cores split "
@@ -314,6 +317,7 @@ void Emitter::emit_dense_layer(const Layer& y) {
   const std::string bias_row = table ? "(" + bias + " + " + P + "_current_instruction * " + str(N) + ")" : bias;
   const std::string ind = "    ";
 
+  fn_ << lowered_comment(*y.lowered);
   fn_ << "/* " << n.name << ": " << ir::op_name(n.op) << " " << (i32 ? "i32" : "u8") << "[" << N << "], tiles of " << t.channels
       << " outputs x " << t.cols << " inputs (" << ntn << "x" << ntk << "), "
       << (t.order == LoopOrder::WeightsOuter ? "outputs outer" : "input chunks outer")
@@ -499,28 +503,32 @@ std::string replace_prefix(std::string text, const std::string& prefix) {
   return text;
 }
 
-std::vector<EmittedFile> Emitter::run() {
+EmitResult Emitter::run() {
   if (!ir::is_valid_name(P) || P.find_first_of(".-") != std::string::npos) user_error("--prefix must be a C identifier");
-  plan_ = passes::plan_memory(g_, target_);
+  lowered_ = opt_.lowered ? *opt_.lowered : passes::lower(g_, target_);
+  plan_ = lowered_.plan;
+  stage_bytes_ = lowered_.stage_bytes;
   check();
   consts_ = code_constants(g_);
   ident_ = make_idents(g_, consts_);
   for (const ir::Input& in : g_.inputs) buffer_[in.name] = in.name;
-  for (const ir::Node& n : g_.nodes) buffer_[n.name] = n.op == ir::OpKind::Flatten ? buffer_.at(n.inputs[0]) : n.name;
+  for (const ir::Node& n : g_.nodes) buffer_[n.name] = ir::op_traits(n.op).role == ir::OpRole::View ? buffer_.at(n.inputs[0]) : n.name;
 
   // Layers, their L1 layouts, and the L3 image (tile-major for dense layers).
   int64_t l1_needed = 0;
   for (const ir::Node& n : g_.nodes) {
     const auto shape = passes::placed_layer(g_, n, plan_);
     if (!shape) continue;
-    Layer y = layout(n, *shape, *passes::tiling_of(n));
+    const passes::LoweredLayer* lowered = lowered_.find(n.name);
+    GLIDER_INTERNAL_CHECK(lowered != nullptr, "gap8 backend: layer " + n.name + " was not lowered");
+    Layer y = layout(n, *shape, *passes::tiling_of(n), *lowered);
     if (shape->kind == LayerKind::Dense && ir::attr_or(n, "sparse", {0})[0] == 1) build_sparse_blob(y);
     if (y.sparse) {
       if (shape->weights_in_l3) {
         y.l3_offset = static_cast<int64_t>(l3_image_.size());
         l3_image_ += y.blob;
         l3_image_.resize(static_cast<size_t>(align4(static_cast<int64_t>(l3_image_.size()))), '\0');
-        stage_bytes_ = std::max(stage_bytes_, y.w_bytes);
+        GLIDER_INTERNAL_CHECK(lowered_.stage_bytes >= y.w_bytes, "gap8 backend: the lowered staging buffer is too small");
       }
     } else if (shape->weights_in_l3) {
       y.l3_offset = static_cast<int64_t>(l3_image_.size());
@@ -540,14 +548,10 @@ std::vector<EmittedFile> Emitter::run() {
         l3_image_.append(reinterpret_cast<const char*>(w.i8.data()), w.i8.size());
       }
       l3_image_.resize(static_cast<size_t>(align4(static_cast<int64_t>(l3_image_.size()))), '\0');
-      stage_bytes_ = std::max(stage_bytes_, y.w_bytes);
+      GLIDER_INTERNAL_CHECK(lowered_.stage_bytes >= y.w_bytes, "gap8 backend: the lowered staging buffer is too small");
     }
     l1_needed = std::max(l1_needed, y.end);
     layers_.push_back(y);
-  }
-  if (l1_needed > target_.l1_budget() + 64) {
-    internal_error(__FILE__, __LINE__, "gap8 backend: the aligned L1 layout needs " + str(l1_needed) +
-                                           " bytes, beyond the tiler's budget");
   }
   for (const Layer& y : layers_) {
     if (y.l.kind == LayerKind::Dense) {
@@ -624,7 +628,7 @@ std::vector<EmittedFile> Emitter::run() {
   s << "static void " << P << "_cluster_entry(void *arg) {\n  (void)arg;\n";
   for (const ir::Node& n : g_.nodes) {
     const int64_t bytes = ir::num_elements(n.shape) * static_cast<int64_t>(ir::dtype_size(n.dtype));
-    if (n.op == ir::OpKind::Flatten) continue;
+    if (ir::op_traits(n.op).role == ir::OpRole::View) continue;
     if (n.op == ir::OpKind::VectorMap) {
       const int64_t h = g_.find_constant(n.inputs[1])->shape[1];
       s << "  memcpy(" << l2(n.name) << ", " << weight_ref(n.inputs[1]) << " + " << P << "_current_instruction * " << h
@@ -699,17 +703,34 @@ std::vector<EmittedFile> Emitter::run() {
     files.push_back({P + "_l3.S", a.str()});
   }
 
-  for (const char* name : {"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_gap8.h"}) {
+  for (const char* name : runtime_files(true)) {
     const std::string_view text = runtime::embedded_file(name);
     GLIDER_INTERNAL_CHECK(!text.empty(), std::string("runtime file not embedded: ") + name);
     files.push_back({name, std::string(text)});
   }
-  return files;
+  EmitResult result;
+  result.files = std::move(files);
+  result.l3_bytes = static_cast<int64_t>(l3_image_.size());
+  result.entry_points = {P + "_init", P + "_run", P + "_instruction"};
+  if (const ir::QuantInfo* q = ir::value_quant(g_, g_.outputs[0].name)) result.logit_scale = q->scale;
+  return result;
 }
 
 }  // namespace
 
-std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
+std::vector<const char*> runtime_files(bool) { return {"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_gap8.h"}; }
+
+std::string unsupported(const ir::Graph& g, const ir::Node& n) {
+  // Flatten is a view; a vector map and a concat (the vector map kept, --fold never) are
+  // byte copies the master core makes between layers.
+  const ir::OpTraits& t = ir::op_traits(n.op);
+  if (t.role == ir::OpRole::View || t.role == ir::OpRole::Copy) return "";
+  if (t.role == ir::OpRole::TextEncoder) return "it encodes free text at run time (run gru_to_vector_map)";
+  if (t.tiled == ir::TiledKind::None || !passes::layer_shape(g, n)) return std::string("no GAP8 kernel for ") + ir::op_name(n.op);
+  return "";
+}
+
+EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
   if (!opt.target) user_error("gap8 backend: needs a target description (--target-desc targets/gap8.json)");
   return Emitter(g, opt, *opt.target).run();
 }

@@ -23,6 +23,8 @@
 
 namespace glider::backends::gap8 {
 
-std::vector<EmittedFile> emit(const ir::Graph& tiled, const EmitOptions& options);
+EmitResult emit(const ir::Graph& tiled, const EmitOptions& options);
+std::string unsupported(const ir::Graph& tiled, const ir::Node& node);  // "" if supported
+std::vector<const char*> runtime_files(bool int8);
 
 }  // namespace glider::backends::gap8

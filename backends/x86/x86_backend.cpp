@@ -253,7 +253,7 @@ Emitter emitter_for(const Node& n, bool q8) {
 void check_deployable(const ir::Graph& g, bool q8) {
   for (const Node& n : g.nodes) {
     if (!emitter_for(n, q8)) {
-      if (n.op == OpKind::Embedding || n.op == OpKind::Gru) {
+      if (ir::op_traits(n.op).role == ir::OpRole::TextEncoder) {
         user_error("x86 backend: node " + quote(n.name) + " (" + ir::op_name(n.op) +
                    ") cannot be emitted; it encodes free text at run time. Run the passes (gru_to_vector_map) so the "
                    "declared instructions become a table");
@@ -314,7 +314,7 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
 bool after_relu(const ir::Graph& g, const std::string& value) {
   for (const Node* p = g.find_node(value); p != nullptr; p = g.find_node(p->inputs[0])) {
     if (p->op == OpKind::Relu || ir::has_relu(*p)) return true;
-    if (p->op != OpKind::Flatten) return false;
+    if (ir::op_traits(p->op).role != ir::OpRole::View) return false;
   }
   return false;
 }
@@ -392,7 +392,7 @@ std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g,
 
 }  // namespace
 
-std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
+EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
   if (!ir::is_valid_name(opt.prefix) || opt.prefix.find_first_of(".-") != std::string::npos) {
     user_error("--prefix " + quote(opt.prefix) + " must be a C identifier");
   }
@@ -437,8 +437,8 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   const std::string logits = g.outputs[0].name;
   for (const Node& n : g.nodes) {
     const Node* src = g.find_node(n.inputs[0]);
-    const bool view = n.op == OpKind::Flatten;
-    const bool in_place = n.op == OpKind::Relu && src && src->op != OpKind::Flatten &&
+    const bool view = ir::op_traits(n.op).role == ir::OpRole::View;
+    const bool in_place = n.op == OpKind::Relu && src && ir::op_traits(src->op).role != ir::OpRole::View &&
                           g.users(n.inputs[0]).size() == 1 && n.inputs[0] != logits;
     if (view || in_place) {
       c.storage[n.name] = c.storage.at(n.inputs[0]);
@@ -461,9 +461,6 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
   const int64_t num_actions = c.size(logits);
   const char* logit_type = q8 ? "int32_t" : "float";
   const std::string target_label = std::string("x86, quant ") + (q8 ? "int8 (integer-only code)" : "float");
-  const std::vector<const char*> runtime_files =
-      q8 ? std::vector<const char*>{"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_q8_x86.h", "glider_q8_x86.c"}
-         : std::vector<const char*>{"glider_types.h", "glider_f32.h", "glider_f32.c"};
 
   std::vector<EmittedFile> files;
 
@@ -553,12 +550,29 @@ std::vector<EmittedFile> emit(const ir::Graph& g, const EmitOptions& opt) {
     files.push_back({P + "_weights.c", s.str()});
   }
 
-  for (const char* name : runtime_files) {
+  for (const char* name : runtime_files(q8)) {
     const std::string_view text = runtime::embedded_file(name);
     GLIDER_INTERNAL_CHECK(!text.empty(), std::string("runtime file not embedded: ") + name);
     files.push_back({name, std::string(text)});
   }
-  return files;
+  EmitResult result;
+  result.files = std::move(files);
+  if (external) result.external_weights = P + "_weights.bin";
+  result.entry_points = {P + "_init", P + "_run", P + "_instruction"};
+  if (const ir::QuantInfo* q = ir::value_quant(g, g.outputs[0].name)) result.logit_scale = q->scale;
+  return result;
+}
+
+std::vector<const char*> runtime_files(bool int8) {
+  if (int8) return {"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_q8_x86.h", "glider_q8_x86.c"};
+  return {"glider_types.h", "glider_f32.h", "glider_f32.c"};
+}
+
+std::string unsupported(const ir::Graph& g, const ir::Node& n) {
+  const bool q8 = ir::is_quantized(g);
+  if (emitter_for(n, q8)) return "";
+  if (ir::op_traits(n.op).role == ir::OpRole::TextEncoder) return "it encodes free text at run time (run gru_to_vector_map)";
+  return std::string("no ") + (q8 ? "integer" : "float") + " kernel for " + ir::op_name(n.op);
 }
 
 }  // namespace glider::backends::x86

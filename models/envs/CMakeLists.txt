@@ -12,4 +12,4 @@ add_library(glider_envs STATIC
   vec_env.cpp
 )
 target_include_directories(glider_envs PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(glider_envs PRIVATE PNG::PNG)
+target_link_libraries(glider_envs PRIVATE glider_support)

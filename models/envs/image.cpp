@@ -1,6 +1,7 @@
 #include "models/envs/image.h"
 
-#include <png.h>
+#include "support/file.h"
+#include "support/png.h"
 
 #include <cstdio>
 #include <stdexcept>
@@ -35,20 +36,11 @@ Image upscale(const Image& image, int factor) {
 void write_png(const std::string& path, const Image& image) {
   if (image.empty() || (image.channels != 3 && image.channels != 1))
     throw std::runtime_error(path + ": cannot write an empty or non-RGB/grey image as PNG");
-  png_image png{};
-  png.version = PNG_IMAGE_VERSION;
-  png.width = static_cast<png_uint_32>(image.width);
-  png.height = static_cast<png_uint_32>(image.height);
-  png.format = image.channels == 3 ? PNG_FORMAT_RGB : PNG_FORMAT_GRAY;
-  const std::string tmp = path + ".tmp";
-  if (!png_image_write_to_file(&png, tmp.c_str(), 0, image.pixels.data(), 0, nullptr)) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error(path + ": cannot write PNG (" + std::string(png.message) + ")");
+  std::string png, error;
+  if (!support::encode_png(image.width, image.height, image.channels, image.pixels.data(), &png, &error)) {
+    throw std::runtime_error(path + ": cannot write PNG (" + error + ")");
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error(path + ": cannot rename the temporary file into place");
-  }
+  if (!support::write_file_atomic(path, png.data(), png.size(), &error)) throw std::runtime_error(path + ": " + error);
 }
 
 }  // namespace glider::envs

@@ -6,4 +6,4 @@ add_library(glider_rl STATIC
   ppo.cpp
 )
 target_include_directories(glider_rl PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(glider_rl PUBLIC glider_envs ${TORCH_LIBRARIES} PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(glider_rl PUBLIC glider_envs ${TORCH_LIBRARIES} PRIVATE nlohmann_json::nlohmann_json glider_support)

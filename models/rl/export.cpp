@@ -1,5 +1,7 @@
 #include "models/rl/export.h"
 
+#include "support/file.h"
+
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -47,16 +49,8 @@ std::string safetensors_bytes(const std::map<std::string, Blob>& tensors) {
 }  // namespace
 
 void write_file_atomic(const std::string& path, const std::string& bytes) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!f) throw std::runtime_error(path + ": cannot write");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error(path + ": cannot rename the temporary file into place");
-  }
+  std::string error;
+  if (!support::write_file_atomic(path, bytes.data(), bytes.size(), &error)) throw std::runtime_error(path + ": " + error);
 }
 
 void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir) {

@@ -1,8 +1,6 @@
 #include "models/rl/ppo.h"
 
-#include <spawn.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 
 #include <cerrno>
 #include <chrono>
@@ -22,8 +20,8 @@
 #include "models/envs/vec_env.h"
 #include "models/rl/export.h"
 #include "models/rl/policy_net.h"
+#include "support/gnuplot.h"
 
-extern char** environ;
 
 namespace glider::rl {
 namespace {
@@ -92,18 +90,6 @@ void remove_tree(const std::string& dir) {
   rmdir(dir.c_str());
 }
 
-// Runs a program (no shell) and returns its exit status, or -1 when it cannot start.
-int run_program(const std::vector<std::string>& argv) {
-  std::vector<char*> args;
-  for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-  args.push_back(nullptr);
-  pid_t pid;
-  if (posix_spawnp(&pid, args[0], nullptr, nullptr, args.data(), environ) != 0) return -1;
-  int status = 0;
-  if (waitpid(pid, &status, 0) < 0) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
 struct LogRow {
   int64_t update = 0, steps = 0;
   double seconds = 0, steps_per_second = 0, success_rate = 0, mean_return = 0, mean_length = 0;
@@ -155,10 +141,7 @@ void plot_curves(const std::string& dir, const std::string& title) {
      << "set ylabel 'value loss'\nset autoscale y\n"
      << "plot '" << dir << "/log.csv' using 2:10 every ::1 with lines lw 2\nunset multiplot\n";
   write_file_atomic(script, gp.str());
-  if (run_program({"gnuplot", script}) == 0) {
-    std::rename((dir + "/curves.png.tmp").c_str(), (dir + "/curves.png").c_str());
-  } else {
-    std::remove((dir + "/curves.png.tmp").c_str());
+  if (!support::plot_png(script, dir + "/curves.png")) {
     std::cerr << "glider-rl: warning: gnuplot failed or is missing; " << dir << "/curves.png not drawn\n";
   }
 }

@@ -143,7 +143,8 @@ TEST(TilePass, VerifierRejectsTilesThatDoNotFit) {
 }
 
 TEST(TilePass, TinyL1GetsAClearError) {
-  // L1 budget 1100 bytes: conv3's smallest tile (a 3x3x64 window and its weights) needs more.
+  // L1 budget 1100 bytes: conv3's smallest tile (a 3x3x64 window and its weights, each buffer
+  // 4-byte aligned as emitted) needs more.
   const ir::Target tiny = edited([](nlohmann::json& j) {
     j["memory"]["l1"]["bytes"]["value"] = 1100;
     j["memory"]["l1"]["stack_bytes_per_core"]["value"] = 0;
@@ -153,7 +154,7 @@ TEST(TilePass, TinyL1GetsAClearError) {
   o.target = &tiny;
   const ir::Graph g = quantized(testing::small_paper_model());
   testing::expect_user_error([&] { passes::tile(g, o); },
-                             {"layer \"conv3\" cannot be tiled", "smallest tiles need 1165 bytes", "the budget is 1100"});
+                             {"layer \"conv3\" cannot be tiled", "smallest tiles need 1168 bytes", "the budget is 1100"});
 }
 
 TEST(PlanMemory, ReusesL2AndSpillsBigWeights) {

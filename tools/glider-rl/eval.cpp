@@ -9,10 +9,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "backends/backend.h"
 #include "frontend/load.h"
 #include "ir/interpreter.h"
 #include "ir/support.h"
 #include "models/envs/rng.h"
+#include "support/npy.h"
 #include "tools/glider/commands.h"
 #include "tools/glider/process.h"
 
@@ -20,23 +22,6 @@ namespace glider::rl_tools {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string npy_bytes(const std::vector<uint8_t>& data, int n, int h, int w, int c) {
-  std::ostringstream dict;
-  dict << "{'descr': '|u1', 'fortran_order': False, 'shape': (" << n << ", " << h << ", " << w << ", " << c << "), }";
-  std::string header = dict.str();
-  const size_t total = 10 + header.size() + 1;
-  header.append((64 - total % 64) % 64, ' ');
-  header += '\n';
-  std::string out = "\x93NUMPY";
-  out += '\x01';
-  out += '\x00';
-  out += static_cast<char>(header.size() & 0xff);
-  out += static_cast<char>(header.size() >> 8);
-  out += header;
-  out.append(reinterpret_cast<const char*>(data.data()), data.size());
-  return out;
-}
 
 // The environment options that produce the model's image input.
 envs::EnvOptions options_for(const ir::Graph& g, const std::string& env, const std::string& model) {
@@ -104,7 +89,7 @@ int record(const RecordOptions& o, std::ostream& log) {
     }
   }
   (void)frame;
-  write_file_atomic(o.out_file, npy_bytes(data, frames, in.obs_height, in.obs_width, in.obs_channels));
+  write_file_atomic(o.out_file, support::npy_u8_bytes({frames, in.obs_height, in.obs_width, in.obs_channels}, data.data(), data.size()));
   log << "recorded " << frames << " frames (" << in.obs_width << "x" << in.obs_height << "x" << in.obs_channels
       << ") from " << o.env << " into " << o.out_file << "\n";
   return frames;
@@ -157,17 +142,16 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   if (o.policy == "compiled") {
     std::string dir = o.code_dir;
     if (prebuilt) {
-      // The code's own logit scale, from its header ("real = logit * S").
-      const std::string header = read_text_file(dir + "/policy.h", 1 << 20);
-      const size_t at = header.find("real = logit * ");
-      if (at == std::string::npos) throw std::invalid_argument(dir + "/policy.h: not int8 x86 code (no logit scale)");
-      logit_scale = std::stof(header.substr(at + 15));
+      // The code's own logit scale, from the manifest glider compile wrote beside it.
+      const backends::EmitResult meta = backends::read_manifest(dir, backends::native_backend().name);
+      if (meta.logit_scale <= 0) throw std::invalid_argument(dir + ": not int8 code (its manifest has no logit scale)");
+      logit_scale = static_cast<float>(meta.logit_scale);
     } else {
       if (scratch.empty()) scratch = tools::make_temp_dir("glider-rl-eval");
       dir = scratch + "/code";
       backends::EmitOptions emit;
       std::ostringstream quiet;
-      tools::cmd_compile(common, "x86", dir, emit, quiet);
+      tools::cmd_compile(common, backends::native_backend().name, dir, emit, quiet);
     }
     compiled = std::make_unique<CompiledPolicy>(dir);
     log << "eval: running the emitted x86 int8 code" << (prebuilt ? " from " + dir : std::string(" (compiled for this run)"))

@@ -20,46 +20,15 @@
 #include "ir/printer.h"
 #include "ir/ops.h"
 #include "ir/support.h"
+#include "support/gnuplot.h"
 #include "tools/glider/process.h"
+#include "tools/glider/session.h"
+#include "tools/glider/sim_report.h"
 #include "tools/glider/tiles_file.h"
 
 namespace glider::tools {
 
 namespace {
-
-void apply_fold(CommonOptions& c) {
-  if (c.fold == "cost") c.pipeline.fold.policy = passes::FoldPolicy::Cost;
-  else if (c.fold == "always") c.pipeline.fold.policy = passes::FoldPolicy::Always;
-  else if (c.fold == "never") c.pipeline.fold.policy = passes::FoldPolicy::Never;
-  else user_error("--fold must be cost, always or never, not " + quote(c.fold));
-  if (!c.fc_density.empty()) c.pipeline.sparsify = passes::parse_fc_density(c.fc_density);
-}
-
-// Validates --quant and, for int8, loads the calibration images into the pipeline options
-// (or the documented synthetic fallback, saying so on `log`).
-void configure_quant(CommonOptions& c, const ir::Graph& g, std::ostream& log) {
-  if (c.quant == "float") {
-    if (!c.calib.empty()) user_error("--calib is for --quant int8");
-    return;
-  }
-  if (c.quant != "int8") user_error("--quant " + quote(c.quant) + " is not a quantisation; use --quant float or int8");
-  const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
-  if (!image) user_error(c.model + ": the model has no image input to calibrate");
-  passes::QuantizeOptions& q = c.pipeline.quantize;
-  q.enabled = true;
-  q.percentile = c.calib_percentile;
-  if (!c.calib.empty()) {
-    q.calibration = frontend::images_of(frontend::read_npy_u8(c.calib), *image, c.calib);
-    return;
-  }
-  if (c.calib_synthetic < 1 || c.calib_synthetic > 4096) user_error("--calib-synthetic must be in 1..4096");
-  log << "quantize: no --calib given; calibrating on " << c.calib_synthetic
-      << " synthetic uniform-random images (seed " << kSyntheticCalibSeed
-      << "). Recorded camera frames give ranges that fit real inputs: --calib FILE.npy\n";
-  for (int i = 0; i < c.calib_synthetic; ++i) {
-    q.calibration.push_back(frontend::random_image(*image, kSyntheticCalibSeed + static_cast<uint64_t>(i)));
-  }
-}
 
 void print_logits(std::ostream& out, const ir::Graph& g, const std::vector<float>& logits) {
   for (size_t a = 0; a < logits.size(); ++a) {
@@ -68,25 +37,6 @@ void print_logits(std::ostream& out, const ir::Graph& g, const std::vector<float
     std::snprintf(line, sizeof line, "  %2zu %-12s %12.6f\n", a, name.c_str(), static_cast<double>(logits[a]));
     out << line;
   }
-}
-
-// --target-desc and --tiles: the target and the tiles to apply (tune applies its own).
-// Returns the target (kept alive by the caller) or nullptr.
-std::unique_ptr<ir::Target> configure_tiles(CommonOptions& c, const ir::Graph& source) {
-  if (c.target_desc.empty()) {
-    if (!c.tiles.empty()) user_error("--tiles needs --target-desc (the target the tiles were tuned for)");
-    return nullptr;
-  }
-  auto target = std::make_unique<ir::Target>(frontend::read_target(c.target_desc));
-  c.pipeline.tile.target = target.get();
-  c.pipeline.tile.tuner = passes::parse_tuner(c.tuner);
-  if (!c.tiles.empty()) {
-    passes::PipelineOptions untiled = c.pipeline;
-    untiled.tile.target = nullptr;
-    untiled.log = nullptr;
-    c.pipeline.tile.fixed = read_tiles(c.tiles, passes::run_pipeline(source, untiled));
-  }
-  return target;
 }
 
 }  // namespace
@@ -133,9 +83,8 @@ int cmd_init_model(const frontend::ArchOptions& arch_in, const std::string& imag
 }
 
 int cmd_inspect(CommonOptions c, std::ostream& out) {
-  apply_fold(c);
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, out);
+  Session s(c, out);
+  const ir::Graph& g = s.model;
   const ir::GraphStats before = ir::analyze(g);
   out << "model " << quote(g.name) << " (" << c.model << ")\n";
   for (const ir::Input& in : g.inputs) {
@@ -146,11 +95,9 @@ int cmd_inspect(CommonOptions c, std::ostream& out) {
       << " words, " << g.actions.size() << " actions\n\n";
   out << "== as trained (GRU layers counted for the longest declared instruction, " << before.seq_len << " words) ==\n"
       << ir::format_stats(before) << "\n";
-  c.pipeline.log = &out;
-  std::vector<passes::PassRecord> records;
-  const ir::Graph deployed = passes::run_pipeline(g, c.pipeline, &records);
+  const ir::Graph& deployed = s.run(&out);
   out << "== passes ==\n";
-  for (const passes::PassRecord& r : records) {
+  for (const passes::PassRecord& r : s.records) {
     out << "  " << r.name << ": " << (r.changed ? "applied" : "not applied (" + r.why_not + ")") << "\n";
   }
   const ir::GraphStats after = ir::analyze(deployed);
@@ -160,18 +107,47 @@ int cmd_inspect(CommonOptions c, std::ostream& out) {
   return 0;
 }
 
+int cmd_opt(CommonOptions c, const std::string& pass_list, const std::string& out_file, std::ostream& out) {
+  if (std::filesystem::path(c.model).extension() == ".lowered") {
+    // Lowered IR text: parsed and printed back (the round trip of --print-after lower).
+    if (!pass_list.empty()) user_error("--passes runs graph passes; " + c.model + " is lowered IR, which they do not take");
+    const std::string text = passes::print_lowered(passes::parse_lowered(read_text_file(c.model, uint64_t{1} << 30), c.model));
+    if (out_file.empty()) out << text;
+    else write_file_atomic(out_file, text);
+    return 0;
+  }
+  std::ostringstream notes;
+  Session s(c, notes);
+  std::vector<std::string> names = split_commas(pass_list);
+  if (names.empty()) names = passes::pass_names();
+  const ir::Graph& result = s.run(&notes, &names);
+  const std::vector<passes::PassRecord>& records = s.records;
+  const passes::LoweredGraph& lowered = s.lowered;
+  // Notes (calibration, passes that did not apply) as comments, then the IR: the lowered
+  // form if the last pass was lower and applied.
+  std::string text;
+  std::istringstream lines(notes.str());
+  for (std::string line; std::getline(lines, line);) text += (line.rfind(";", 0) == 0 ? "" : "; ") + line + "\n";
+  const bool show_lowered = records.back().name == "lower" && records.back().changed;
+  const std::string ir = show_lowered ? passes::print_lowered(lowered) : ir::print_graph(result, c.pipeline.print);
+  if (out_file.empty()) {
+    out << text << ir;
+  } else {
+    write_file_atomic(out_file, ir);
+    out << text << "wrote " << out_file << "\n";
+  }
+  return 0;
+}
+
 ir::Graph deploy_graph(CommonOptions c, std::ostream& log) {
-  apply_fold(c);
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, log);
-  return passes::run_pipeline(g, c.pipeline);
+  Session s(c, log);
+  return s.run();
 }
 
 int cmd_run(CommonOptions c, const std::string& instruction, const std::string& image_file, bool any_instruction,
             std::ostream& out) {
-  apply_fold(c);
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, out);
+  Session s(c, out);
+  const ir::Graph& g = s.model;
   const ir::Input* image_in = g.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error(c.model + ": the model has no image input");
   const std::vector<uint8_t> image =
@@ -189,7 +165,7 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
   for (const std::string& text : g.instructions) declared = declared || ir::normalize_instruction(text) == ir::normalize_instruction(instruction);
   if (declared || !any_instruction) {
     const int id = ir::instruction_index(g, instruction);  // lists the declared ones if not declared
-    const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
+    const ir::Graph& deployed = s.run();
     const std::string name = deployed.outputs[0].name;
     const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, image, id), {name}).at(name);
     if (const ir::QuantInfo* q = ir::value_quant(deployed, name)) {
@@ -215,26 +191,28 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
 
 int cmd_compile(CommonOptions c, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,
                 std::ostream& out) {
-  apply_fold(c);
   const backends::Backend& backend = backends::find_backend(target);
-  const ir::Graph g = frontend::load_model(c.model);
-  configure_quant(c, g, out);
-  if (target == "gap8") {
-    if (c.quant != "int8") user_error("--target gap8 compiles integer-only code: add --quant int8 (the cluster has no FPU)");
-    if (c.target_desc.empty()) user_error("--target gap8 needs --target-desc targets/gap8.json (and --tiles from glider tune, or it tunes)");
+  if (c.quant == "float" && !backend.emits(backends::kFloat)) {
+    user_error("--target " + target + " compiles integer-only code: add --quant int8");
   }
-  const std::unique_ptr<ir::Target> tiles_target = configure_tiles(c, g);
-  emit.target = tiles_target.get();
-  if (tiles_target && target == "x86") {
-    out << "compile: tiles checked against " << tiles_target->name
-        << "; the x86 backend runs whole layers and does not use them\n";
+  if (c.quant == "int8" && !backend.emits(backends::kInt8)) user_error("--target " + target + " emits float code only: use --quant float");
+  if (backend.needs_target && c.target_desc.empty()) {
+    user_error("--target " + target + " needs --target-desc (e.g. targets/gap8.json) and --tiles from glider tune, or it tunes");
   }
-  c.pipeline.log = (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) ? &out : nullptr;
-  const ir::Graph deployed = passes::run_pipeline(g, c.pipeline);
+  Session s(c, out);
+  const ir::Graph& g = s.model;
+  emit.target = s.target.get();
+  if (s.target && !backend.needs_target) {
+    out << "compile: tiles checked against " << s.target->name << "; the " << backend.name
+        << " backend runs whole layers and does not use them\n";
+  }
+  const ir::Graph& deployed = s.run(wants_ir_dumps(c) ? &out : nullptr);
+  if (s.target) emit.lowered = &s.lowered;
   emit.command_line = c.command_line;
   emit.model_hash = graph_hash(g);
-  const std::vector<backends::EmittedFile> files = backend.emit(deployed, emit);
-  backends::write_emitted(files, out_dir);
+  const backends::EmitResult result = backend.emit(deployed, emit);
+  const std::vector<backends::EmittedFile>& files = result.files;
+  backends::write_emitted(result, backend.name, out_dir);
   uint64_t bytes = 0;
   for (const backends::EmittedFile& f : files) bytes += f.contents.size();
   out << "compiled " << quote(g.name) << " for " << target << " (" << c.quant << ") into " << out_dir << ": ";
@@ -244,58 +222,31 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& o
 }
 
 int cmd_golden(CommonOptions c, GoldenOptions golden, std::ostream& out) {
-  apply_fold(c);
-  if (golden.target != "x86" && c.target_desc.empty()) {
-    user_error("golden --target " + golden.target + " needs --target-desc targets/gap8.json");
+  const backends::GoldenTarget target = backends::find_golden_target(golden.target);
+  if (target.backend->needs_target && c.target_desc.empty()) {
+    user_error("golden --target " + golden.target + " needs --target-desc (e.g. targets/gap8.json)");
   }
-  const ir::Graph g = frontend::load_model(c.model);
-  if (golden.target != "x86" && c.quant != "int8") {
+  if (c.quant == "float" && !target.backend->emits(backends::kFloat)) {
     user_error("golden --target " + golden.target + " runs integer-only code: add --quant int8");
   }
-  configure_quant(c, g, out);
   if (golden.compare_float && c.quant != "int8") user_error("--compare-float compares int8 with float: add --quant int8");
-  const std::unique_ptr<ir::Target> tiles_target = golden.target == "x86" ? nullptr : configure_tiles(c, g);
-  golden.emit.target = tiles_target.get();
-  golden.pipeline = c.pipeline;
+  Session s(c, out, nullptr, target.backend->needs_target);
+  golden.emit.target = s.target.get();
+  golden.pipeline = s.options.pipeline;
+  golden.pipeline.lowered = nullptr;  // run_golden lowers into its own
   golden.emit.command_line = c.command_line;
-  golden.emit.model_hash = graph_hash(g);
-  const GoldenResult r = run_golden(g, golden, out);
+  golden.emit.model_hash = graph_hash(s.model);
+  const GoldenResult r = run_golden(s.model, golden, out);
   return r.failures == 0 ? 0 : 1;
 }
 
-namespace {
-
-// What tune and sim share: the model, its target, and where the tile pass reports.
-struct TiledSetup {
-  ir::Graph model;
-  std::unique_ptr<ir::Target> target;
-  std::vector<passes::LayerTuning> rows;
-  passes::MemoryPlan plan;
-};
-
-// Loads the model, configures quantisation and tiles, and points the pipeline's tile
-// report and memory plan at `s` (which must outlive the pipeline run).
-void prepare_tiled(CommonOptions& c, const std::string& command, TiledSetup& s, std::ostream& out) {
-  apply_fold(c);
-  if (c.target_desc.empty()) user_error(command + " needs --target-desc FILE (e.g. targets/gap8.json)");
-  s.model = frontend::load_model(c.model);
-  configure_quant(c, s.model, out);
-  s.target = configure_tiles(c, s.model);
-  c.pipeline.tile.report = &s.rows;
-  c.pipeline.tile.plan = &s.plan;
-}
-
-}  // namespace
-
 int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
-  TiledSetup setup;
-  prepare_tiled(c, "tune", setup, out);
-  const ir::Graph& g = setup.model;
-  const std::unique_ptr<ir::Target>& target = setup.target;
-  const std::vector<passes::LayerTuning>& rows = setup.rows;
-  const passes::MemoryPlan& plan = setup.plan;
-  if (c.pipeline.print_after_all || !c.pipeline.print_after.empty() || c.pipeline.time_passes) c.pipeline.log = &out;
-  const ir::Graph tiled = passes::run_pipeline(g, c.pipeline);
+  Session session(c, out, "glider tune");
+  const ir::Graph& g = session.model;
+  const std::unique_ptr<ir::Target>& target = session.target;
+  const std::vector<passes::LayerTuning>& rows = session.tuning;
+  const passes::MemoryPlan& plan = session.plan;
+  const ir::Graph& tiled = session.run(wants_ir_dumps(c) ? &out : nullptr);
   passes::verify_tiling(tiled, *target);
   double seconds = 0;
   for (const passes::LayerTuning& r : rows) seconds += r.result.seconds;
@@ -312,18 +263,16 @@ int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
     d.fc_density.clear();
     d.pipeline.sparsify = passes::SparsifyOptions{};
     d.tiles.clear();
-    d.pipeline.log = nullptr;
-    TiledSetup dense;
     std::ostringstream quiet;
-    prepare_tiled(d, "tune", dense, quiet);
-    passes::run_pipeline(dense.model, d.pipeline);
+    Session dense(d, quiet, "glider tune");
+    dense.run();
     out << "pruned (--fc-density " << c.fc_density << ") against dense, predicted:\n";
     double t0 = 0, t1 = 0;
-    for (const passes::LayerTuning& r : dense.rows) t0 += r.result.cost.total_cycles;
+    for (const passes::LayerTuning& r : dense.tuning) t0 += r.result.cost.total_cycles;
     for (const passes::LayerTuning& r : rows) {
       t1 += r.result.cost.total_cycles;
       if (r.layer.mac_fraction >= 1.0) continue;
-      for (const passes::LayerTuning& q : dense.rows) {
+      for (const passes::LayerTuning& q : dense.tuning) {
         if (q.layer.name != r.layer.name) continue;
         char line[300];
         std::snprintf(line, sizeof line, "  %s: weights %lld -> %lld B (x%.3f), MACs %lld -> %lld, cycles %.0f -> %.0f (x%.3f)\n",
@@ -344,137 +293,23 @@ int cmd_tune(CommonOptions c, const std::string& out_file, std::ostream& out) {
 }
 
 int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace, std::ostream& out) {
-  if (c.quant != "int8") user_error("sim runs the GAP8 code: integer-only (--quant int8)");
-  TiledSetup setup;
-  prepare_tiled(c, "sim", setup, out);
-  const ir::Graph& g = setup.model;
-  const std::unique_ptr<ir::Target>& target = setup.target;
-  const std::vector<passes::LayerTuning>& rows = setup.rows;
-  const passes::MemoryPlan& plan = setup.plan;
-
-  GoldenOptions run;
-  run.target = "sim";
-  run.inputs = 1;
-  run.max_instructions = 1;
-  run.verbose = false;
-  run.keep = false;
-  run.pipeline = c.pipeline;
-  run.emit.command_line = c.command_line;
-  run.emit.model_hash = graph_hash(g);
-  run.emit.target = target.get();
-  const std::string work = make_temp_dir("glider-sim");
-  run.dir = work;
-  run.sim_report = work + "/sim_report.json";
-  if (!trace.empty()) run.sim_trace = work + "/trace.vcd";
-  std::ostringstream golden_log;
-  const GoldenResult gr = run_golden(g, run, golden_log);
-  if (gr.failures) {
-    out << golden_log.str();
-    user_error("sim: the simulated program's output differs from the int8 reference");
-  }
-
-  const nlohmann::json sim = nlohmann::json::parse(read_text_file(run.sim_report, 1 << 24));
-  const double clock = target->cluster_clock_hz;
-  std::map<std::string, const passes::LayerTuning*> predicted;
-  for (const passes::LayerTuning& r : rows) predicted[r.layer.name] = &r;
+  const SimRun run = simulate(c, trace, out);
+  const nlohmann::ordered_json& doc = run.doc;
+  out << run.table;
   char line[400];
-  std::snprintf(line, sizeof line, "%-8s %10s %8s %11s %7s %10s %9s %10s %6s %6s %6s %10s %8s\n", "layer", "cycles", "ms",
-                "MACs", "MAC/cyc", "L2->L1 B", "L1->L2 B", "L3->L2 B", "cores", "DMA", "L3", "model cyc", "sim/mod");
-  out << "simulated one inference of " << quote(g.name) << " on " << target->name << " (" << target->cores << " cores, "
-      << clock / 1e6 << " MHz, " << (target->dma_blocking ? "blocking" : "double-buffered") << " DMA)\n" << line;
-  double compute = 0, dma = 0, l3 = 0;
-  nlohmann::ordered_json layers = nlohmann::ordered_json::array();
-  for (const auto& l : sim["layers"]) {
-    const std::string name = l["name"].get<std::string>();
-    const double cycles = l["cycles"].get<double>();
-    double busy = 0;
-    for (const auto& b : l["core_busy_cycles"]) busy += b.get<double>();
-    const double core_util = cycles > 0 ? busy / (cycles * target->cores) : 0;
-    const double dma_util = cycles > 0 ? l["dma_busy_cycles"].get<double>() / cycles : 0;
-    const double l3_util = cycles > 0 ? l["l3_busy_cycles"].get<double>() / cycles : 0;
-    const double model = predicted.count(name) ? predicted[name]->result.cost.total_cycles : 0;
-    compute += l["compute_cycles"].get<double>();
-    dma += l["dma_busy_cycles"].get<double>();
-    l3 += l["l3_busy_cycles"].get<double>();
-    std::snprintf(line, sizeof line, "%-8s %10.0f %8.3f %11lld %7.2f %10lld %9lld %10lld %5.0f%% %5.0f%% %5.0f%% %10.0f %8.3f\n",
-                  name.c_str(), cycles, 1e3 * cycles / clock, l["macs"].get<long long>(),
-                  cycles > 0 ? l["macs"].get<double>() / cycles : 0.0, l["l2_to_l1_bytes"].get<long long>(),
-                  l["l1_to_l2_bytes"].get<long long>(), l["l3_to_l2_bytes"].get<long long>(), 100 * core_util,
-                  100 * dma_util, 100 * l3_util, model, model > 0 ? cycles / model : 0.0);
-    out << line;
-    nlohmann::ordered_json j = l;
-    j["model_cycles"] = model;
-    if (predicted.count(name)) {
-      // The analytical counts the simulator must reproduce exactly.
-      const passes::LayerTuning& r = *predicted[name];
-      j["model_macs"] = r.layer.macs();
-      j["model_l2_to_l1_bytes"] = r.result.cost.l2_to_l1_bytes;
-      j["model_l1_to_l2_bytes"] = r.result.cost.l1_to_l2_bytes;
-      j["model_l3_to_l2_bytes"] = r.result.cost.l3_to_l2_bytes;
-    }
-    layers.push_back(j);
-  }
-  const double total = sim["total_cycles"].get<double>();
-  const double seconds = total / clock;
-  // Energy: each resource's busy time at its power, plus the idle floor over the whole run.
-  const double energy = target->power_cluster_active_w * compute / clock + target->power_cluster_dma_w * dma / clock +
-                        target->power_l3_w * l3 / clock + target->power_idle_w * seconds;
-  int64_t peak_l1 = 0;
-  for (const passes::LayerTuning& r : rows) peak_l1 = std::max(peak_l1, r.result.cost.l1_bytes);
-  std::snprintf(line, sizeof line,
-                "total %.0f cycles = %.3f ms, %.2f inferences/s; energy %.3f mJ per inference, average power %.3f W; "
-                "peak L1 %lld B, L2 %lld B, L3 %lld B (HyperRAM %lld, flash %lld)\n",
-                total, 1e3 * seconds, 1.0 / seconds, 1e3 * energy, energy / seconds, static_cast<long long>(peak_l1),
-                static_cast<long long>(plan.l2_total), static_cast<long long>(plan.l3_bytes + plan.flash_bytes),
-                static_cast<long long>(plan.l3_bytes), static_cast<long long>(plan.flash_bytes));
-  out << line << "(simulated with the target description's numbers; energy = P_cluster x compute + P_dma x cluster-DMA "
-                 "busy + P_L3 x HyperBus busy + P_idle x latency)\n";
-
-  nlohmann::ordered_json doc;
-  doc["format"] = "glider-sim-report";
-  doc["version"] = 1;
-  doc["model"] = g.name;
-  doc["target"] = target->name;
-  doc["clock_hz"] = clock;
-  doc["total_cycles"] = total;
-  doc["latency_ms"] = 1e3 * seconds;
-  doc["inferences_per_s"] = 1.0 / seconds;
-  doc["energy_mj"] = 1e3 * energy;
-  doc["average_power_w"] = energy / seconds;
-  doc["peak_l1_bytes"] = peak_l1;
-  doc["peak_l2_bytes"] = plan.l2_total;
-  doc["l3_bytes"] = plan.l3_bytes;
-  doc["flash_bytes"] = plan.flash_bytes;
-  doc["dma_busy_cycles"] = dma;
-  doc["l3_busy_cycles"] = l3;
-  doc["compute_cycles"] = compute;
-  nlohmann::ordered_json spilled = nlohmann::ordered_json::array();
-  for (const auto& [name, p] : plan.tensors) {
-    if (p.level != "l2") spilled.push_back({{"tensor", name}, {"level", p.level}, {"bytes", p.bytes}});
-  }
-  doc["not_in_l2"] = spilled;
-  doc["layers"] = layers;
   if (!report.empty()) {
     write_file_atomic(report, doc.dump(2) + "\n");
     out << "wrote " << report << "\n";
   }
-  if (!trace.empty()) {
-    write_file_atomic(trace, read_text_file(run.sim_trace, uint64_t{1} << 32));
-    out << "wrote " << trace << " (GTKWave: per-core busy, cluster and L3 DMA busy, layer, tile)\n";
-  }
-  std::error_code ec;
-  std::filesystem::remove_all(work, ec);
+  if (!trace.empty()) out << "wrote " << trace << " (GTKWave: per-core busy, cluster and L3 DMA busy, layer, tile)\n";
   if (!c.fc_density.empty()) {
     // A pruned model: simulate the dense one on the same target and print the ratios.
     CommonOptions d = c;
     d.fc_density.clear();
     d.pipeline.sparsify = passes::SparsifyOptions{};
     d.tiles.clear();
-    const std::string dense_dir = make_temp_dir("glider-sim-dense");
     std::ostringstream dense_log;
-    cmd_sim(d, dense_dir + "/report.json", "", dense_log);
-    const nlohmann::json dense = nlohmann::json::parse(read_text_file(dense_dir + "/report.json", 1 << 24));
-    std::filesystem::remove_all(dense_dir, ec);
+    const nlohmann::ordered_json dense = simulate(d, "", dense_log).doc;
     out << "pruned (--fc-density " << c.fc_density << ") against dense, same target and tuner:\n";
     for (const auto& l : doc["layers"]) {
       const std::string name = l["name"].get<std::string>();
@@ -494,19 +329,19 @@ int cmd_sim(CommonOptions c, const std::string& report, const std::string& trace
       }
     }
     const double lat0 = dense["latency_ms"].get<double>(), e0 = dense["energy_mj"].get<double>();
-    std::snprintf(line, sizeof line, "  latency %.3f -> %.3f ms (x%.3f), energy %.3f -> %.3f mJ (x%.3f)\n", lat0,
-                  1e3 * seconds, 1e3 * seconds / lat0, e0, 1e3 * energy, 1e3 * energy / e0);
+    const double lat1 = doc["latency_ms"].get<double>(), e1 = doc["energy_mj"].get<double>();
+    std::snprintf(line, sizeof line, "  latency %.3f -> %.3f ms (x%.3f), energy %.3f -> %.3f mJ (x%.3f)\n", lat0, lat1,
+                  lat1 / lat0, e0, e1, e1 / e0);
     out << line;
   }
   return 0;
 }
 
 int cmd_sim_baseline(CommonOptions c, std::ostream& out) {
-  const std::string work = make_temp_dir("glider-baseline");
   struct Run {
     const char* label;
     std::string fold, tuner;
-    nlohmann::json report;
+    nlohmann::ordered_json report;
   };
   std::vector<Run> runs = {{"paper's deployment (no fold, heuristic tiles)", "never", "heuristic", {}},
                            {"glider (vector map folded into FC1, nlopt tiles)", c.fold, c.tuner, {}}};
@@ -516,13 +351,12 @@ int cmd_sim_baseline(CommonOptions c, std::ostream& out) {
     o.tuner = runs[i].tuner;
     o.tiles.clear();
     std::ostringstream log;
-    const std::string path = work + "/run" + std::to_string(i) + ".json";
-    cmd_sim(o, path, "", log);
-    out << "== " << runs[i].label << " ==\n" << log.str();
-    runs[i].report = nlohmann::json::parse(read_text_file(path, 1 << 24));
+    SimRun sim = simulate(o, "", log);
+    out << "== " << runs[i].label << " ==\n" << log.str() << sim.table;
+    runs[i].report = std::move(sim.doc);
   }
-  const nlohmann::json& b = runs[0].report;
-  const nlohmann::json& g = runs[1].report;
+  const nlohmann::ordered_json& b = runs[0].report;
+  const nlohmann::ordered_json& g = runs[1].report;
   char line[256];
   out << "\n== side by side (simulated, " << g["target"].get<std::string>() << ") ==\n";
   std::snprintf(line, sizeof line, "%-34s %12s %12s %8s\n", "", "paper deploy", "glider", "ratio");
@@ -534,8 +368,6 @@ int cmd_sim_baseline(CommonOptions c, std::ostream& out) {
   }
   out << "The paper's measured figures for its 259x195 / text-128 model on a GAP8 board: 550 ms, 1.8 inferences/s, "
          "0.36 W, 198 mJ (Table 2). The two columns above are simulated from targets/gap8.json, not measured.\n";
-  std::error_code ec;
-  std::filesystem::remove_all(work, ec);
   return 0;
 }
 
@@ -543,20 +375,7 @@ int cmd_sweep(CommonOptions base, const std::string& images, const std::string& 
               std::ostream& out) {
   if (base.target_desc.empty()) user_error("sweep needs --target-desc FILE (e.g. targets/gap8.json)");
   if (out_dir.empty()) user_error("sweep needs -o DIR");
-  auto split = [](const std::string& list) {
-    std::vector<std::string> items;
-    std::string cur;
-    for (char ch : list + ",") {
-      if (ch == ',') {
-        if (!cur.empty()) items.push_back(cur);
-        cur.clear();
-      } else if (ch != ' ') {
-        cur += ch;
-      }
-    }
-    return items;
-  };
-  const std::vector<std::string> sizes = split(images), texts = split(text_dims);
+  const std::vector<std::string> sizes = split_commas(images), texts = split_commas(text_dims);
   if (sizes.empty() || texts.empty()) user_error("sweep: --images and --text-dims need at least one value each");
   std::vector<int64_t> dims;
   for (const std::string& t : texts) {
@@ -594,9 +413,10 @@ int cmd_sweep(CommonOptions base, const std::string& images, const std::string& 
       c.quant = "int8";
       std::ostringstream log;
       const std::string report = (fs::path(out_dir) / (name + ".sim.json")).string();
-      cmd_sim(c, report, "", log);
-      write_file_atomic((fs::path(out_dir) / (name + ".sim.txt")).string(), log.str());
-      const nlohmann::json r = nlohmann::json::parse(read_text_file(report, 1 << 24));
+      const SimRun sim = simulate(c, "", log);
+      write_file_atomic(report, sim.doc.dump(2) + "\n");
+      write_file_atomic((fs::path(out_dir) / (name + ".sim.txt")).string(), log.str() + sim.table);
+      const nlohmann::ordered_json& r = sim.doc;
       const double total = r["total_cycles"].get<double>();
       const double dma = 100 * r["dma_busy_cycles"].get<double>() / total, l3 = 100 * r["l3_busy_cycles"].get<double>() / total;
       std::string spills;
@@ -639,10 +459,9 @@ int cmd_sweep(CommonOptions base, const std::string& images, const std::string& 
   }
   gp << "\n";
   write_file_atomic((dir / "energy.gp").string(), gp.str());
-  if (run_process({"gnuplot", (dir / "energy.gp").string()}) != 0) {
+  if (!support::plot_png((dir / "energy.gp").string(), (dir / "energy.png").string())) {
     user_error("sweep: gnuplot failed or is missing (Debian package gnuplot-nox; scripts/setup.sh installs it)");
   }
-  fs::rename(dir / "energy.png.tmp", dir / "energy.png");
   out << table.str() << "\n" << explain.str() << "wrote " << (dir / "sweep.csv").string() << ", "
       << (dir / "sweep.txt").string() << ", " << (dir / "energy.png").string() << " (simulated figures)\n";
   return 0;

@@ -35,6 +35,10 @@ ir::Graph deploy_graph(CommonOptions common, std::ostream& log);
 int cmd_init_model(const frontend::ArchOptions& arch, const std::string& image, const std::string& instructions_file,
                    const std::string& out_dir, std::ostream& out);
 int cmd_inspect(CommonOptions common, std::ostream& out);
+// Runs the comma-separated passes (all, in pipeline order, if empty) on a model or IR text
+// and prints the result (the lowered IR if the last pass is lower), after the passes'
+// notes as `;` comments; writes it to `out_file` instead when set.
+int cmd_opt(CommonOptions common, const std::string& passes, const std::string& out_file, std::ostream& out);
 int cmd_run(CommonOptions common, const std::string& instruction, const std::string& image_file, bool any_instruction,
             std::ostream& out);
 int cmd_compile(CommonOptions common, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,

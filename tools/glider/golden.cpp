@@ -9,10 +9,12 @@
 #include <ostream>
 #include <sstream>
 
+#include "backends/backend.h"
 #include "frontend/image_io.h"
 #include "ir/interpreter.h"
 #include "ir/support.h"
 #include "runtime/embedded.h"
+#include "support/fnv1a.h"
 #include "tools/glider/process.h"
 
 namespace glider::tools {
@@ -82,12 +84,7 @@ std::string sim_config(const ir::Target& t, const std::string& report, const std
 namespace {
 
 // FNV-1a 32 of a layer's output bytes, as the emitted GLIDER_DEBUG_CHECKSUMS code computes.
-uint32_t fnv1a32(const ir::Tensor& t) {
-  const auto* p = static_cast<const uint8_t*>(t.raw());
-  uint32_t h = 2166136261u;
-  for (size_t i = 0; i < t.byte_size(); ++i) h = (h ^ p[i]) * 16777619u;
-  return h;
-}
+uint32_t fnv1a32(const ir::Tensor& t) { return support::fnv1a32(t.raw(), t.byte_size()); }
 
 // Matches the program's "glider checksum LAYER HEX" lines, in run order, with the
 // interpreter's; returns the number of mismatching cases.
@@ -126,11 +123,13 @@ int check_checksums(const ir::Graph& q, const std::vector<std::vector<uint8_t>>&
 
 GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::ostream& out) {
   if (opt.inputs < 1 || opt.inputs > 100000) user_error("--inputs must be in 1..100000");
-  if (opt.target != "x86" && opt.target != "gap8" && opt.target != "rv32" && opt.target != "sim") {
-    user_error("golden: target " + quote(opt.target) + " is not one of x86, gap8 (host build), rv32 (QEMU), sim");
-  }
-  const bool tiled = opt.target != "x86";
-  if (tiled && !opt.emit.target) user_error("golden --target " + opt.target + " needs --target-desc (targets/gap8.json)");
+  const backends::GoldenTarget target = backends::find_golden_target(opt.target);
+  const backends::RunMode mode = target.run->mode;
+  const bool tiled = target.backend->needs_target;
+  // Everything but a native host build links glider's host PMSIS (runtime/pmsis_host).
+  const bool pmsis = mode != backends::RunMode::Host;
+  const bool qemu = mode == backends::RunMode::Rv32Qemu, sim = mode == backends::RunMode::Simulator;
+  if (tiled && !opt.emit.target) user_error("golden --target " + std::string(target.run->name) + " needs --target-desc (targets/gap8.json)");
   if (opt.no_emit && opt.dir.empty()) user_error("golden: --no-emit needs --dir DIR holding emitted code");
   const ir::Input* image_in = source.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error("golden: the model has no image input");
@@ -139,13 +138,21 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   GoldenResult result;
   result.dir = opt.dir.empty() ? make_temp_dir("glider-golden") : opt.dir;
   const fs::path dir(result.dir);
-  const ir::Graph deployed = passes::run_pipeline(source, opt.pipeline);
+  passes::LoweredGraph lowered;
+  passes::PipelineOptions pipeline = opt.pipeline;
+  pipeline.lowered = &lowered;
+  const ir::Graph deployed = passes::run_pipeline(source, pipeline);
+  backends::EmitResult emitted;
   if (!opt.no_emit) {
-    const backends::Backend& backend = backends::find_backend(tiled ? "gap8" : "x86");
-    backends::write_emitted(backend.emit(deployed, opt.emit), result.dir);
+    backends::EmitOptions emit = opt.emit;
+    if (pipeline.tile.target) emit.lowered = &lowered;
+    emitted = target.backend->emit(deployed, emit);
+    backends::write_emitted(emitted, target.backend->name, result.dir);
+  } else {
+    emitted = backends::read_manifest(result.dir, target.backend->name);
   }
   const std::string P = opt.emit.prefix;
-  const bool external = fs::exists(dir / (P + "_weights.bin"));
+  const bool external = !emitted.external_weights.empty();
   if (!fs::exists(dir / (P + ".h"))) user_error("golden: " + (dir / (P + ".h")).string() + " does not exist");
 
   // Inputs: `inputs` seeded random frames.
@@ -171,26 +178,25 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   }
   std::sort(sources.begin(), sources.end());
   sources.push_back((work / "golden_main.c").string());
-  if (tiled) {
+  if (pmsis) {
     for (const char* f : {"pmsis.h", "pmsis_host.c"}) {
       write_file_atomic((work / "pmsis_host" / f).string(), std::string(runtime::embedded_file(f)));
     }
     sources.push_back((work / "pmsis_host" / "pmsis_host.c").string());
   }
-  const bool sim = opt.target == "sim";
   if (sim) {
     for (const char* f : {"glider_sim.h", "glider_sim.c"}) {
-      write_file_atomic((work / "sim" / f).string(), std::string(runtime::embedded_file(f)));
+      write_file_atomic((work / "simulator" / f).string(), std::string(runtime::embedded_file(f)));
     }
     const fs::path report = fs::path(opt.sim_report).is_absolute() ? fs::path(opt.sim_report) : work / opt.sim_report;
-    write_file_atomic((work / "sim" / "glider_sim_config.h").string(),
+    write_file_atomic((work / "simulator" / "glider_sim_config.h").string(),
                       sim_config(*opt.emit.target, fs::absolute(report).string(),
                                  opt.sim_trace.empty() ? "" : fs::absolute(opt.sim_trace).string()));
-    sources.push_back((work / "sim" / "glider_sim.c").string());
+    sources.push_back((work / "simulator" / "glider_sim.c").string());
   }
-  const std::string exe = (work / (opt.target == "rv32" ? "golden.elf" : "golden")).string();
+  const std::string exe = (work / (qemu ? "golden.elf" : "golden")).string();
   std::vector<std::string> build;
-  if (opt.target == "rv32") {
+  if (qemu) {
     if (!opt.cflags.empty()) user_error("golden --cflags applies to host builds (x86, gap8, sim); rv32 builds use fixed flags");
     // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000.
     build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
@@ -202,36 +208,32 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
     build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"};
     // GAP8 addresses are 32-bit: the host build keeps its static buffers below 4 GB.
-    if (tiled) build.push_back("-no-pie");
+    if (pmsis) build.push_back("-no-pie");
     if (opt.sanitize) build.insert(build.end(), {"-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g"});
     std::istringstream flags(opt.cflags);
     for (std::string flag; flags >> flag;) build.push_back(flag);
   }
   build.insert(build.end(), {"-I", dir.string()});
-  if (tiled) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
-  if (sim) build.insert(build.end(), {"-I", (work / "sim").string(), "-DGLIDER_SIM"});
-  if (tiled) {
+  if (pmsis) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
+  if (sim) build.insert(build.end(), {"-I", (work / "simulator").string(), "-DGLIDER_SIM"});
+  if (pmsis) {
     // The emulated HyperRAM holds the L3 image (weights beyond 8 MB would sit in HyperFlash
     // on the board; the host and QEMU builds keep them in one emulated device).
-    const std::string header = read_text_file((dir / (P + ".h")).string(), 1 << 20);
-    const std::string key = "_L3_BYTES ";
-    const size_t at = header.find(key);
-    const int64_t l3 = at == std::string::npos ? 0 : std::stoll(header.substr(at + key.size()));
-    const int64_t mb = std::max<int64_t>(8, (l3 + (1 << 20) - 1) >> 20);
+    const int64_t mb = std::max<int64_t>(8, (emitted.l3_bytes + (1 << 20) - 1) >> 20);
     build.push_back("-DGLIDER_HOST_RAM_BYTES=(" + std::to_string(mb) + "u << 20)");
   }
   if (opt.max_instructions > 0) build.push_back("-DGOLDEN_INSTRUCTIONS=" + std::to_string(opt.max_instructions));
   if (opt.checksums) {
-    if (!tiled) user_error("golden --checksums checks the GAP8 code's per-layer checksums: use --target gap8 or rv32");
+    if (!tiled) user_error("golden --checksums checks the tiled code's per-layer checksums: use a tiled target (" + backends::golden_target_list() + ")");
     build.push_back("-DGLIDER_DEBUG_CHECKSUMS");
   }
   build.insert(build.end(), sources.begin(), sources.end());
   build.insert(build.end(), {"-o", exe});
-  if (opt.target != "rv32") build.push_back("-lm");
+  if (!qemu) build.push_back("-lm");
   if (run_process(build) != 0) user_error("golden: building the emitted code failed: " + join_command(build));
 
   std::vector<std::string> run;
-  if (opt.target == "rv32") {
+  if (qemu) {
     std::vector<std::string> size = {"riscv64-unknown-elf-size", exe};
     out << "golden: rv32 build sizes (bytes):\n" << std::flush;
     run_process(size);
@@ -243,7 +245,7 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   }
   const std::string printed = (work / "stdout.txt").string();
   // QEMU's semihosting console is its stderr; a host program prints to stdout.
-  const int status = run_process(run, printed, opt.target == "rv32" ? 2 : 1);
+  const int status = run_process(run, printed, qemu ? 2 : 1);
   if (status != 0) {
     const std::string text = read_text_file(printed, uint64_t{1} << 24);
     std::cerr << text.substr(text.size() > 4000 ? text.size() - 4000 : 0);
@@ -331,7 +333,7 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
     float_only.log = nullptr;
     out << format_accuracy(compare_float_int8(passes::run_pipeline(source, float_only), deployed, images));
   }
-  out << "golden: " << (result.cases - result.failures) << "/" << result.cases << " cases pass (target " << opt.target
+  out << "golden: " << (result.cases - result.failures) << "/" << result.cases << " cases pass (target " << target.run->name
       << ", quant " << (q8 ? "int8, bit-exact" : "float") << ", " << opt.inputs << " images x " << num_instr << " instructions, max|diff| " << result.max_diff
       << ")" << (result.failures ? " -- FAILED" : "") << "\n";
   if (opt.dir.empty() && !opt.keep) {

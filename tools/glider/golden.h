@@ -16,8 +16,8 @@
 namespace glider::tools {
 
 struct GoldenOptions {
-  std::string target = "x86";   // x86 | gap8 (host build, host PMSIS) | rv32 (the same under QEMU)
-                                 // | sim (the GAP8 build with the simulator's accounting)
+  std::string target;            // a golden run of the backend registry (backends::golden_target_list);
+                                 // empty: the default backend's first
   int max_instructions = 0;      // run only the first N declared instructions (0: all)
   std::string sim_report = "sim_report.json";  // sim: where the report goes (in the work dir if relative)
   std::string sim_trace;                       // sim: VCD trace path, or none

@@ -65,6 +65,13 @@ int main(int argc, char** argv) {
   auto* inspect = app.add_subcommand("inspect", "Per-layer table before and after the passes");
   add_common(inspect, common);
 
+  // opt
+  std::string opt_passes, opt_out;
+  auto* optc = app.add_subcommand("opt", "Run chosen passes on a model or IR text (.ir) and print the IR");
+  add_common(optc, common);
+  optc->add_option("--passes", opt_passes, "Comma-separated passes in the order to run (default: the whole pipeline)");
+  optc->add_option("-o,--output", opt_out, "Write the IR here instead of stdout");
+
   // run
   std::string instruction, image_file;
   bool any_instruction = false;
@@ -75,12 +82,12 @@ int main(int argc, char** argv) {
   run->add_flag("--any-instruction", any_instruction, "Allow undeclared text: evaluate it through the GRU");
 
   // compile
-  std::string target = "x86";
+  std::string target = backends::default_backend().name;
   backends::EmitOptions emit;
   uint64_t embed_limit_mb = 16;
   auto* compile = app.add_subcommand("compile", "Compile a model to C for a target");
   add_common(compile, common);
-  compile->add_option("--target", target, "x86 or gap8");
+  compile->add_option("--target", target, "The backend: " + backends::backend_list() + " (default " + target + ")");
   compile->add_option("--prefix", emit.prefix, "File and symbol prefix (default policy)");
   compile->add_option("--embed-limit-mb", embed_limit_mb,
                       "Weights above this size go to an external blob instead of const arrays (default 16)");
@@ -90,8 +97,7 @@ int main(int argc, char** argv) {
   tools::GoldenOptions golden;
   auto* gold = app.add_subcommand("golden", "Build the emitted code, run it, compare with the interpreter");
   add_common(gold, common);
-  gold->add_option("--target", golden.target,
-                   "x86, gap8 (host build of the GAP8 code), rv32 (the GAP8 code on QEMU) or sim (with the simulator)");
+  gold->add_option("--target", golden.target, "Where the emitted code runs: " + backends::golden_target_list());
   gold->add_flag("--sanitize", golden.sanitize, "Host builds with AddressSanitizer and UndefinedBehaviorSanitizer");
   gold->add_flag("--checksums", golden.checksums, "gap8/rv32: match every layer's debug checksum with the interpreter's");
   gold->add_flag("--compare-float", golden.compare_float, "int8: per-layer SQNR and action agreement vs float");
@@ -167,33 +173,35 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 2;
   }
 
-  // The GAP8 targets default to integer-only code and to glider's own GAP8 description.
-  auto gap8_defaults = [&](CLI::App* cmd, bool tiled) {
-    if (!tiled) return;
-    if (cmd->get_option("--quant")->count() == 0) common.quant = "int8";  // GAP8's cluster has no FPU
+  // Tiled backends default to the code they emit (int8 where they emit no float: GAP8's
+  // cluster has no FPU) and to glider's own GAP8 description.
+  auto tiled_defaults = [&](CLI::App* cmd, const backends::Backend* backend) {
+    if (backend && !backend->needs_target) return;
+    if (cmd->get_option("--quant")->count() == 0 && (!backend || !backend->emits(backends::kFloat))) common.quant = "int8";
     if (common.target_desc.empty()) common.target_desc = tools::default_target_desc();
   };
 
   try {
     if (*init) return tools::cmd_init_model(arch, image_size, instructions_file, out_dir, std::cout);
     if (*inspect) return tools::cmd_inspect(common, std::cout);
+    if (*optc) return tools::cmd_opt(common, opt_passes, opt_out, std::cout);
     if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout);
     if (*compile) {
-      gap8_defaults(compile, target == "gap8");
+      tiled_defaults(compile, &backends::find_backend(target));
       emit.embed_limit_bytes = embed_limit_mb << 20;
       return tools::cmd_compile(common, target, out_dir, emit, std::cout);
     }
     if (*gold) {
-      gap8_defaults(gold, golden.target != "x86");
+      tiled_defaults(gold, backends::find_golden_target(golden.target).backend);
       golden.emit.embed_limit_bytes = embed_limit_mb << 20;
       return tools::cmd_golden(common, golden, std::cout);
     }
     if (*tune) {
-      gap8_defaults(tune, true);
+      tiled_defaults(tune, nullptr);
       return tools::cmd_tune(common, tiles_out, std::cout);
     }
     if (*simc) {
-      gap8_defaults(simc, true);
+      tiled_defaults(simc, nullptr);
       if (sim_baseline) return tools::cmd_sim_baseline(common, std::cout);
       return tools::cmd_sim(common, sim_report, sim_trace, std::cout);
     }

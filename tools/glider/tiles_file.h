@@ -1,5 +1,5 @@
 // The tiles file `glider tune -o` writes and `glider compile --tiles` reads:
-//   {"format": "glider-tiles", "version": 1, "target": "gap8", "tuner": "nlopt",
+//   {"format": "glider-tiles", "version": 1, "target": TARGET_NAME, "tuner": "nlopt",
 //    "model": NAME, "model_hash": HASH,
 //    "layers": [{"name": "conv1", "tile": [rows, cols, channels], "order": "weights_outer",
 //                "l1_bytes": ..., "predicted_cycles": ...}, ...]}

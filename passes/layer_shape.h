@@ -1,0 +1,59 @@
+// The tiling problem of one layer: its shape (LayerShape) and a tiling of it (Tiling).
+// A conv2d / maxpool2d tiling cuts the output into rows x cols x channels tiles; each tile
+// reads its input window (with halos; padding is never transferred) and, for conv, its
+// channels' weights. A dense tiling cuts the N outputs into `channels`-wide tiles and the
+// K inputs into `cols`-wide chunks (rows == 1). Loop order: WeightsOuter keeps a weight
+// tile in L1 while the inputs stream past it; InputsOuter the other way round.
+// passes/lower.h turns a (LayerShape, Tiling) pair into the lowered form everything else reads.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "ir/graph.h"
+
+namespace glider::passes {
+
+enum class LayerKind { Conv, Pool, Dense };
+enum class LoopOrder : int { WeightsOuter = 0, InputsOuter = 1 };
+enum class CoreSplit : int { Rows = 0, Channels = 1 };
+
+struct LayerShape {
+  std::string name;
+  LayerKind kind = LayerKind::Conv;
+  int64_t in_h = 1, in_w = 1, in_c = 1;     // dense: in_c = K
+  int64_t out_h = 1, out_w = 1, out_c = 1;  // dense: out_c = N
+  int64_t kh = 1, kw = 1, sh = 1, sw = 1, pt = 0, pl = 0;
+  int64_t in_elem = 1, out_elem = 1, weight_elem = 1;  // bytes per element
+  int64_t channel_bytes = 0;  // per output channel beside the weights: bias, multiplier, shift
+  bool weights_in_l3 = false, input_in_l3 = false, output_in_l3 = false;
+  // A pruned dense layer (sparse=[1]): the share of the dense MACs that remain (the
+  // nonzeros) and the compressed weight bytes over the dense ones (3 bytes a nonzero plus
+  // row pointers, at most 1: the backend keeps a tile dense where that is smaller).
+  double mac_fraction = 1.0, weight_fraction = 1.0;
+
+  int64_t macs() const;
+  int64_t weight_bytes() const;  // weights + per-channel bytes
+  int64_t input_bytes() const { return in_h * in_w * in_c * in_elem; }
+  int64_t output_bytes() const { return out_h * out_w * out_c * out_elem; }
+};
+
+struct Tiling {
+  int64_t rows = 1, cols = 1, channels = 1;
+  LoopOrder order = LoopOrder::WeightsOuter;
+  CoreSplit split = CoreSplit::Rows;  // set by layer_cost: how a tile is shared by the cores
+  bool operator==(const Tiling& o) const {
+    return rows == o.rows && cols == o.cols && channels == o.channels && order == o.order;
+  }
+};
+
+// The tiling problem of a node, or nullopt for nodes that are not tiled (flatten is a
+// view; relu folds into its producer). Sizes come from the node's types (int8 after
+// quantize, f32 before).
+std::optional<LayerShape> layer_shape(const ir::Graph& graph, const ir::Node& node);
+
+// Upper bounds of the tiling variables (rows, cols, channels).
+Tiling max_tiling(const LayerShape& layer);
+
+}  // namespace glider::passes
