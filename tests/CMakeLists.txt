@@ -44,7 +44,10 @@ if(OpenMP_C_FOUND)
 endif()
 foreach(variant ${GLIDER_Q8X86_VARIANTS})
   add_executable(glider_q8_x86_test_${variant} runtime/q8_x86_test.c ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8.c
-                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86.c)
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_conv.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_dense.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_dense_cols.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_pack.c)
   target_include_directories(glider_q8_x86_test_${variant} PRIVATE ${PROJECT_SOURCE_DIR}/runtime/common
                                                                    ${PROJECT_SOURCE_DIR}/runtime/int8)
   target_compile_options(glider_q8_x86_test_${variant} PRIVATE -Wall -Wextra -Werror ${GLIDER_Q8X86_FLAGS_${variant}})

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The x86 int8 code with each kernel variant of runtime/int8/glider_q8_x86.c (portable,
+# The x86 int8 code with each kernel variant of runtime/int8/glider_q8_x86_*.c (portable,
 # AVX2, AVX-VNNI, AVX-512 VNNI, and AVX-512 VNNI with two OpenMP threads): bit-exact with
 # glider's int8 reference on models with padding, max-pools, odd channel counts, a pruned
 # FC1, the paper's strides, and the paper's 259x195 model, whose 18 MB FC1 takes the column

@@ -1,4 +1,4 @@
-/* The host kernels (glider_q8_x86.c) against the reference kernels (glider_q8.c) on random
+/* The host kernels (glider_q8_x86_*.c) against the reference kernels (glider_q8.c) on random
  * shapes: strides, padding, channel counts that are not multiples of 4, 8 or 16, inputs
  * whose window rows end at the buffer's end, dense tails. Built once per variant
  * (tests/CMakeLists.txt: portable, avx2, avxvnni, avx512vnni, and with OpenMP); every
