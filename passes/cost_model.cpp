@@ -129,12 +129,23 @@ Tiling max_tiling(const LayerShape& l) {
   return t;
 }
 
+// The tuners evaluate thousands of tilings a layer: each thread lowers them into one
+// reused layer, which allocates nothing once warm.
+static LoweredLayer& scratch_layer() {
+  thread_local LoweredLayer y;
+  return y;
+}
+
 int64_t l1_footprint(const LayerShape& l, const Tiling& t, const ir::Target& target) {
-  return lower_layer(l, t, target).l1_bytes;
+  LoweredLayer& y = scratch_layer();
+  lower_layer_into(l, t, target, y);
+  return y.l1_bytes;
 }
 
 LayerCost layer_cost(const LayerShape& l, const Tiling& t, const ir::Target& target) {
-  return layer_cost(lower_layer(l, t, target), l, target);
+  LoweredLayer& y = scratch_layer();
+  lower_layer_into(l, t, target, y);
+  return layer_cost(y, l, target);
 }
 
 LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Target& target) {

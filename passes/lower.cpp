@@ -1,6 +1,7 @@
 #include "passes/lower.h"
 
 #include <algorithm>
+#include <cstring>
 
 #include "ir/support.h"
 #include "passes/tile.h"
@@ -16,9 +17,9 @@ unsigned bit(Axis a) { return 1u << static_cast<int>(a); }
 // The tiles along one axis in runs: `out` outputs cut into `tile`-sized tiles, each
 // reading the input window [start * s - pad, (start + n - 1) * s - pad + k) clipped to
 // [0, in).
-TileLoop tile_loop(Axis axis, int64_t out, int64_t tile, int64_t in, int64_t k, int64_t s, int64_t pad) {
-  TileLoop loop;
+void tile_loop(TileLoop& loop, Axis axis, int64_t out, int64_t tile, int64_t in, int64_t k, int64_t s, int64_t pad) {
   loop.axis = axis;
+  loop.runs.clear();
   for (int64_t start = 0; start < out; start += tile) {
     const int64_t n = std::min(tile, out - start);
     const int64_t lo = std::max<int64_t>(0, start * s - pad);
@@ -30,20 +31,18 @@ TileLoop tile_loop(Axis axis, int64_t out, int64_t tile, int64_t in, int64_t k, 
       loop.runs.push_back({1, n, span});
     }
   }
-  return loop;
 }
 
-TileLoop plain_loop(Axis axis, int64_t total, int64_t tile) {
-  TileLoop loop;
+void plain_loop(TileLoop& loop, Axis axis, int64_t total, int64_t tile) {
   loop.axis = axis;
+  loop.runs.clear();
   const int64_t full = total / tile, rem = total % tile;
   if (full) loop.runs.push_back({full, tile, tile});
   if (rem) loop.runs.push_back({1, rem, rem});
-  return loop;
 }
 
 Transfer transfer(const char* tensor, const char* buffer, Level from, Level to, unsigned deps, Issue issue, int64_t unit,
-                  std::vector<Extent> line) {
+                  Extents line) {
   Transfer t;
   t.tensor = tensor;
   t.buffer = buffer;
@@ -52,7 +51,7 @@ Transfer transfer(const char* tensor, const char* buffer, Level from, Level to, 
   t.deps = deps;
   t.issue = issue;
   t.unit = unit;
-  t.line = std::move(line);
+  t.line = line;
   return t;
 }
 
@@ -76,8 +75,11 @@ Transfer l3_leg(const Transfer& t, bool weights) {
   }
   if (weights) {
     // Tile-major in the L3 image: each issue is one contiguous request.
-    l3.line.insert(l3.line.begin(), l3.lines.begin(), l3.lines.end());
-    l3.line.insert(l3.line.begin(), l3.pieces.begin(), l3.pieces.end());
+    Extents whole;
+    for (const Extents* list : {&t.pieces, &t.lines, &t.line}) {
+      for (const Extent& e : *list) whole.push_back(e);
+    }
+    l3.line = whole;
     l3.pieces.clear();
     l3.lines.clear();
     l3.stride = 0;
@@ -87,11 +89,24 @@ Transfer l3_leg(const Transfer& t, bool weights) {
   return l3;
 }
 
+// The kernel's arguments, reusing the strings' storage (the tuners lower a layer per
+// evaluation).
+void set_args(KernelCall& k, std::initializer_list<std::pair<const char*, const char*>> args) {
+  k.args.resize(args.size());
+  size_t i = 0;
+  for (const auto& a : args) k.args[i++] = a;
+}
+
 }  // namespace
 
 LoweredLayer lower_layer(const LayerShape& l, const Tiling& t, const ir::Target& target) {
   LoweredLayer y;
-  y.name = l.name;
+  lower_layer_into(l, t, target, y);
+  return y;
+}
+
+void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& target, LoweredLayer& y) {
+  y.name.assign(l.name);
   y.kind = l.kind;
   y.order = t.order;
   y.split = t.split;
@@ -100,15 +115,16 @@ LoweredLayer lower_layer(const LayerShape& l, const Tiling& t, const ir::Target&
   const unsigned c = bit(Axis::C), yx = bit(Axis::Y) | bit(Axis::X), k = bit(Axis::X);
 
   // ---- the loop nest ----
+  const bool weights_outer = t.order == LoopOrder::WeightsOuter;
   if (dense) {
-    TileLoop n = plain_loop(Axis::C, l.out_c, t.channels), kk = plain_loop(Axis::X, l.in_c, t.cols);
-    y.loops = t.order == LoopOrder::WeightsOuter ? std::vector<TileLoop>{n, kk} : std::vector<TileLoop>{kk, n};
+    y.loops.resize(2);
+    plain_loop(y.loops[weights_outer ? 0 : 1], Axis::C, l.out_c, t.channels);
+    plain_loop(y.loops[weights_outer ? 1 : 0], Axis::X, l.in_c, t.cols);
   } else {
-    TileLoop ch = plain_loop(Axis::C, l.out_c, t.channels);
-    TileLoop rows = tile_loop(Axis::Y, l.out_h, t.rows, l.in_h, l.kh, l.sh, l.pt);
-    TileLoop cols = tile_loop(Axis::X, l.out_w, t.cols, l.in_w, l.kw, l.sw, l.pl);
-    y.loops = t.order == LoopOrder::WeightsOuter ? std::vector<TileLoop>{ch, rows, cols}
-                                                 : std::vector<TileLoop>{rows, cols, ch};
+    y.loops.resize(3);
+    plain_loop(y.loops[weights_outer ? 0 : 2], Axis::C, l.out_c, t.channels);
+    tile_loop(y.loops[weights_outer ? 1 : 0], Axis::Y, l.out_h, t.rows, l.in_h, l.kh, l.sh, l.pt);
+    tile_loop(y.loops[weights_outer ? 2 : 1], Axis::X, l.out_w, t.cols, l.in_w, l.kw, l.sw, l.pl);
   }
   const int64_t n_k = dense ? y.loop(Axis::X).trips() : 1;
 
@@ -117,6 +133,7 @@ LoweredLayer lower_layer(const LayerShape& l, const Tiling& t, const ir::Target&
   const int per_channel = static_cast<int>(l.channel_bytes / 4);
   const char* arrays[3] = {"bias", "multiplier", "shift"};
   std::vector<Transfer>& tr = y.transfers;
+  tr.clear();
   auto add = [&](Transfer x, bool from_l3, bool weights) {
     if (from_l3 && x.to == Level::L1) tr.push_back(l3_leg(x, weights));
     tr.push_back(x);
@@ -180,7 +197,7 @@ LoweredLayer lower_layer(const LayerShape& l, const Tiling& t, const ir::Target&
   for (const Transfer& x : tr) {
     if (x.from != Level::L1 && x.to != Level::L1) continue;
     for (Need& need : needs) {
-      if (x.buffer != need.name) continue;
+      if (std::strcmp(x.buffer, need.name) != 0) continue;
       Transfer dense_size = x;
       dense_size.scale = 1.0;  // a compressed tile is at most its dense block
       const TransferTotals s = transfer_totals(y, dense_size, target.l3_chunk_bytes);
@@ -189,34 +206,35 @@ LoweredLayer lower_layer(const LayerShape& l, const Tiling& t, const ir::Target&
     }
   }
   int64_t off = 0;
-  auto take = [&](const std::string& name, int64_t bytes, bool repeated) {
+  size_t used = 0;
+  auto take = [&](const char* name, int64_t bytes, bool repeated) {
     if (bytes <= 0) return;
-    Buffer b;
+    if (used == y.buffers.size()) y.buffers.emplace_back();
+    Buffer& b = y.buffers[used++];
     b.name = name;
     b.offset = off;
     b.bytes = bytes;
     b.copies = !target.dma_blocking && repeated ? 2 : 1;
-    y.buffers.push_back(b);
     off = align4(b.end());
   };
   for (const Need& need : needs) take(need.name, need.bytes, need.repeated);
   // Partial sums across input chunks: per tile, or for all N when the chunks are outer.
   if (dense && n_k > 1) take("acc", (t.order == LoopOrder::InputsOuter ? l.out_c : t.channels) * 4, false);
+  y.buffers.resize(used);
   y.l1_bytes = off;
 
   // ---- the kernel ----
+  const char* split = t.split == CoreSplit::Rows ? "rows" : "channels";
   if (dense) {
     y.kernel.name = l.mac_fraction < 1.0 ? "glider_q8_dense_csr_tile" : n_k > 1 ? "glider_q8_dense_acc" : "glider_q8_dense_ref";
-    y.kernel.args = {{"in", "input"}, {"w", "weights"}, {"out", n_k > 1 ? "acc" : "output"}, {"split", "outputs"}};
+    set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"out", n_k > 1 ? "acc" : "output"}, {"split", "outputs"}});
   } else if (conv) {
     y.kernel.name = "glider_q8_conv2d_hwc_part";
-    y.kernel.args = {{"in", "input"}, {"w", "weights"}, {"bias", "bias"}, {"out", "output"},
-                     {"split", t.split == CoreSplit::Rows ? "rows" : "channels"}};
+    set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"bias", "bias"}, {"out", "output"}, {"split", split}});
   } else {
     y.kernel.name = "glider_q8_maxpool2d_hwc_part";
-    y.kernel.args = {{"in", "input"}, {"out", "output"}, {"split", t.split == CoreSplit::Rows ? "rows" : "channels"}};
+    set_args(y.kernel, {{"in", "input"}, {"out", "output"}, {"split", split}});
   }
-  return y;
 }
 
 LoweredGraph lower(const ir::Graph& g, const ir::Target& target) {

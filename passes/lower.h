@@ -15,6 +15,9 @@ namespace glider::passes {
 // output, acc; a buffer whose transfer is issued more than once gets two copies on a
 // target that overlaps DMA with compute.
 LoweredLayer lower_layer(const LayerShape& layer, const Tiling& tiling, const ir::Target& target);
+// The same into `out`, reusing its storage: after the first call with a layer of this kind
+// it allocates nothing (what the cost model does for the tuners).
+void lower_layer_into(const LayerShape& layer, const Tiling& tiling, const ir::Target& target, LoweredLayer& out);
 
 // Every tiled layer of `graph` (tile attributes set by the tile pass), in node order, with
 // the memory plan. UserError naming the layer if one has no tiles.

@@ -10,15 +10,35 @@
 
 namespace glider::passes {
 
+void Extents::push_back(const Extent& e) {
+  GLIDER_INTERNAL_CHECK(n_ < 4, "a transfer's size has at most 4 extents");
+  e_[n_++] = e;
+}
+
 int64_t TileLoop::trips() const {
   int64_t n = 0;
   for (const TileRun& r : runs) n += r.count;
   return n;
 }
 
+const char* intern(std::string_view text) {
+  static const char* const kWords[] = {
+      // buffers and tensors
+      "input", "weights", "bias", "multiplier", "shift", "output", "acc", "stage",
+      // kernels
+      "glider_q8_conv2d_hwc_part", "glider_q8_maxpool2d_hwc_part", "glider_q8_dense_ref", "glider_q8_dense_acc",
+      "glider_q8_dense_csr_tile",
+      // kernel arguments and values
+      "in", "w", "out", "split", "rows", "channels", "outputs"};
+  for (const char* w : kWords) {
+    if (text == w) return w;
+  }
+  return nullptr;
+}
+
 const Buffer* LoweredLayer::find_buffer(std::string_view n) const {
   for (const Buffer& b : buffers) {
-    if (b.name == n) return &b;
+    if (n == b.name) return &b;
   }
   return nullptr;
 }
@@ -74,7 +94,7 @@ int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
 unsigned bit(Axis a) { return 1u << static_cast<int>(a); }
 
 // The product of the extents in `list` along `axis` for one tile run.
-int64_t extent_product(const std::vector<Extent>& list, Axis axis, const TileRun& r) {
+int64_t extent_product(const Extents& list, Axis axis, const TileRun& r) {
   int64_t p = 1;
   for (const Extent& e : list) {
     if (e.axis == axis) p *= e.input ? r.in_size : r.size;
@@ -82,7 +102,7 @@ int64_t extent_product(const std::vector<Extent>& list, Axis axis, const TileRun
   return p;
 }
 
-bool mentions(const std::vector<Extent>& list, Axis axis) {
+bool mentions(const Extents& list, Axis axis) {
   for (const Extent& e : list) {
     if (e.axis == axis) return true;
   }
@@ -116,7 +136,8 @@ TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t
   for (const TileLoop& l : y.loops) {
     if (!(t.deps & bit(l.axis))) {
       GLIDER_INTERNAL_CHECK(!mentions(t.pieces, l.axis) && !mentions(t.lines, l.axis) && !mentions(t.line, l.axis),
-                            "transfer " + t.tensor + " of " + y.name + " has a size along an axis it does not depend on");
+                            std::string("transfer ") + t.tensor + " of " + y.name +
+                                " has a size along an axis it does not depend on");
       continue;
     }
     const bool fixed = static_cast<int>(l.axis) == t.at;
@@ -159,7 +180,7 @@ namespace {
 const char* order_name(LoopOrder o) { return o == LoopOrder::WeightsOuter ? "weights_outer" : "inputs_outer"; }
 const char* split_name(CoreSplit s) { return s == CoreSplit::Rows ? "rows" : "channels"; }
 
-std::string extents(LayerKind kind, const std::vector<Extent>& list) {
+std::string extents(LayerKind kind, const Extents& list) {
   std::string s;
   for (const Extent& e : list) {
     if (!s.empty()) s += ',';
@@ -351,7 +372,7 @@ class Parser {
         } else if (what == "buffer") {
           if (l.words.size() != 2) fail(l, "expected: buffer NAME offset=.. bytes=.. copies=..");
           Buffer b;
-          b.name = l.words[1];
+          b.name = word(l, l.words[1]);
           b.offset = integer(l, "offset");
           b.bytes = integer(l, "bytes");
           b.copies = static_cast<int>(integer(l, "copies"));
@@ -360,13 +381,13 @@ class Parser {
         } else if (what == "dma") {
           if (l.words.size() != 3) fail(l, "expected: dma TENSOR FROM->TO key=value...");
           Transfer t;
-          t.tensor = l.words[1];
+          t.tensor = word(l, l.words[1]);
           const std::string& dir = l.words[2];
           const size_t arrow = dir.find("->");
           if (arrow == std::string::npos) fail(l, "direction " + quote(dir) + " is not FROM->TO");
           t.from = level(l, dir.substr(0, arrow));
           t.to = level(l, dir.substr(arrow + 2));
-          t.buffer = key(l, "buffer");
+          t.buffer = word(l, key(l, "buffer"));
           const std::string deps = key(l, "deps");
           if (deps != "-") {
             for (const std::string& a : split_list(deps)) t.deps |= bit(axis(l, y.kind, a));
@@ -399,8 +420,8 @@ class Parser {
           y.transfers.push_back(t);
         } else if (what == "kernel") {
           if (l.words.size() != 2) fail(l, "expected: kernel NAME arg=value...");
-          y.kernel.name = l.words[1];
-          for (const auto& [k, v] : l.ordered) y.kernel.args.push_back({k, v});
+          y.kernel.name = word(l, l.words[1]);
+          for (const auto& [k, v] : l.ordered) y.kernel.args.push_back({word(l, k), word(l, v)});
         } else {
           fail(l, "unknown line " + quote(what) + " (expected loop, buffer, dma or kernel)");
         }
@@ -428,6 +449,11 @@ class Parser {
     return v;
   }
   int64_t integer(const Line& l, const std::string& k) const { return number(l, key(l, k)); }
+  const char* word(const Line& l, const std::string& text) const {
+    const char* w = intern(text);
+    if (!w) fail(l, quote(text) + " is not a buffer, tensor, kernel or argument the lowered IR knows");
+    return w;
+  }
   static std::vector<std::string> split_list(const std::string& s) {
     std::vector<std::string> out;
     size_t pos = 0;
@@ -453,8 +479,8 @@ class Parser {
     if (name == "l3") return Level::L3;
     fail(l, "level " + quote(name) + " is not l1, l2 or l3");
   }
-  std::vector<Extent> extent_list(const Line& l, LayerKind kind, const std::string& k) const {
-    std::vector<Extent> out;
+  Extents extent_list(const Line& l, LayerKind kind, const std::string& k) const {
+    Extents out;
     auto it = l.keys.find(k);
     if (it == l.keys.end()) return out;
     for (std::string e : split_list(it->second)) {
@@ -464,6 +490,7 @@ class Parser {
         e.resize(e.size() - 3);
       }
       x.axis = axis(l, kind, e);
+      if (out.size() == 4) fail(l, k + " has more than 4 extents");
       out.push_back(x);
     }
     return out;

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <cstdint>
+#include <initializer_list>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -46,8 +47,14 @@ struct TileLoop {
   int64_t trips() const;
 };
 
+// The names in the lowered IR (buffers, tensors, kernels and their arguments) are one of a
+// fixed vocabulary, held as pointers to static strings (intern() maps text onto them), so
+// that lowering a layer for the tuners does no string work.
+// intern(): the static copy of `text` if it is in the vocabulary, else nullptr.
+const char* intern(std::string_view text);
+
 struct Buffer {  // in L1, for the whole layer
-  std::string name;   // input, weights, bias, multiplier, shift, output, acc
+  const char* name = "";  // input, weights, bias, multiplier, shift, output, acc
   int64_t offset = 0;  // 4-byte aligned
   int64_t bytes = 0;   // one copy
   int copies = 1;      // 2: ping-pong (targets that overlap DMA with compute)
@@ -61,14 +68,34 @@ struct Extent {
   bool operator==(const Extent& o) const { return axis == o.axis && input == o.input; }
 };
 
+// A short list of extents (at most 4: a transfer's size is a product of few), held inline
+// so that lowering a layer for the tuners allocates nothing.
+class Extents {
+ public:
+  Extents() = default;
+  Extents(std::initializer_list<Extent> list) {
+    for (const Extent& e : list) push_back(e);
+  }
+  void push_back(const Extent& e);  // internal error beyond 4
+  const Extent* begin() const { return e_; }
+  const Extent* end() const { return e_ + n_; }
+  bool empty() const { return n_ == 0; }
+  int size() const { return n_; }
+  void clear() { n_ = 0; }
+
+ private:
+  Extent e_[4] = {};
+  int n_ = 0;
+};
+
 enum class Issue : int {
   Changed = 0,  // issued when the tile along one of `deps` changed (the data stays otherwise)
   Every = 1,    // issued on every tile (of those `at` selects)
 };
 
 struct Transfer {
-  std::string tensor;  // what moves: input, weights, bias, multiplier, shift, output
-  std::string buffer;  // the L1 buffer it fills or drains; "stage" for L3 <-> L2 staging
+  const char* tensor = "";  // what moves: input, weights, bias, multiplier, shift, output
+  const char* buffer = "";  // the L1 buffer it fills or drains; "stage" for L3 <-> L2 staging
   Level from = Level::L2, to = Level::L1;
   unsigned deps = 0;   // bitmask of (1 << Axis): the axes its address and size depend on
   Issue issue = Issue::Changed;
@@ -76,7 +103,7 @@ struct Transfer {
   bool at_last = false;  // ... or, if set, the last
   // Per issue: pieces x lines x line bytes, line bytes = unit x the product of `line`.
   int64_t unit = 1;
-  std::vector<Extent> pieces, lines, line;
+  Extents pieces, lines, line;
   int64_t stride = 0;  // 2-D (lines non-empty): bytes between lines on the L2 side
   // Activations streamed from L3: moved in chunks of the target's chunk size (not one
   // request per issue).
@@ -86,8 +113,8 @@ struct Transfer {
 };
 
 struct KernelCall {
-  std::string name;  // runtime function each core calls on its share of a tile
-  std::vector<std::pair<std::string, std::string>> args;  // argument -> buffer or value
+  const char* name = "";  // runtime function each core calls on its share of a tile
+  std::vector<std::pair<const char*, const char*>> args;  // argument -> buffer or value
 };
 
 struct LoweredLayer {

@@ -69,7 +69,7 @@ passes::TransferTotals walk(const LoweredLayer& y, const Transfer& t, int64_t ch
     }
     const bool issue = t.issue == passes::Issue::Every ? selected : (first || dep != last_dep);
     if (issue) {
-      auto prod = [&](const std::vector<passes::Extent>& list) {
+      auto prod = [&](const passes::Extents& list) {
         int64_t p = 1;
         for (const passes::Extent& e : list) p *= e.input ? tile[e.axis].in_size : tile[e.axis].size;
         return p;
