@@ -2,7 +2,8 @@
 # here so tests and benchmarks can call the kernels directly; the backends also embed
 # the sources (below) and copy them beside the code they emit.
 add_library(glider_runtime STATIC f32/glider_f32.c int8/glider_q8.c int8/glider_q8_x86_conv.c int8/glider_q8_x86_dense.c
-                                  int8/glider_q8_x86_dense_cols.c int8/glider_q8_x86_pack.c)
+                                  int8/glider_q8_x86_dense_cols.c int8/glider_q8_x86_dense_csr.c int8/glider_q8_x86_pack.c
+                                  int8/glider_q8_x86_pool.c)
 target_include_directories(glider_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common ${CMAKE_CURRENT_SOURCE_DIR}/f32
                                                  ${CMAKE_CURRENT_SOURCE_DIR}/int8)
 set_target_properties(glider_runtime PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
@@ -22,8 +23,10 @@ set(GLIDER_RUNTIME_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_conv.c
   ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_dense.c
   ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_dense_cols.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_dense_csr.c
   ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_internal.h
   ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_pack.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/int8/glider_q8_x86_pool.c
 )
 string(REPLACE ";" "|" GLIDER_RUNTIME_SOURCES_ARG "${GLIDER_RUNTIME_SOURCES}")
 set(GLIDER_EMBEDDED_RUNTIME ${CMAKE_BINARY_DIR}/generated/embedded_runtime.cpp)

@@ -47,7 +47,9 @@ foreach(variant ${GLIDER_Q8X86_VARIANTS})
                                                ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_conv.c
                                                ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_dense.c
                                                ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_dense_cols.c
-                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_pack.c)
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_dense_csr.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_pack.c
+                                               ${PROJECT_SOURCE_DIR}/runtime/int8/glider_q8_x86_pool.c)
   target_include_directories(glider_q8_x86_test_${variant} PRIVATE ${PROJECT_SOURCE_DIR}/runtime/common
                                                                    ${PROJECT_SOURCE_DIR}/runtime/int8)
   target_compile_options(glider_q8_x86_test_${variant} PRIVATE -Wall -Wextra -Werror ${GLIDER_Q8X86_FLAGS_${variant}})

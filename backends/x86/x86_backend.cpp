@@ -565,9 +565,9 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
 
 std::vector<const char*> runtime_files(bool int8) {
   if (int8) {
-    return {"glider_types.h",          "glider_q8.h",          "glider_q8.c",
-            "glider_q8_x86.h",         "glider_q8_x86_internal.h", "glider_q8_x86_conv.c",
-            "glider_q8_x86_dense.c",   "glider_q8_x86_dense_cols.c", "glider_q8_x86_pack.c"};
+    return {"glider_types.h",         "glider_q8.h",          "glider_q8.c",           "glider_q8_x86.h",
+            "glider_q8_x86_internal.h", "glider_q8_x86_conv.c", "glider_q8_x86_dense.c", "glider_q8_x86_dense_cols.c",
+            "glider_q8_x86_dense_csr.c", "glider_q8_x86_pack.c", "glider_q8_x86_pool.c"};
   }
   return {"glider_types.h", "glider_f32.h", "glider_f32.c"};
 }
