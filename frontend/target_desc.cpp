@@ -72,13 +72,40 @@ class Fields {
 
 constexpr double kGiga = 1e9;
 
-ir::KernelModel kernel(Fields& f, const std::string& name) {
-  ir::KernelModel k;
-  const std::string p = "kernels." + name + ".";
-  k.peak_macs_per_cycle = f.number(p + "peak_macs_per_cycle", 1e-3, 4096);
-  k.simd_input_channels = f.integer(p + "simd_input_channels", 1, 64);
-  k.output_channel_block = f.integer(p + "output_channel_block", 1, 64);
-  k.call_overhead_cycles = f.number(p + "call_overhead_cycles", 0, 1e7);
+ir::KernelCosts kernels(Fields& f) {
+  ir::KernelCosts k;
+  auto c = [&](const std::string& path) { return f.number("kernels." + path, 0, 1e7); };
+  k.fork_cycles = c("fork_cycles");
+  glider_gap8_conv_cost& v = k.conv2d;
+  v.call = c("conv2d.call");
+  v.pixel = c("conv2d.pixel");
+  v.im2col_byte = c("conv2d.im2col_byte");
+  v.block_4x2 = c("conv2d.block_4x2");
+  v.word_4x2 = c("conv2d.word_4x2");
+  v.block_4x1 = c("conv2d.block_4x1");
+  v.word_4x1 = c("conv2d.word_4x1");
+  v.dot_1 = c("conv2d.dot_1");
+  v.word_1 = c("conv2d.word_1");
+  v.tail_term = c("conv2d.tail_term");
+  glider_gap8_dense_cost& d = k.dense;
+  d.call = c("dense.call");
+  d.block_4 = c("dense.block_4");
+  d.word_4 = c("dense.word_4");
+  d.row_1 = c("dense.row_1");
+  d.word_1 = c("dense.word_1");
+  d.tail_term = c("dense.tail_term");
+  d.init = c("dense.init");
+  d.requant = c("dense.requant");
+  glider_gap8_pool_cost& p = k.pool;
+  p.call = c("pool.call");
+  p.pixel = c("pool.pixel");
+  p.group_4 = c("pool.group_4");
+  p.tap_4 = c("pool.tap_4");
+  p.channel_1 = c("pool.channel_1");
+  p.tap_1 = c("pool.tap_1");
+  k.csr.call = c("dense_csr.call");
+  k.csr.row = c("dense_csr.row");
+  k.csr.nonzero = c("dense_csr.nonzero");
   return k;
 }
 
@@ -128,9 +155,7 @@ ir::Target parse_target(const std::string& text, const std::string& source) {
     f.fail("dma.overlap", "must be \"blocking\" or \"double_buffered\", not " + quote(overlap));
   }
   t.dma_blocking = overlap == "blocking";
-  t.conv2d = kernel(f, "conv2d");
-  t.dense = kernel(f, "dense");
-  t.pool = kernel(f, "pool");
+  t.kernels = kernels(f);
   t.power_cluster_active_w = f.number("power_w.cluster_active", 0, 1e3);
   t.power_cluster_dma_w = f.number("power_w.cluster_dma", 0, 1e3);
   t.power_l3_w = f.number("power_w.l3_transfer", 0, 1e3);

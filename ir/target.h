@@ -7,13 +7,19 @@
 #include <map>
 #include <string>
 
+#include "runtime/gap8/glider_gap8_model.h"
+
 namespace glider::ir {
 
-struct KernelModel {
-  double peak_macs_per_cycle = 1;  // on all cores, full SIMD and register blocks
-  int64_t simd_input_channels = 1;  // input channels per SIMD dot product
-  int64_t output_channel_block = 1;  // output channels per register-blocked iteration
-  double call_overhead_cycles = 0;  // fork, index set-up, barrier
+// Cycle constants of glider's cluster kernels, per core, as formulas over the counts their
+// loops run (runtime/gap8/glider_gap8_model.h): the cost model and the simulator evaluate
+// the same formulas with these constants.
+struct KernelCosts {
+  double fork_cycles = 0;  // one pi_cl_team_fork with its barrier, on top of the kernels
+  glider_gap8_conv_cost conv2d{};
+  glider_gap8_dense_cost dense{};
+  glider_gap8_pool_cost pool{};
+  glider_gap8_csr_cost csr{};
 };
 
 struct Target {
@@ -32,7 +38,7 @@ struct Target {
   int64_t l3_chunk_bytes = 1;
   bool dma_blocking = true;  // false: double-buffered transfers overlap compute
 
-  KernelModel conv2d, dense, pool;
+  KernelCosts kernels;
 
   double power_cluster_active_w = 0, power_cluster_dma_w = 0, power_l3_w = 0, power_idle_w = 0;
 

@@ -5,19 +5,12 @@
 
 #include "ir/ops.h"
 #include "passes/lower.h"
+#include "runtime/gap8/glider_gap8_model.h"
 
 namespace glider::passes {
 
 namespace {
 
-int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
-
-// Share of lanes doing useful work when `n` items are dealt out in groups of `group`.
-double fill(int64_t n, int64_t group) { return static_cast<double>(n) / static_cast<double>(group * ceil_div(n, group)); }
-
-const ir::KernelModel& kernel_of(const LayerShape& l, const ir::Target& t) {
-  return l.kind == LayerKind::Conv ? t.conv2d : l.kind == LayerKind::Dense ? t.dense : t.pool;
-}
 
 // The tile sizes along a loop: the full tiles and the one remainder tile, {size, count}.
 struct Split {
@@ -153,8 +146,6 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   c.tiles = y.tiles();
   c.l1_bytes = y.l1_bytes;
   c.fits = c.l1_bytes <= target.l1_budget();
-  const ir::KernelModel& k = kernel_of(l, target);
-  const int64_t P = target.cores;
 
   // ---- bytes and transfers per level: the lowered transfers, summed ----
   for (const Transfer& x : y.transfers) {
@@ -172,48 +163,89 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   c.l3_cycles = static_cast<double>(c.l3_to_l2_bytes + c.l2_to_l3_bytes) / target.l3_bytes_per_cycle() +
                 static_cast<double>(c.l3_transfers) * target.l3_l2_setup_cycles;
 
-  // ---- compute: full tiles and remainder tiles, each at its own MAC rate ----
-  const Split ch = split(y.loop(Axis::C));
-  const int64_t first_k = l.kind == LayerKind::Dense ? y.loop(Axis::X).runs.front().size : 0;
-  const double simd = l.kind == LayerKind::Pool ? 1.0 : fill(l.kind == LayerKind::Dense ? first_k : l.in_c, k.simd_input_channels);
+  // ---- compute: the kernels' cycle formulas (runtime/gap8/glider_gap8_model.h) per tile
+  // size, the slowest core's share, as the simulator charges them ----
+  const ir::KernelCosts& k = target.kernels;
+  const int32_t P = static_cast<int32_t>(target.cores);
+  const double fork = std::ceil(k.fork_cycles);
   double cycles = 0;
   if (l.kind == LayerKind::Dense) {
-    const Split kc = split(y.loop(Axis::X));
+    // Rows dealt out in fours; the chunks of K in order, the first setting the partial
+    // sums to the bias and the last requantising them.
+    const TileLoop& kl = y.loop(Axis::X);
+    const int64_t chunks = kl.trips();
+    const Split ch = split(y.loop(Axis::C));
+    const bool csr = l.mac_fraction < 1.0;
     for (int a = 0; a < 2; ++a) {
-      for (int b = 0; b < 2; ++b) {
-        const int64_t count = ch.count[a] * kc.count[b];
-        if (!count) continue;
-        const double rate = k.peak_macs_per_cycle * fill(ch.size[a], P) * fill(kc.size[b], k.simd_input_channels);
-        cycles += static_cast<double>(count) * static_cast<double>(ch.size[a] * kc.size[b]) / rate;
+      if (!ch.count[a]) continue;
+      const int32_t rows = static_cast<int32_t>(ch.size[a]);
+      int64_t index = 0;
+      for (const TileRun& r : kl.runs) {
+        for (int64_t i = 0; i < r.count;) {
+          const bool first = index == 0, last = index == chunks - 1;
+          // Chunks that are neither first nor last repeat with the same cost.
+          const int64_t same = first || last ? 1 : std::min(r.count - i, chunks - 1 - index);
+          double slowest = 0;
+          for (int32_t core = 0; core < P; ++core) {
+            int32_t lo, hi;
+            glider_gap8_share(rows, GLIDER_GAP8_CHANNEL_GRANULE, P, core, &lo, &hi);
+            const double c1 = csr ? glider_gap8_csr_cycles(&k.csr, hi - lo,
+                                                           static_cast<double>((hi - lo) * r.size) * l.mac_fraction)
+                                  : glider_gap8_dense_cycles(&k.dense, hi - lo, static_cast<int32_t>(r.size), first, last);
+            slowest = std::max(slowest, std::ceil(c1));
+          }
+          cycles += static_cast<double>(ch.count[a] * same) * (fork + slowest);
+          i += same;
+          index += same;
+        }
       }
     }
     c.split = CoreSplit::Channels;
   } else {
-    // Cores share a tile by output rows or by output channels, whichever runs faster: a
-    // channel split also leaves each core fewer channels for its register blocks.
-    const int64_t B = k.output_channel_block;
-    auto rate_of = [&](CoreSplit how, int64_t rows_n, int64_t ch_n) {
-      const double share = how == CoreSplit::Rows ? fill(rows_n, P) * fill(ch_n, B)
-                                                  : fill(ch_n, P) * fill(ceil_div(ch_n, P), B);
-      return k.peak_macs_per_cycle * share * simd;
+    const bool conv = l.kind == LayerKind::Conv;
+    const int32_t K = static_cast<int32_t>(l.kh * l.kw * l.in_c), taps = static_cast<int32_t>(l.kh * l.kw);
+    const int32_t im2col = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                    static_cast<int32_t>(l.in_c)) != 0;
+    auto work = [&](int32_t pixels, int32_t channels) {
+      return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col)
+                  : glider_gap8_pool_cycles(&k.pool, pixels, channels, taps);
     };
-    const int64_t tile_rows = y.loop(Axis::Y).runs.front().size, tile_channels = ch.size[0];
-    c.split = rate_of(CoreSplit::Rows, tile_rows, tile_channels) >= rate_of(CoreSplit::Channels, tile_rows, tile_channels)
-                  ? CoreSplit::Rows
-                  : CoreSplit::Channels;
-    const Split rows = split(y.loop(Axis::Y));
-    const int64_t window = l.kh * l.kw * (l.kind == LayerKind::Conv ? l.in_c : 1);
-    for (int a = 0; a < 2; ++a) {
-      for (int b = 0; b < 2; ++b) {
-        const int64_t count = rows.count[a] * ch.count[b];
-        if (!count) continue;
-        const double rate = rate_of(c.split, rows.size[a], ch.size[b]);
-        // Columns: every column of the layer, once per (row tile, channel tile).
-        cycles += static_cast<double>(count) * static_cast<double>(rows.size[a] * l.out_w * ch.size[b] * window) / rate;
+    // One tile of `pixels` x `channels` shared by output pixels (in pairs) or by output
+    // channels (in fours): the slowest core's cycles.
+    auto tile_cycles = [&](CoreSplit how, int32_t pixels, int32_t channels) {
+      double slowest = 0;
+      for (int32_t core = 0; core < P; ++core) {
+        int32_t lo, hi;
+        if (how == CoreSplit::Rows) {
+          glider_gap8_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, P, core, &lo, &hi);
+          slowest = std::max(slowest, std::ceil(work(hi - lo, channels)));
+        } else {
+          glider_gap8_share(channels, GLIDER_GAP8_CHANNEL_GRANULE, P, core, &lo, &hi);
+          slowest = std::max(slowest, std::ceil(work(pixels, hi - lo)));
+        }
       }
-    }
+      return fork + slowest;
+    };
+    const Split rows = split(y.loop(Axis::Y)), cols = split(y.loop(Axis::X)), ch = split(y.loop(Axis::C));
+    auto total = [&](CoreSplit how) {
+      double sum = 0;
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b)
+          for (int d = 0; d < 2; ++d) {
+            const int64_t count = rows.count[a] * cols.count[b] * ch.count[d];
+            if (!count) continue;
+            sum += static_cast<double>(count) *
+                   tile_cycles(how, static_cast<int32_t>(rows.size[a] * cols.size[b]), static_cast<int32_t>(ch.size[d]));
+          }
+      return sum;
+    };
+    // Cores share a tile by output pixels or by output channels, whichever runs faster
+    // (pixels: each core builds the windows of its own pixels only).
+    const double by_pixels = total(CoreSplit::Rows), by_channels = total(CoreSplit::Channels);
+    c.split = by_pixels <= by_channels ? CoreSplit::Rows : CoreSplit::Channels;
+    cycles = std::min(by_pixels, by_channels);
   }
-  c.compute_cycles = cycles + static_cast<double>(c.tiles) * k.call_overhead_cycles;
+  c.compute_cycles = cycles;
 
   // ---- combination per the overlap mode ----
   if (target.dma_blocking) {

@@ -5,6 +5,7 @@
 
 #include "ir/support.h"
 #include "passes/tile.h"
+#include "runtime/gap8/glider_gap8_model.h"
 
 namespace glider::passes {
 
@@ -220,19 +221,27 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
   for (const Need& need : needs) take(need.name, need.bytes, need.repeated);
   // Partial sums across input chunks: per tile, or for all N when the chunks are outer.
   if (dense && n_k > 1) take("acc", (t.order == LoopOrder::InputsOuter ? l.out_c : t.channels) * 4, false);
+  // Each core's im2col scratch: the windows of the two output pixels its 4x2 register
+  // block works on (runtime/gap8/glider_gap8_q8.h); none for a pointwise layer.
+  if (conv) {
+    take("im2col",
+         target.cores * glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                 static_cast<int32_t>(l.in_c)),
+         false);
+  }
   y.buffers.resize(used);
   y.l1_bytes = off;
 
   // ---- the kernel ----
-  const char* split = t.split == CoreSplit::Rows ? "rows" : "channels";
+  const char* split = t.split == CoreSplit::Rows ? "pixels" : "channels";
   if (dense) {
-    y.kernel.name = l.mac_fraction < 1.0 ? "glider_q8_dense_csr_tile" : n_k > 1 ? "glider_q8_dense_acc" : "glider_q8_dense_ref";
+    y.kernel.name = l.mac_fraction < 1.0 ? "glider_q8_dense_csr_tile" : n_k > 1 ? "glider_gap8_dense_acc" : "glider_gap8_dense";
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"out", n_k > 1 ? "acc" : "output"}, {"split", "outputs"}});
   } else if (conv) {
-    y.kernel.name = "glider_q8_conv2d_hwc_part";
+    y.kernel.name = "glider_gap8_conv_hwc";
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"bias", "bias"}, {"out", "output"}, {"split", split}});
   } else {
-    y.kernel.name = "glider_q8_maxpool2d_hwc_part";
+    y.kernel.name = "glider_gap8_maxpool_hwc";
     set_args(y.kernel, {{"in", "input"}, {"out", "output"}, {"split", split}});
   }
 }

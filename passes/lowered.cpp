@@ -24,12 +24,12 @@ int64_t TileLoop::trips() const {
 const char* intern(std::string_view text) {
   static const char* const kWords[] = {
       // buffers and tensors
-      "input", "weights", "bias", "multiplier", "shift", "output", "acc", "stage",
+      "input", "weights", "bias", "multiplier", "shift", "output", "acc", "im2col", "stage",
       // kernels
-      "glider_q8_conv2d_hwc_part", "glider_q8_maxpool2d_hwc_part", "glider_q8_dense_ref", "glider_q8_dense_acc",
+      "glider_gap8_conv_hwc", "glider_gap8_maxpool_hwc", "glider_gap8_dense", "glider_gap8_dense_acc",
       "glider_q8_dense_csr_tile",
       // kernel arguments and values
-      "in", "w", "out", "split", "rows", "channels", "outputs"};
+      "in", "w", "out", "split", "pixels", "channels", "outputs"};
   for (const char* w : kWords) {
     if (text == w) return w;
   }

@@ -193,19 +193,21 @@ void run_heuristic(Search& s) {
   const LayerShape& l = s.layer;
   const ir::Target& t = s.target;
   const std::vector<int64_t> hi = upper(l);
-  const ir::KernelModel& k = l.kind == LayerKind::Conv ? t.conv2d : l.kind == LayerKind::Dense ? t.dense : t.pool;
+  // The kernels' granules (runtime/gap8/glider_gap8_model.h): 4 output channels per
+  // register block, 4 input bytes per SIMD word.
+  const int64_t channel_block = l.kind == LayerKind::Pool ? 1 : GLIDER_GAP8_CHANNEL_GRANULE, simd_word = 4;
   double best_score = -1;
   Tiling chosen;
   auto consider = [&](const Tiling& tile) {
     const int64_t fp = l1_footprint(l, tile, t);
     if (fp > t.l1_budget()) return;
     double score = static_cast<double>(fp) / static_cast<double>(t.l1_budget());
-    score += (tile.channels % k.output_channel_block == 0 || tile.channels == l.out_c) ? 0.5 : 0.0;
+    score += (tile.channels % channel_block == 0 || tile.channels == l.out_c) ? 0.5 : 0.0;
     if (l.kind != LayerKind::Dense) {
       score += (tile.rows % t.cores == 0 || tile.rows == l.out_h) ? 0.5 : 0.0;
       score += tile.cols == l.out_w ? 0.5 : 0.0;
     } else {
-      score += (tile.cols % k.simd_input_channels == 0 || tile.cols == l.in_c) ? 0.5 : 0.0;
+      score += (tile.cols % simd_word == 0 || tile.cols == l.in_c) ? 0.5 : 0.0;
     }
     if (score > best_score) {
       best_score = score;

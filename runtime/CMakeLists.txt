@@ -1,16 +1,20 @@
 # glider_runtime: the C99 kernels emitted programs include. Depends on nothing. Built
 # here so tests and benchmarks can call the kernels directly; the backends also embed
 # the sources (below) and copy them beside the code they emit.
-add_library(glider_runtime STATIC f32/glider_f32.c int8/glider_q8.c int8/glider_q8_x86_conv.c int8/glider_q8_x86_dense.c
+add_library(glider_runtime STATIC f32/glider_f32.c gap8/glider_gap8_q8.c int8/glider_q8.c int8/glider_q8_x86_conv.c int8/glider_q8_x86_dense.c
                                   int8/glider_q8_x86_dense_cols.c int8/glider_q8_x86_dense_csr.c int8/glider_q8_x86_pack.c
                                   int8/glider_q8_x86_pool.c)
 target_include_directories(glider_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common ${CMAKE_CURRENT_SOURCE_DIR}/f32
-                                                 ${CMAKE_CURRENT_SOURCE_DIR}/int8)
+                                                 ${CMAKE_CURRENT_SOURCE_DIR}/gap8 ${CMAKE_CURRENT_SOURCE_DIR}/int8)
 set_target_properties(glider_runtime PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
 
 set(GLIDER_RUNTIME_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/common/glider_types.h
   ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_gap8.h
+  ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_gap8_model.h
+  ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_gap8_q8.c
+  ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_gap8_q8.h
+  ${CMAKE_CURRENT_SOURCE_DIR}/gap8/glider_xpulp.h
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/glider_sim.c
   ${CMAKE_CURRENT_SOURCE_DIR}/sim/glider_sim.h
   ${CMAKE_CURRENT_SOURCE_DIR}/pmsis_host/pmsis.h

@@ -12,6 +12,7 @@
 #include "passes/sparsify.h"
 #include "passes/tile.h"
 #include "runtime/embedded.h"
+#include "runtime/gap8/glider_gap8_q8.h"
 
 namespace glider::backends::gap8 {
 
@@ -30,8 +31,8 @@ struct Layer {
   const passes::LoweredLayer* lowered = nullptr;
   passes::LayerShape l;
   passes::Tiling t;
-  int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, end = 0;
-  int64_t in_bytes = 0, w_bytes = 0, ch_bytes = 0, out_bytes = 0, acc_bytes = 0;
+  int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, col_off = 0, end = 0;
+  int64_t in_bytes = 0, w_bytes = 0, ch_bytes = 0, out_bytes = 0, acc_bytes = 0, col_bytes = 0;
   int64_t l3_offset = -1;  // weights in the L3 image, or -1 when resident in L2
   // A pruned dense layer (sparse=[1]): its weights as one blob of tiles, each either
   // compressed rows (u16 row pointers, u16 columns, i8 values) or, where that would not be
@@ -62,6 +63,7 @@ Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tilin
   place("shift", &y.shift_off, nullptr);
   place("output", &y.out_off, &y.out_bytes);
   place("acc", &y.acc_off, &y.acc_bytes);
+  place("im2col", &y.col_off, &y.col_bytes);
   y.end = lowered.l1_bytes;
   return y;
 }
@@ -96,6 +98,7 @@ class Emitter {
   void emit_window_layer(const Layer& y);
   void emit_dense_layer(const Layer& y);
   void build_sparse_blob(Layer& y) const;
+  void correct_biases();
   std::string weight_ref(const std::string& constant) const { return P + "_w_" + ident_.at(constant); }
 
   const ir::Graph& g_;
@@ -245,6 +248,7 @@ void Emitter::emit_window_layer(const Layer& y) {
       << ind << "job.in = " << L1 << " + " << y.in_off << "; job.out = " << L1 << " + " << y.out_off << ";\n"
       << ind << "job.split_channels = " << (t.split == passes::CoreSplit::Channels ? 1 : 0) << ";\n";
   if (conv) {
+    fn_ << ind << "job.col = " << L1 << " + " << y.col_off << "; job.col_bytes = " << y.col_bytes / target_.cores << ";\n";
     fn_ << ind << "job.w = (const int8_t *)(" << L1 << " + " << y.w_off << ");\n"
         << ind << "job.bias = (const int32_t *)(" << L1 << " + " << y.bias_off << ");\n"
         << ind << "job.q.in_zp = " << in_zp << "; job.q.out_zp = " << q.zero_point << "; job.q.act_min = "
@@ -266,6 +270,32 @@ void Emitter::emit_window_layer(const Layer& y) {
              "(" + L1 + " + " + str(y.out_off) + " + r * ncol * nc)", L1 + " + " + str(y.out_off), y.out_bytes, "ncol * nc",
              str(l.out_c), "nc", ind + "    ")
       << ind << "  }\n" << ind << "}\n" << ind << "++tile;\n  }\n}\n\n";
+}
+
+// The GAP8 kernels multiply raw u8 activations (runtime/gap8/glider_gap8_q8.h): each
+// conv and (unpruned) dense layer's bias becomes bias - in_zp * sum(weights) of its
+// channel, every row of a bias table alike. Pruned layers keep the per-term zero point.
+void Emitter::correct_biases() {
+  std::map<std::string, int> uses;
+  for (const ir::Node& n : g_.nodes)
+    for (const std::string& in : n.inputs) ++uses[in];
+  for (const Layer& y : layers_) {
+    if (y.l.kind == LayerKind::Pool || y.sparse) continue;
+    const ir::Node& n = *y.node;
+    const std::string& name = n.inputs[2];
+    GLIDER_INTERNAL_CHECK(uses[name] == 1 && consts_.count(name), "gap8 backend: bias " + name + " of " + n.name +
+                                                                       " is shared or not a constant");
+    const ir::Tensor& w = *g_.find_constant(n.inputs[1]);
+    const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
+    const int64_t channels = y.l.out_c, k = static_cast<int64_t>(w.i8.size()) / channels;
+    ir::Tensor& bias = consts_.at(name);
+    GLIDER_INTERNAL_CHECK(bias.dtype == ir::DType::I32 && static_cast<int64_t>(bias.i32.size()) % channels == 0,
+                          "gap8 backend: bias " + name + " is not int32 per output channel");
+    for (size_t i = 0; i < bias.i32.size(); ++i) {
+      const int64_t c = static_cast<int64_t>(i) % channels;
+      bias.i32[i] = glider_gap8_correct_bias(bias.i32[i], w.i8.data() + c * k, static_cast<int32_t>(k), in_zp);
+    }
+  }
 }
 
 void Emitter::build_sparse_blob(Layer& y) const {
@@ -391,7 +421,7 @@ void Emitter::emit_dense_layer(const Layer& y) {
       << (i32 ? "INT32_MAX" : "255") << ";\n"
       << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
       << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
-      << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_dense_worker, &job);\n"
+      << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << (y.sparse ? "_sparse_worker" : "_dense_worker") << ", &job);\n"
       << ind << "if (kt == " << ntk - 1 << ") {\n"
       << dma(n.name + " output", "PI_CL_DMA_DIR_LOC2EXT", "(" + out + " + n0 * " + str(l.out_elem) + ")", out,
              str(N * l.out_elem), "(" + L1 + " + " + str(y.out_off) + ")", L1 + " + " + str(y.out_off), y.out_bytes,
@@ -401,23 +431,24 @@ void Emitter::emit_dense_layer(const Layer& y) {
 
 // The workers the layers fork onto the cores: each takes its share of the tile's output
 // rows or channels (dense: outputs) and calls the runtime kernel on the L1 buffers.
-const char* kShare = R"(static void PREFIX_share(int32_t total, int32_t *lo, int32_t *hi) {
-  const int32_t per = (total + PREFIX_CORES - 1) / PREFIX_CORES;
-  *lo = pi_core_id() * per;
-  *hi = *lo + per < total ? *lo + per : total;
-  if (*lo > total) *lo = total;
+const char* kShare = R"(/* This core's share [lo, hi) of `total` items dealt out in multiples of `granule`
+ * (glider_gap8_model.h: the cost model assumes the same split). */
+static void PREFIX_share(int32_t total, int32_t granule, int32_t *lo, int32_t *hi) {
+  glider_gap8_share(total, granule, PREFIX_CORES, (int32_t)pi_core_id(), lo, hi);
 }
 
 )";
 const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
   const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
+  const int32_t pixels = j->p.out_h * j->p.out_w;
+  uint8_t *col = j->col + pi_core_id() * j->col_bytes;
   int32_t lo, hi;
   if (j->split_channels) {
-    PREFIX_share(j->p.out_c, &lo, &hi);
-    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, j->p.out_h, lo, hi);
+    PREFIX_share(j->p.out_c, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
+    glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, pixels, lo, hi, col);
   } else {
-    PREFIX_share(j->p.out_h, &lo, &hi);
-    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c);
+    PREFIX_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, &lo, &hi);
+    glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c, col);
   }
   pi_cl_team_barrier();
 }
@@ -425,19 +456,34 @@ const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
 )";
 const char* kPoolWorker = R"(static void PREFIX_pool_worker(void *arg) {
   const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
+  const int32_t pixels = j->p.out_h * j->p.out_w;
   int32_t lo, hi;
   if (j->split_channels) {
-    PREFIX_share(j->p.out_c, &lo, &hi);
-    if (lo < hi) glider_q8_maxpool2d_hwc_part(j->in, j->out, &j->p, 0, j->p.out_h, lo, hi);
+    PREFIX_share(j->p.out_c, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
+    glider_gap8_maxpool_hwc(j->in, j->out, &j->p, 0, pixels, lo, hi);
   } else {
-    PREFIX_share(j->p.out_h, &lo, &hi);
-    if (lo < hi) glider_q8_maxpool2d_hwc_part(j->in, j->out, &j->p, lo, hi, 0, j->p.out_c);
+    PREFIX_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, &lo, &hi);
+    glider_gap8_maxpool_hwc(j->in, j->out, &j->p, lo, hi, 0, j->p.out_c);
   }
   pi_cl_team_barrier();
 }
 
 )";
-const char* kDenseWorker = R"(/* Compressed tiles: rows split so that each core gets an equal share of the nonzeros. */
+const char* kDenseWorker = R"(static void PREFIX_dense_worker(void *arg) {
+  const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
+  int32_t lo, hi;
+  PREFIX_share(j->n, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
+  if (lo < hi) {
+    glider_q8_requant q = j->q;
+    uint8_t *out_u8 = j->last && !j->i32 ? j->out : NULL;
+    int32_t *out_i32 = j->last && j->i32 ? (int32_t *)(void *)j->out : NULL;
+    glider_gap8_dense(j->in, j->w, j->first ? j->bias : NULL, j->acc, out_u8, out_i32, j->k, lo, hi, &q);
+  }
+  pi_cl_team_barrier();
+}
+
+)";
+const char* kSparseWorker = R"(/* Compressed tiles: rows split so that each core gets an equal share of the nonzeros. */
 static void PREFIX_share_nnz(const uint16_t *row_ptr, int32_t n, int32_t *lo, int32_t *hi) {
   const int32_t total = row_ptr[n], id = pi_core_id();
   const int32_t t0 = (int32_t)(((int64_t)total * id) / PREFIX_CORES);
@@ -449,7 +495,9 @@ static void PREFIX_share_nnz(const uint16_t *row_ptr, int32_t n, int32_t *lo, in
   *hi = id == PREFIX_CORES - 1 ? n : r;
 }
 
-static void PREFIX_dense_worker(void *arg) {
+/* A pruned layer: the portable kernels with the zero point per term (its bias is not
+ * corrected), compressed rows where they are smaller than the dense block. */
+static void PREFIX_sparse_worker(void *arg) {
   const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
   int32_t lo, hi, i;
   const uint16_t *row_ptr = (const uint16_t *)(const void *)j->w;
@@ -458,7 +506,7 @@ static void PREFIX_dense_worker(void *arg) {
   if (j->csr) {
     PREFIX_share_nnz(row_ptr, j->n, &lo, &hi);
   } else {
-    PREFIX_share(j->n, &lo, &hi);
+    PREFIX_share(j->n, 1, &lo, &hi);
   }
   if (lo < hi && j->acc == NULL) {
     /* One input chunk: the whole dot product and its requantisation at once. */
@@ -553,6 +601,7 @@ EmitResult Emitter::run() {
     l1_needed = std::max(l1_needed, y.end);
     layers_.push_back(y);
   }
+  correct_biases();
   for (const Layer& y : layers_) {
     if (y.l.kind == LayerKind::Dense) {
       emit_dense_layer(y);
@@ -577,7 +626,7 @@ EmitResult Emitter::run() {
 
   std::ostringstream s;
   s << file_header(g_, opt_, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n#include <stddef.h>\n#include <string.h>\n";
-  s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n#include <stdio.h>\n#endif\n\n#include \"glider_gap8.h\"\n#include \"glider_q8.h\"\n#include \"pmsis.h\"\n\n"
+  s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n#include <stdio.h>\n#endif\n\n#include \"glider_gap8.h\"\n#include \"glider_gap8_q8.h\"\n#include \"glider_q8.h\"\n#include \"pmsis.h\"\n\n"
     << "#define " << P << "_CORES " << target_.cores << "\n\n"
     << "/* L1: one layer's tiles at a time (" << l1_needed << " of " << target_.l1_budget() << " budgeted bytes). */\n"
     << "PI_L1 static int32_t " << P << "_l1_words[" << std::max<int64_t>(1, l1_needed / 4) << "];\n#define " << P
@@ -610,7 +659,7 @@ EmitResult Emitter::run() {
     if (y.l3_offset < 0) s << "extern PI_L2 const uint8_t " << P << "_sparse_" << id << "[" << y.blob.size() << "];\n";
   }
   s << "\ntypedef struct {\n  glider_window_params p;\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n"
-       "  const int32_t *bias;\n  uint8_t *out;\n  int32_t split_channels;\n} " << P << "_window_job;\n\n"
+       "  const int32_t *bias;\n  uint8_t *out;\n  uint8_t *col;\n  int32_t col_bytes, split_channels;\n} " << P << "_window_job;\n\n"
     << "typedef struct {\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n  const int32_t *bias;\n"
        "  int32_t *acc;\n  uint8_t *out;\n  int32_t k, n, first, last, i32, csr;\n} " << P << "_dense_job;\n\n"
     << replace_prefix(kShare, P);
@@ -618,7 +667,13 @@ EmitResult Emitter::run() {
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
   if (has[static_cast<int>(LayerKind::Conv)]) s << replace_prefix(kConvWorker, P);
   if (has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kPoolWorker, P);
-  if (has[static_cast<int>(LayerKind::Dense)]) s << replace_prefix(kDenseWorker, P);
+  bool sparse = false, dense = false;
+  for (const Layer& y : layers_) {
+    sparse = sparse || y.sparse;
+    dense = dense || (y.l.kind == LayerKind::Dense && !y.sparse);
+  }
+  if (dense) s << replace_prefix(kDenseWorker, P);
+  if (sparse) s << replace_prefix(kSparseWorker, P);
   s << fn_.str();
 
   // Debug checksums: FNV-1a 32 of each layer's output, for bring-up on a board.
@@ -718,7 +773,10 @@ EmitResult Emitter::run() {
 
 }  // namespace
 
-std::vector<const char*> runtime_files(bool) { return {"glider_types.h", "glider_q8.h", "glider_q8.c", "glider_gap8.h"}; }
+std::vector<const char*> runtime_files(bool) {
+  return {"glider_types.h", "glider_q8.h",         "glider_q8.c",       "glider_gap8.h",
+          "glider_xpulp.h", "glider_gap8_model.h", "glider_gap8_q8.h", "glider_gap8_q8.c"};
+}
 
 std::string unsupported(const ir::Graph& g, const ir::Node& n) {
   // Flatten is a view; a vector map and a concat (the vector map kept, --fold never) are

@@ -3,17 +3,15 @@
 
 #ifdef GLIDER_SIM
 #include "glider_sim.h" /* simulator accounting: host builds of --target sim only */
-#define GLIDER_SIM_KERNEL(kind, macs, in_c, out_c) glider_sim_kernel((kind), (macs), (in_c), (out_c))
+#define GLIDER_SIM_CSR(rows, nonzeros) glider_sim_work(GLIDER_SIM_DENSE_CSR, (rows), (int32_t)(nonzeros), 0, 0)
 #else
-#define GLIDER_SIM_KERNEL(kind, macs, in_c, out_c) ((void)0)
+#define GLIDER_SIM_CSR(rows, nonzeros) ((void)0)
 #endif
 
 void glider_q8_conv2d_hwc_part(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
                                const glider_window_params *p, const glider_q8_requant *q, int32_t row0, int32_t row1,
                                int32_t ch0, int32_t ch1) {
   int32_t oy, ox, co, ky, kx, ci;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_CONV, (int64_t)(row1 - row0) * p->out_w * (ch1 - ch0) * p->k_h * p->k_w * p->in_c, p->in_c,
-                    ch1 - ch0);
   for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int32_t)oy * p->out_w + ox) * p->out_c;
@@ -47,7 +45,7 @@ void glider_q8_conv2d_hwc_ref(const uint8_t *in, const int8_t *weight, const int
 void glider_q8_dense_acc(const uint8_t *in, const int8_t *weight, int32_t k, int32_t in_zp, int32_t n0, int32_t n1,
                          int32_t *acc) {
   int32_t i, j;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)(n1 - n0) * k, k, n1 - n0);
+  GLIDER_SIM_CSR(n1 - n0, (n1 - n0) * k); /* a pruned layer's tile stored dense */
   for (i = n0; i < n1; ++i) {
     const int8_t *w = weight + i * k;
     int32_t sum = acc[i];
@@ -75,14 +73,14 @@ static int32_t dot_q8(const uint8_t *in, const int8_t *w, int32_t k, int32_t in_
 void glider_q8_dense_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out, int32_t k,
                          int32_t n, const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)n * k, k, n);
+  GLIDER_SIM_CSR(n, n * k);
   for (i = 0; i < n; ++i) out[i] = (uint8_t)glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
 void glider_q8_dense_i32_ref(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *out, int32_t k,
                              int32_t n, const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)n * k, k, n);
+  GLIDER_SIM_CSR(n, n * k);
   for (i = 0; i < n; ++i) out[i] = glider_q8_requantize(dot_q8(in, weight + i * k, k, q->in_zp, bias[i]), i, q);
 }
 
@@ -96,7 +94,6 @@ static int32_t dot_q8_csr(const uint8_t *in, const uint16_t *col, const int8_t *
 void glider_q8_dense_csr_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
                              const int32_t *bias, uint8_t *out, int32_t n, const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n], 1, n);
   for (i = 0; i < n; ++i)
     out[i] = (uint8_t)glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
 }
@@ -104,7 +101,6 @@ void glider_q8_dense_csr_ref(const uint8_t *in, const int32_t *row_ptr, const ui
 void glider_q8_dense_csr_i32_ref(const uint8_t *in, const int32_t *row_ptr, const uint16_t *col, const int8_t *val,
                                  const int32_t *bias, int32_t *out, int32_t n, const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n], 1, n);
   for (i = 0; i < n; ++i)
     out[i] = glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
 }
@@ -113,7 +109,7 @@ void glider_q8_dense_csr_tile(const uint8_t *in, const uint16_t *row_ptr, const 
                               const int32_t *bias, uint8_t *out_u8, int32_t *out_i32, int32_t n0, int32_t n1,
                               const glider_q8_requant *q) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n1] - row_ptr[n0], 1, n1 - n0);
+  GLIDER_SIM_CSR(n1 - n0, row_ptr[n1] - row_ptr[n0]);
   for (i = n0; i < n1; ++i) {
     const int32_t r = glider_q8_requantize(dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], q->in_zp, bias[i]), i, q);
     if (out_u8) {
@@ -127,14 +123,13 @@ void glider_q8_dense_csr_tile(const uint8_t *in, const uint16_t *row_ptr, const 
 void glider_q8_dense_csr_tile_acc(const uint8_t *in, const uint16_t *row_ptr, const uint16_t *col, const int8_t *val,
                                   int32_t in_zp, int32_t n0, int32_t n1, int32_t *acc) {
   int32_t i;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_DENSE, (int64_t)row_ptr[n1] - row_ptr[n0], 1, n1 - n0);
+  GLIDER_SIM_CSR(n1 - n0, row_ptr[n1] - row_ptr[n0]);
   for (i = n0; i < n1; ++i) acc[i] = dot_q8_csr(in, col, val, row_ptr[i], row_ptr[i + 1], in_zp, acc[i]);
 }
 
 void glider_q8_maxpool2d_hwc_part(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t row0,
                                   int32_t row1, int32_t ch0, int32_t ch1) {
   int32_t oy, ox, c, ky, kx;
-  GLIDER_SIM_KERNEL(GLIDER_SIM_POOL, (int64_t)(row1 - row0) * p->out_w * (ch1 - ch0) * p->k_h * p->k_w, 1, ch1 - ch0);
   for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + (oy * p->out_w + ox) * p->out_c;

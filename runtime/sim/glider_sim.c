@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "glider_gap8_model.h"
 #include "glider_sim_config.h"
 
 #define MAX_LAYERS 64
@@ -123,28 +124,35 @@ void glider_sim_fork_end(void) {
   fork_end_time = end;
 }
 
-void glider_sim_kernel(int kind, int64_t macs, int32_t in_c, int32_t out_c) {
-  const double peak = kind == GLIDER_SIM_CONV ? GLIDER_SIM_CONV_PEAK : kind == GLIDER_SIM_POOL ? GLIDER_SIM_POOL_PEAK
-                                                                                              : GLIDER_SIM_DENSE_PEAK;
-  const int simd = kind == GLIDER_SIM_CONV ? GLIDER_SIM_CONV_SIMD : kind == GLIDER_SIM_POOL ? GLIDER_SIM_POOL_SIMD
-                                                                                           : GLIDER_SIM_DENSE_SIMD;
-  const int block = kind == GLIDER_SIM_CONV ? GLIDER_SIM_CONV_BLOCK : kind == GLIDER_SIM_POOL ? GLIDER_SIM_POOL_BLOCK
-                                                                                             : GLIDER_SIM_DENSE_BLOCK;
-  /* One core runs at 1/cores of the cluster's peak, less what partial SIMD words and
-   * register blocks leave idle. */
-  const double simd_fill = (double)in_c / (double)(simd * ((in_c + simd - 1) / simd));
-  const double block_fill = (double)out_c / (double)(block * ((out_c + block - 1) / block));
-  const double rate = peak / GLIDER_SIM_CORES * simd_fill * block_fill;
-  const uint64_t dur = ceil_cycles((double)macs / rate);
+void glider_sim_work(int kind, int32_t a, int32_t b, int32_t c, int32_t d) {
+  double cycles;
+  int64_t macs;
+  uint64_t dur, start;
   const int core = in_fork ? cur_core : 0;
-  uint64_t start;
-  if (macs <= 0) return;
+  switch (kind) {
+    case GLIDER_SIM_CONV:
+      cycles = glider_gap8_conv_cycles(&glider_sim_conv_cost, a, b, c, d);
+      macs = (int64_t)a * b * c;
+      break;
+    case GLIDER_SIM_POOL:
+      cycles = glider_gap8_pool_cycles(&glider_sim_pool_cost, a, b, c);
+      macs = (int64_t)a * b * c;
+      break;
+    case GLIDER_SIM_DENSE:
+      cycles = glider_gap8_dense_cycles(&glider_sim_dense_cost, a, b, c, d);
+      macs = (int64_t)a * b;
+      break;
+    default:
+      cycles = glider_gap8_csr_cycles(&glider_sim_csr_cost, a, (double)b);
+      macs = b;
+      break;
+  }
+  if (a <= 0) return;
+  dur = ceil_cycles(cycles);
   if (in_fork && !fork_charged) {
-    /* The fork's cost (dispatch, per-core set-up, the barrier), once per fork, by kind. */
-    const double overhead = kind == GLIDER_SIM_CONV ? GLIDER_SIM_CONV_OVERHEAD
-                            : kind == GLIDER_SIM_POOL ? GLIDER_SIM_POOL_OVERHEAD : GLIDER_SIM_DENSE_OVERHEAD;
-    int c;
-    for (c = 0; c < GLIDER_SIM_CORES; ++c) core_time[c] += ceil_cycles(overhead);
+    /* The fork's cost (dispatch, the barrier), once per fork on every core. */
+    int i;
+    for (i = 0; i < GLIDER_SIM_CORES; ++i) core_time[i] += ceil_cycles(GLIDER_SIM_FORK);
     fork_charged = 1;
   }
   start = in_fork ? core_time[core] : master;

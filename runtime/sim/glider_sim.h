@@ -13,7 +13,7 @@
 extern "C" {
 #endif
 
-enum { GLIDER_SIM_CONV = 0, GLIDER_SIM_POOL = 1, GLIDER_SIM_DENSE = 2 };
+enum { GLIDER_SIM_CONV = 0, GLIDER_SIM_POOL = 1, GLIDER_SIM_DENSE = 2, GLIDER_SIM_DENSE_CSR = 3 };
 enum { GLIDER_SIM_L2_TO_L1 = 0, GLIDER_SIM_L1_TO_L2 = 1, GLIDER_SIM_L3_TO_L2 = 2 };
 
 void glider_sim_layer(const char *layer, int32_t tile);
@@ -24,9 +24,13 @@ void glider_sim_wait(uint64_t done);
 void glider_sim_fork_begin(int cores);
 void glider_sim_core(int core);
 void glider_sim_fork_end(void);
-/* Work of one kernel call on the current core: `macs` at `in_c` input channels per window
- * position and `out_c` output channels per call (for the SIMD and register-block fill). */
-void glider_sim_kernel(int kind, int64_t macs, int32_t in_c, int32_t out_c);
+/* One kernel call on the current core, in the counts its loops run; its cycles are the
+ * formula of runtime/gap8/glider_gap8_model.h that the cost model evaluates too:
+ *   CONV: a pixels, b channels, c = K (k_h * k_w * in_c), d = 1 if the windows are copied;
+ *   POOL: a pixels, b channels, c window positions;
+ *   DENSE: a rows, b = K of the chunk, c = 1 on the first chunk, d = 1 on the last;
+ *   DENSE_CSR: a rows, b stored weights. */
+void glider_sim_work(int kind, int32_t a, int32_t b, int32_t c, int32_t d);
 
 #ifdef __cplusplus
 }

@@ -192,7 +192,7 @@ TEST(Lower, TextRoundTripsAndIsWhatPrintAfterShows) {
   const std::string text = passes::print_lowered(lowered);
   EXPECT_NE(text.find("lowered conv1 kind=conv"), std::string::npos) << text;
   EXPECT_NE(text.find("dma weights l2->l1 buffer=weights deps=c issue=changed"), std::string::npos) << text;
-  EXPECT_NE(text.find("kernel glider_q8_conv2d_hwc_part"), std::string::npos) << text;
+  EXPECT_NE(text.find("kernel glider_gap8_conv_hwc"), std::string::npos) << text;
   const LoweredGraph back = passes::parse_lowered(text);
   ASSERT_EQ(back.layers.size(), lowered.layers.size());
   EXPECT_EQ(passes::print_lowered(back), text);
@@ -206,7 +206,7 @@ TEST(Lower, ParserNamesTheLineOfBadInput) {
       "  loop k runs=1x8\n"
       "  buffer input offset=0 bytes=8 copies=1\n"
       "  dma input l2->l1 buffer=input deps=k issue=changed unit=1 line=k\n"
-      "  kernel glider_q8_dense_ref in=input\n";
+      "  kernel glider_gap8_dense in=input\n";
   const LoweredGraph g = passes::parse_lowered(good, "d.lowered");
   ASSERT_EQ(g.layers.size(), 1u);
   EXPECT_EQ(g.layers[0].loop(Axis::C).trips(), 2);

@@ -82,7 +82,8 @@ TEST(CostModel, OneTileMovesEachByteOnce) {
   EXPECT_EQ(c.tiles, 1);
   EXPECT_EQ(c.l2_to_l1_bytes, l.input_bytes() + l.weight_bytes());
   EXPECT_EQ(c.l1_to_l2_bytes, l.output_bytes());
-  EXPECT_EQ(c.l1_bytes, l.input_bytes() + l.weight_bytes() + l.output_bytes());  // blocking: no double buffers
+  // Blocking: no double buffers; each core's im2col scratch holds two 3x3x3 windows.
+  EXPECT_EQ(c.l1_bytes, l.input_bytes() + l.weight_bytes() + l.output_bytes() + t.cores * glider_gap8_im2col_bytes(3, 3, 3));
   // Two row tiles re-read the halo rows: (4 rows + 2) x 2 tiles = 12 input rows of 10.
   passes::Tiling half = whole;
   half.rows = 4;

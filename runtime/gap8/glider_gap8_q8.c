@@ -1,0 +1,269 @@
+/* glider runtime: the GAP8 cluster's int8 kernels. See glider_gap8_q8.h. */
+#include "glider_gap8_q8.h"
+
+#include "glider_xpulp.h"
+
+#ifdef GLIDER_SIM
+#include "glider_sim.h" /* simulator accounting: host builds of --target sim only */
+#define GLIDER_SIM_WORK(kind, a, b, c, d) glider_sim_work((kind), (a), (b), (c), (d))
+#else
+#define GLIDER_SIM_WORK(kind, a, b, c, d) ((void)0)
+#endif
+
+/* n bytes of `value`. */
+static void fill_bytes(uint8_t *dst, int32_t n, uint8_t value) {
+  int32_t i;
+  for (i = 0; i < n; ++i) dst[i] = value;
+}
+
+/* n bytes from src to dst; dst is word-aligned. On the cluster a word at a time (RI5CY
+ * loads a misaligned word in two accesses, still faster than four byte loads). */
+static void copy_bytes(uint8_t *dst, const uint8_t *src, int32_t n) {
+  int32_t i = 0;
+#if defined(GLIDER_XPULP_ASM) || defined(GLIDER_XPULP_BUILTINS)
+  for (; i + 4 <= n; i += 4) glider_v4_store(dst + i, glider_v4_load(src + i));
+#endif
+  for (; i < n; ++i) dst[i] = src[i];
+}
+
+/* The window of output pixel `pix` as k_h * k_w * in_c bytes at dst, padding as in_zp;
+ * or, when the window lies in one contiguous run of the input (pointwise), a pointer to
+ * it. */
+static const uint8_t *window_of(const uint8_t *in, const glider_window_params *p, int32_t pix, uint8_t zp,
+                                uint8_t *dst) {
+  const int32_t oy = pix / p->out_w, ox = pix - oy * p->out_w;
+  const int32_t y0 = oy * p->stride_h - p->pad_top, x0 = ox * p->stride_w - p->pad_left;
+  const int32_t row = p->k_w * p->in_c;
+  int32_t ky, kx;
+  if (dst == 0) return in + (y0 * p->in_w + x0) * p->in_c; /* 1x1: never padded */
+  for (ky = 0; ky < p->k_h; ++ky) {
+    const int32_t iy = y0 + ky;
+    uint8_t *d = dst + ky * row;
+    if (iy < 0 || iy >= p->in_h) {
+      fill_bytes(d, row, zp);
+    } else if (x0 >= 0 && x0 + p->k_w <= p->in_w) {
+      copy_bytes(d, in + (iy * p->in_w + x0) * p->in_c, row);
+    } else {
+      for (kx = 0; kx < p->k_w; ++kx) {
+        const int32_t ix = x0 + kx;
+        if (ix < 0 || ix >= p->in_w) {
+          fill_bytes(d + kx * p->in_c, p->in_c, zp);
+        } else {
+          copy_bytes(d + kx * p->in_c, in + (iy * p->in_w + ix) * p->in_c, p->in_c);
+        }
+      }
+    }
+  }
+  return dst;
+}
+
+/* Scalar tail of a dot product: the last k % 4 terms. */
+static int32_t tail_dot(const uint8_t *x, const int8_t *w, int32_t from, int32_t k, int32_t acc) {
+  int32_t j;
+  for (j = from; j < k; ++j) acc = (int32_t)((uint32_t)acc + (uint32_t)((int32_t)x[j] * w[j]));
+  return acc;
+}
+
+/* Four requantised channels of one pixel into o[0..3]: one word store when aligned. */
+static void store4(uint8_t *o, int32_t a0, int32_t a1, int32_t a2, int32_t a3, int32_t c, const glider_q8_requant *q) {
+  const int32_t r0 = glider_q8_requantize(a0, c, q), r1 = glider_q8_requantize(a1, c + 1, q);
+  const int32_t r2 = glider_q8_requantize(a2, c + 2, q), r3 = glider_q8_requantize(a3, c + 3, q);
+  if (((uintptr_t)o & 3u) == 0) {
+    glider_v4_store(o, glider_xp_pack4((uint32_t)r0, (uint32_t)r1, (uint32_t)r2, (uint32_t)r3));
+  } else {
+    o[0] = (uint8_t)r0;
+    o[1] = (uint8_t)r1;
+    o[2] = (uint8_t)r2;
+    o[3] = (uint8_t)r3;
+  }
+}
+
+/* The 4x2 block: channels c..c+3 of pixels a and b, K = k words * 4 + tail. */
+static void block_4x2(const uint8_t *xa, const uint8_t *xb, const int8_t *w, int32_t k, const int32_t *bias, int32_t c,
+                      uint8_t *oa, uint8_t *ob, const glider_q8_requant *q) {
+  const int8_t *w0 = w + c * k, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
+  int32_t a0 = bias[c], a1 = bias[c + 1], a2 = bias[c + 2], a3 = bias[c + 3];
+  int32_t b0 = a0, b1 = a1, b2 = a2, b3 = a3;
+  const int32_t k4 = k & ~3;
+  int32_t j;
+  for (j = 0; j < k4; j += 4) {
+    const glider_v4 va = glider_v4_load(xa + j), vb = glider_v4_load(xb + j);
+    const glider_v4 v0 = glider_v4_load(w0 + j), v1 = glider_v4_load(w1 + j);
+    const glider_v4 v2 = glider_v4_load(w2 + j), v3 = glider_v4_load(w3 + j);
+    a0 = glider_xp_sdotusp4(a0, va, v0);
+    a1 = glider_xp_sdotusp4(a1, va, v1);
+    a2 = glider_xp_sdotusp4(a2, va, v2);
+    a3 = glider_xp_sdotusp4(a3, va, v3);
+    b0 = glider_xp_sdotusp4(b0, vb, v0);
+    b1 = glider_xp_sdotusp4(b1, vb, v1);
+    b2 = glider_xp_sdotusp4(b2, vb, v2);
+    b3 = glider_xp_sdotusp4(b3, vb, v3);
+  }
+  if (k4 < k) {
+    a0 = tail_dot(xa, w0, k4, k, a0);
+    a1 = tail_dot(xa, w1, k4, k, a1);
+    a2 = tail_dot(xa, w2, k4, k, a2);
+    a3 = tail_dot(xa, w3, k4, k, a3);
+    b0 = tail_dot(xb, w0, k4, k, b0);
+    b1 = tail_dot(xb, w1, k4, k, b1);
+    b2 = tail_dot(xb, w2, k4, k, b2);
+    b3 = tail_dot(xb, w3, k4, k, b3);
+  }
+  store4(oa + c, a0, a1, a2, a3, c, q);
+  store4(ob + c, b0, b1, b2, b3, c, q);
+}
+
+/* One channel of one pixel. */
+static int32_t dot_1(const uint8_t *x, const int8_t *w, int32_t k, int32_t acc) {
+  const int32_t k4 = k & ~3;
+  int32_t j;
+  for (j = 0; j < k4; j += 4) acc = glider_xp_sdotusp4(acc, glider_v4_load(x + j), glider_v4_load(w + j));
+  return tail_dot(x, w, k4, k, acc);
+}
+
+/* Channels c..c+3 of one pixel (the odd pixel of a core's share). */
+static void block_4x1(const uint8_t *x, const int8_t *w, int32_t k, const int32_t *bias, int32_t c, uint8_t *o,
+                      const glider_q8_requant *q) {
+  const int8_t *w0 = w + c * k, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
+  int32_t a0 = bias[c], a1 = bias[c + 1], a2 = bias[c + 2], a3 = bias[c + 3];
+  const int32_t k4 = k & ~3;
+  int32_t j;
+  for (j = 0; j < k4; j += 4) {
+    const glider_v4 v = glider_v4_load(x + j);
+    a0 = glider_xp_sdotusp4(a0, v, glider_v4_load(w0 + j));
+    a1 = glider_xp_sdotusp4(a1, v, glider_v4_load(w1 + j));
+    a2 = glider_xp_sdotusp4(a2, v, glider_v4_load(w2 + j));
+    a3 = glider_xp_sdotusp4(a3, v, glider_v4_load(w3 + j));
+  }
+  if (k4 < k) {
+    a0 = tail_dot(x, w0, k4, k, a0);
+    a1 = tail_dot(x, w1, k4, k, a1);
+    a2 = tail_dot(x, w2, k4, k, a2);
+    a3 = tail_dot(x, w3, k4, k, a3);
+  }
+  store4(o + c, a0, a1, a2, a3, c, q);
+}
+
+void glider_gap8_conv_hwc(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
+                          const glider_window_params *p, const glider_q8_requant *q, int32_t pix0, int32_t pix1,
+                          int32_t ch0, int32_t ch1, uint8_t *col) {
+  const int32_t k = p->k_h * p->k_w * p->in_c, kp = (k + 3) & ~3;
+  const int32_t c4 = ch0 + ((ch1 - ch0) & ~3);
+  const uint8_t zp = (uint8_t)q->in_zp;
+  uint8_t *col_a = glider_gap8_im2col_bytes(p->k_h, p->k_w, p->in_c) ? col : 0;
+  uint8_t *col_b = col_a ? col_a + kp : 0;
+  int32_t pix, c;
+  if (pix1 <= pix0 || ch1 <= ch0) return;
+  GLIDER_SIM_WORK(GLIDER_SIM_CONV, pix1 - pix0, ch1 - ch0, k, col_a != 0);
+  for (pix = pix0; pix + 1 < pix1; pix += 2) {
+    const uint8_t *xa = window_of(in, p, pix, zp, col_a), *xb = window_of(in, p, pix + 1, zp, col_b);
+    uint8_t *oa = out + pix * p->out_c, *ob = oa + p->out_c;
+    for (c = ch0; c < c4; c += 4) block_4x2(xa, xb, weight, k, bias, c, oa, ob, q);
+    for (; c < ch1; ++c) {
+      const int8_t *w = weight + c * k;
+      oa[c] = (uint8_t)glider_q8_requantize(dot_1(xa, w, k, bias[c]), c, q);
+      ob[c] = (uint8_t)glider_q8_requantize(dot_1(xb, w, k, bias[c]), c, q);
+    }
+  }
+  if (pix < pix1) {
+    const uint8_t *x = window_of(in, p, pix, zp, col_a);
+    uint8_t *o = out + pix * p->out_c;
+    for (c = ch0; c < c4; c += 4) block_4x1(x, weight, k, bias, c, o, q);
+    for (; c < ch1; ++c) o[c] = (uint8_t)glider_q8_requantize(dot_1(x, weight + c * k, k, bias[c]), c, q);
+  }
+}
+
+/* Rows i..i+3 of a dense tile into a[0..3]. */
+static void dense_rows4(const uint8_t *in, const int8_t *w, int32_t k, int32_t *a) {
+  const int8_t *w0 = w, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
+  int32_t a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+  const int32_t k4 = k & ~3;
+  int32_t j;
+  for (j = 0; j < k4; j += 4) {
+    const glider_v4 v = glider_v4_load(in + j);
+    a0 = glider_xp_sdotusp4(a0, v, glider_v4_load(w0 + j));
+    a1 = glider_xp_sdotusp4(a1, v, glider_v4_load(w1 + j));
+    a2 = glider_xp_sdotusp4(a2, v, glider_v4_load(w2 + j));
+    a3 = glider_xp_sdotusp4(a3, v, glider_v4_load(w3 + j));
+  }
+  if (k4 < k) {
+    a0 = tail_dot(in, w0, k4, k, a0);
+    a1 = tail_dot(in, w1, k4, k, a1);
+    a2 = tail_dot(in, w2, k4, k, a2);
+    a3 = tail_dot(in, w3, k4, k, a3);
+  }
+  a[0] = a0;
+  a[1] = a1;
+  a[2] = a2;
+  a[3] = a3;
+}
+
+void glider_gap8_dense(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *acc, uint8_t *out_u8,
+                       int32_t *out_i32, int32_t k, int32_t n0, int32_t n1, const glider_q8_requant *q) {
+  const int32_t store = out_u8 != 0 || out_i32 != 0;
+  int32_t i, r;
+  if (n1 <= n0) return;
+  GLIDER_SIM_WORK(GLIDER_SIM_DENSE, n1 - n0, k, acc == 0 || bias != 0, store);
+  for (i = n0; i < n1; i += 4) {
+    int32_t local[4], *a = acc ? acc + i : local;
+    const int32_t m = n1 - i < 4 ? n1 - i : 4;
+    if (acc == 0 || bias != 0) {
+      for (r = 0; r < m; ++r) a[r] = bias[i + r];
+    }
+    if (m == 4) {
+      dense_rows4(in, weight + i * k, k, a);
+    } else {
+      for (r = 0; r < m; ++r) a[r] = dot_1(in, weight + (i + r) * k, k, a[r]);
+    }
+    if (!store) continue;
+    for (r = 0; r < m; ++r) {
+      const int32_t v = glider_q8_requantize(a[r], i + r, q);
+      if (out_u8) {
+        out_u8[i + r] = (uint8_t)v;
+      } else {
+        out_i32[i + r] = v;
+      }
+    }
+  }
+}
+
+void glider_gap8_maxpool_hwc(const uint8_t *in, uint8_t *out, const glider_window_params *p, int32_t pix0, int32_t pix1,
+                             int32_t ch0, int32_t ch1) {
+  const int32_t c4 = ch0 + ((ch1 - ch0) & ~3);
+  const int32_t aligned = (p->in_c & 3) == 0 && (p->out_c & 3) == 0 && (ch0 & 3) == 0;
+  int32_t pix, c, ky, kx;
+  if (pix1 <= pix0 || ch1 <= ch0) return;
+  GLIDER_SIM_WORK(GLIDER_SIM_POOL, pix1 - pix0, ch1 - ch0, p->k_h * p->k_w, 0);
+  for (pix = pix0; pix < pix1; ++pix) {
+    const int32_t oy = pix / p->out_w, ox = pix - oy * p->out_w;
+    const int32_t y0 = oy * p->stride_h - p->pad_top, x0 = ox * p->stride_w - p->pad_left;
+    const int32_t ya = y0 < 0 ? 0 : y0, yb = y0 + p->k_h > p->in_h ? p->in_h : y0 + p->k_h;
+    const int32_t xa = x0 < 0 ? 0 : x0, xb = x0 + p->k_w > p->in_w ? p->in_w : x0 + p->k_w;
+    uint8_t *o = out + pix * p->out_c;
+    for (c = ch0; c < c4; c += 4) {
+      glider_v4 best = 0;
+      for (ky = ya; ky < yb; ++ky) {
+        const uint8_t *row = in + (ky * p->in_w) * p->in_c + c;
+        for (kx = xa; kx < xb; ++kx) best = glider_xp_maxu4(best, glider_v4_load(row + kx * p->in_c));
+      }
+      if (aligned) {
+        glider_v4_store(o + c, best);
+      } else {
+        o[c] = (uint8_t)glider_v4_lane_u(best, 0);
+        o[c + 1] = (uint8_t)glider_v4_lane_u(best, 1);
+        o[c + 2] = (uint8_t)glider_v4_lane_u(best, 2);
+        o[c + 3] = (uint8_t)glider_v4_lane_u(best, 3);
+      }
+    }
+    for (; c < ch1; ++c) {
+      int32_t best = 0;
+      for (ky = ya; ky < yb; ++ky) {
+        for (kx = xa; kx < xb; ++kx) {
+          const int32_t v = in[(ky * p->in_w + kx) * p->in_c + c];
+          if (v > best) best = v;
+        }
+      }
+      o[c] = (uint8_t)best;
+    }
+  }
+}

@@ -1,0 +1,156 @@
+/* glider runtime: the few Xpulpv2 SIMD primitives glider's GAP8 kernels are written in.
+ *
+ * A "v4" value is a 32-bit word holding four 8-bit lanes, lane 0 in the low byte (the
+ * little-endian load of four consecutive bytes). Every primitive has three
+ * implementations that give identical results for every input:
+ *
+ *   - GLIDER_XPULP_BUILTINS: the PULP/GAP toolchain's __builtin_pulp_* functions (chosen
+ *     by default when the compiler defines __pulp__). Not compiled here: no PULP GCC is
+ *     available on glider's CI machine; the names follow the GAP SDK's gap_builtins.h.
+ *   - GLIDER_XPULP_ASM: inline assembly with `.insn`-encoded Xpulpv2 instructions, for a
+ *     stock riscv64-unknown-elf-gcc building for a RI5CY-class cluster core (GAP8,
+ *     GVSoC's pulp-open). Define it on the command line: a stock compiler cannot tell that
+ *     the core has the extension. Encodings: RI5CY user manual (Xpulpv2, opcode 0x57),
+ *     checked against GVSoC's decoder and executed there (docs/gap8.md).
+ *   - otherwise, portable C99: the host runtime, rv32imac under QEMU, the simulator. It
+ *     is the definition the other two are tested against (tests/unit/xpulp_test.cpp).
+ *
+ * Lane arithmetic wraps modulo 2^32 exactly as the hardware's does: the portable code
+ * computes in uint32_t so that no signed overflow is undefined. */
+#ifndef GLIDER_XPULP_H
+#define GLIDER_XPULP_H
+
+#include <stdint.h>
+#include <string.h>
+
+#if !defined(GLIDER_XPULP_ASM) && !defined(GLIDER_XPULP_PORTABLE) && !defined(GLIDER_XPULP_BUILTINS) && defined(__pulp__)
+#define GLIDER_XPULP_BUILTINS 1
+#endif
+
+#if defined(GLIDER_XPULP_ASM)
+#define GLIDER_XPULP_IMPL "asm"
+#elif defined(GLIDER_XPULP_BUILTINS)
+#define GLIDER_XPULP_IMPL "builtins"
+#else
+#define GLIDER_XPULP_IMPL "portable"
+#endif
+
+typedef uint32_t glider_v4; /* four 8-bit lanes */
+
+/* Load and store four bytes. `p` need not be aligned: RI5CY splits a misaligned word
+ * access in two (one more cycle); glider's kernels keep their hot loads aligned. */
+static inline glider_v4 glider_v4_load(const void *p) {
+#if defined(GLIDER_XPULP_ASM) || defined(GLIDER_XPULP_BUILTINS)
+  return *(const glider_v4 *)p;
+#else
+  glider_v4 v;
+  memcpy(&v, p, 4);
+  return v;
+#endif
+}
+static inline void glider_v4_store(void *p, glider_v4 v) {
+#if defined(GLIDER_XPULP_ASM) || defined(GLIDER_XPULP_BUILTINS)
+  *(glider_v4 *)p = v;
+#else
+  memcpy(p, &v, 4);
+#endif
+}
+
+/* Lane i of v, as unsigned and as signed. */
+static inline uint32_t glider_v4_lane_u(glider_v4 v, int i) { return (v >> (8 * i)) & 0xffu; }
+static inline int32_t glider_v4_lane_s(glider_v4 v, int i) { return (int32_t)(int8_t)(uint8_t)glider_v4_lane_u(v, i); }
+
+/* acc + sum_i u8(a_i) * s8(b_i): pv.sdotusp.b (activations unsigned, weights signed). */
+static inline int32_t glider_xp_sdotusp4(int32_t acc, glider_v4 a, glider_v4 b) {
+#if defined(GLIDER_XPULP_ASM)
+  __asm__(".insn r 0x57, 1, 0x55, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
+  return acc;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return __builtin_pulp_sdotusp4((v4u)a, (v4s)b, acc);
+#else
+  uint32_t s = (uint32_t)acc;
+  int i;
+  for (i = 0; i < 4; ++i) s += (uint32_t)((int32_t)glider_v4_lane_u(a, i) * glider_v4_lane_s(b, i));
+  return (int32_t)s;
+#endif
+}
+
+/* acc + sum_i s8(a_i) * s8(b_i): pv.sdotsp.b. */
+static inline int32_t glider_xp_sdotsp4(int32_t acc, glider_v4 a, glider_v4 b) {
+#if defined(GLIDER_XPULP_ASM)
+  __asm__(".insn r 0x57, 1, 0x5d, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
+  return acc;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return __builtin_pulp_sdotsp4((v4s)a, (v4s)b, acc);
+#else
+  uint32_t s = (uint32_t)acc;
+  int i;
+  for (i = 0; i < 4; ++i) s += (uint32_t)(glider_v4_lane_s(a, i) * glider_v4_lane_s(b, i));
+  return (int32_t)s;
+#endif
+}
+
+/* Lane-wise unsigned maximum: pv.maxu.b. */
+static inline glider_v4 glider_xp_maxu4(glider_v4 a, glider_v4 b) {
+#if defined(GLIDER_XPULP_ASM)
+  glider_v4 r;
+  __asm__(".insn r 0x57, 1, 0x1c, %0, %1, %2" : "=r"(r) : "r"(a), "r"(b));
+  return r;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return (glider_v4)__builtin_pulp_maxu4((v4u)a, (v4u)b);
+#else
+  glider_v4 r = 0;
+  int i;
+  for (i = 0; i < 4; ++i) {
+    const uint32_t x = glider_v4_lane_u(a, i), y = glider_v4_lane_u(b, i);
+    r |= (x > y ? x : y) << (8 * i);
+  }
+  return r;
+#endif
+}
+
+/* Four bytes into one word, b0 in lane 0 (the lowest address once stored): on the
+ * core, pv.packlo.b and pv.packhi.b. Only the low byte of each argument counts. */
+static inline glider_v4 glider_xp_pack4(uint32_t b0, uint32_t b1, uint32_t b2, uint32_t b3) {
+#if defined(GLIDER_XPULP_ASM)
+  glider_v4 r = 0;
+  /* pv.packhi.b rd, rs1, rs2: rd[31:24] = rs1[7:0], rd[23:16] = rs2[7:0];
+   * pv.packlo.b: rd[15:8] = rs1[7:0], rd[7:0] = rs2[7:0]; the other half is kept. */
+  __asm__(".insn r 0x57, 1, 0x6c, %0, %1, %2" : "+r"(r) : "r"(b3), "r"(b2));
+  __asm__(".insn r 0x57, 1, 0x70, %0, %1, %2" : "+r"(r) : "r"(b1), "r"(b0));
+  return r;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return (glider_v4)__builtin_pulp_pack4((signed char)b0, (signed char)b1, (signed char)b2, (signed char)b3);
+#else
+  return (b0 & 0xffu) | (b1 & 0xffu) << 8 | (b2 & 0xffu) << 16 | (b3 & 0xffu) << 24;
+#endif
+}
+
+/* x clamped to [lo, hi] (lo <= hi): p.max then p.min. */
+static inline int32_t glider_xp_clip(int32_t x, int32_t lo, int32_t hi) {
+#if defined(GLIDER_XPULP_ASM)
+  int32_t r;
+  __asm__(".insn r 0x33, 6, 0x02, %0, %1, %2" : "=r"(r) : "r"(x), "r"(lo)); /* p.max */
+  __asm__(".insn r 0x33, 4, 0x02, %0, %1, %2" : "=r"(r) : "r"(r), "r"(hi)); /* p.min */
+  return r;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return __builtin_pulp_minsi(__builtin_pulp_maxsi(x, lo), hi);
+#else
+  return x < lo ? lo : x > hi ? hi : x;
+#endif
+}
+
+/* x clamped to [0, 255]: p.clipu rd, rs1, 9. */
+static inline int32_t glider_xp_clipu8(int32_t x) {
+#if defined(GLIDER_XPULP_ASM)
+  int32_t r;
+  __asm__(".insn i 0x33, 1, %0, %1, %2" : "=r"(r) : "r"(x), "i"(0x149)); /* funct7 0x0a, imm5 9 */
+  return r;
+#elif defined(GLIDER_XPULP_BUILTINS)
+  return __builtin_pulp_clipu(x, 0, 255);
+#else
+  return x < 0 ? 0 : x > 255 ? 255 : x;
+#endif
+}
+
+#endif /* GLIDER_XPULP_H */
