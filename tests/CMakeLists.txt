@@ -11,6 +11,7 @@ add_executable(glider_unit_tests
   unit/backend_test.cpp
   unit/bad_input_test.cpp
   unit/differential_test.cpp
+  unit/gap8_kernels_test.cpp
   unit/int8_kernels_test.cpp
   unit/interpreter_torch_test.cpp
   unit/ir_test.cpp
