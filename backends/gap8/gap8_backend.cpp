@@ -680,7 +680,14 @@ EmitResult Emitter::run() {
   s << "#ifdef GLIDER_DEBUG_CHECKSUMS\nstatic void " << P << "_checksum(const char *layer, const uint8_t *p, uint32_t n) {\n"
     << "  uint32_t h = 2166136261u, i;\n  for (i = 0; i < n; ++i) h = (h ^ p[i]) * 16777619u;\n"
     << "  printf(\"glider checksum %s %08lx\\n\", layer, (unsigned long)h);\n}\n#endif\n\n";
-  s << "static void " << P << "_cluster_entry(void *arg) {\n  (void)arg;\n";
+  // Layer cycles: -DGLIDER_LAYER_CYCLES reads the cluster's cycle counter around each
+  // layer and prints "glider layer cycles LAYER N" (bench/gap8/ tabulates them).
+  s << "#ifdef GLIDER_LAYER_CYCLES\n#include <stdio.h>\n#define " << PU
+    << "_TIMED(name, call) do { const unsigned int t0_ = pi_perf_read(PI_PERF_CYCLES); call; "
+       "printf(\"glider layer cycles %s %u\\n\", name, pi_perf_read(PI_PERF_CYCLES) - t0_); } while (0)\n#else\n#define "
+    << PU << "_TIMED(name, call) call\n#endif\n\n";
+  s << "static void " << P << "_cluster_entry(void *arg) {\n  (void)arg;\n"
+    << "#ifdef GLIDER_LAYER_CYCLES\n  pi_perf_conf(1 << PI_PERF_CYCLES);\n  pi_perf_reset();\n  pi_perf_start();\n#endif\n";
   for (const ir::Node& n : g_.nodes) {
     const int64_t bytes = ir::num_elements(n.shape) * static_cast<int64_t>(ir::dtype_size(n.dtype));
     if (ir::op_traits(n.op).role == ir::OpRole::View) continue;
@@ -697,7 +704,7 @@ EmitResult Emitter::run() {
         offset += part;
       }
     } else {
-      s << "  " << P << "_layer_" << ident_.at(n.name) << "();\n";
+      s << "  " << PU << "_TIMED(\"" << n.name << "\", " << P << "_layer_" << ident_.at(n.name) << "());\n";
     }
     s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n  " << P << "_checksum(\"" << n.name << "\", " << l2(n.name) << ", " << bytes
       << ");\n#endif\n";

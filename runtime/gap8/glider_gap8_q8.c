@@ -78,70 +78,48 @@ static void store4(uint8_t *o, int32_t a0, int32_t a1, int32_t a2, int32_t a3, i
   }
 }
 
-/* The 4x2 block: channels c..c+3 of pixels a and b, K = k words * 4 + tail. */
+/* The 4x2 block: channels c..c+3 of pixels a and b, K = k (whole words + a tail). */
 static void block_4x2(const uint8_t *xa, const uint8_t *xb, const int8_t *w, int32_t k, const int32_t *bias, int32_t c,
                       uint8_t *oa, uint8_t *ob, const glider_q8_requant *q) {
-  const int8_t *w0 = w + c * k, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
-  int32_t a0 = bias[c], a1 = bias[c + 1], a2 = bias[c + 2], a3 = bias[c + 3];
-  int32_t b0 = a0, b1 = a1, b2 = a2, b3 = a3;
+  const int8_t *w0 = w + c * k;
   const int32_t k4 = k & ~3;
-  int32_t j;
-  for (j = 0; j < k4; j += 4) {
-    const glider_v4 va = glider_v4_load(xa + j), vb = glider_v4_load(xb + j);
-    const glider_v4 v0 = glider_v4_load(w0 + j), v1 = glider_v4_load(w1 + j);
-    const glider_v4 v2 = glider_v4_load(w2 + j), v3 = glider_v4_load(w3 + j);
-    a0 = glider_xp_sdotusp4(a0, va, v0);
-    a1 = glider_xp_sdotusp4(a1, va, v1);
-    a2 = glider_xp_sdotusp4(a2, va, v2);
-    a3 = glider_xp_sdotusp4(a3, va, v3);
-    b0 = glider_xp_sdotusp4(b0, vb, v0);
-    b1 = glider_xp_sdotusp4(b1, vb, v1);
-    b2 = glider_xp_sdotusp4(b2, vb, v2);
-    b3 = glider_xp_sdotusp4(b3, vb, v3);
-  }
+  int32_t acc[8], r;
+  for (r = 0; r < 4; ++r) acc[r] = acc[r + 4] = bias[c + r];
+  if (k4) glider_xp_dot_4x2(xa, xb, w0, k, k4 / 4, acc);
   if (k4 < k) {
-    a0 = tail_dot(xa, w0, k4, k, a0);
-    a1 = tail_dot(xa, w1, k4, k, a1);
-    a2 = tail_dot(xa, w2, k4, k, a2);
-    a3 = tail_dot(xa, w3, k4, k, a3);
-    b0 = tail_dot(xb, w0, k4, k, b0);
-    b1 = tail_dot(xb, w1, k4, k, b1);
-    b2 = tail_dot(xb, w2, k4, k, b2);
-    b3 = tail_dot(xb, w3, k4, k, b3);
+    for (r = 0; r < 4; ++r) {
+      acc[r] = tail_dot(xa, w0 + r * k, k4, k, acc[r]);
+      acc[r + 4] = tail_dot(xb, w0 + r * k, k4, k, acc[r + 4]);
+    }
   }
-  store4(oa + c, a0, a1, a2, a3, c, q);
-  store4(ob + c, b0, b1, b2, b3, c, q);
+  store4(oa + c, acc[0], acc[1], acc[2], acc[3], c, q);
+  store4(ob + c, acc[4], acc[5], acc[6], acc[7], c, q);
 }
 
 /* One channel of one pixel. */
 static int32_t dot_1(const uint8_t *x, const int8_t *w, int32_t k, int32_t acc) {
   const int32_t k4 = k & ~3;
-  int32_t j;
-  for (j = 0; j < k4; j += 4) acc = glider_xp_sdotusp4(acc, glider_v4_load(x + j), glider_v4_load(w + j));
+  if (k4) acc = glider_xp_dot_1(x, w, k4 / 4, acc);
   return tail_dot(x, w, k4, k, acc);
+}
+
+/* acc[0..3] += x . w_r over 4 rows of k. */
+static void rows_4(const uint8_t *x, const int8_t *w, int32_t k, int32_t *acc) {
+  const int32_t k4 = k & ~3;
+  int32_t r;
+  if (k4) glider_xp_dot_4x1(x, w, k, k4 / 4, acc);
+  if (k4 < k) {
+    for (r = 0; r < 4; ++r) acc[r] = tail_dot(x, w + r * k, k4, k, acc[r]);
+  }
 }
 
 /* Channels c..c+3 of one pixel (the odd pixel of a core's share). */
 static void block_4x1(const uint8_t *x, const int8_t *w, int32_t k, const int32_t *bias, int32_t c, uint8_t *o,
                       const glider_q8_requant *q) {
-  const int8_t *w0 = w + c * k, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
-  int32_t a0 = bias[c], a1 = bias[c + 1], a2 = bias[c + 2], a3 = bias[c + 3];
-  const int32_t k4 = k & ~3;
-  int32_t j;
-  for (j = 0; j < k4; j += 4) {
-    const glider_v4 v = glider_v4_load(x + j);
-    a0 = glider_xp_sdotusp4(a0, v, glider_v4_load(w0 + j));
-    a1 = glider_xp_sdotusp4(a1, v, glider_v4_load(w1 + j));
-    a2 = glider_xp_sdotusp4(a2, v, glider_v4_load(w2 + j));
-    a3 = glider_xp_sdotusp4(a3, v, glider_v4_load(w3 + j));
-  }
-  if (k4 < k) {
-    a0 = tail_dot(x, w0, k4, k, a0);
-    a1 = tail_dot(x, w1, k4, k, a1);
-    a2 = tail_dot(x, w2, k4, k, a2);
-    a3 = tail_dot(x, w3, k4, k, a3);
-  }
-  store4(o + c, a0, a1, a2, a3, c, q);
+  int32_t acc[4];
+  acc[0] = bias[c], acc[1] = bias[c + 1], acc[2] = bias[c + 2], acc[3] = bias[c + 3];
+  rows_4(x, w + c * k, k, acc);
+  store4(o + c, acc[0], acc[1], acc[2], acc[3], c, q);
 }
 
 void glider_gap8_conv_hwc(const uint8_t *in, const int8_t *weight, const int32_t *bias, uint8_t *out,
@@ -173,31 +151,6 @@ void glider_gap8_conv_hwc(const uint8_t *in, const int8_t *weight, const int32_t
   }
 }
 
-/* Rows i..i+3 of a dense tile into a[0..3]. */
-static void dense_rows4(const uint8_t *in, const int8_t *w, int32_t k, int32_t *a) {
-  const int8_t *w0 = w, *w1 = w0 + k, *w2 = w1 + k, *w3 = w2 + k;
-  int32_t a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
-  const int32_t k4 = k & ~3;
-  int32_t j;
-  for (j = 0; j < k4; j += 4) {
-    const glider_v4 v = glider_v4_load(in + j);
-    a0 = glider_xp_sdotusp4(a0, v, glider_v4_load(w0 + j));
-    a1 = glider_xp_sdotusp4(a1, v, glider_v4_load(w1 + j));
-    a2 = glider_xp_sdotusp4(a2, v, glider_v4_load(w2 + j));
-    a3 = glider_xp_sdotusp4(a3, v, glider_v4_load(w3 + j));
-  }
-  if (k4 < k) {
-    a0 = tail_dot(in, w0, k4, k, a0);
-    a1 = tail_dot(in, w1, k4, k, a1);
-    a2 = tail_dot(in, w2, k4, k, a2);
-    a3 = tail_dot(in, w3, k4, k, a3);
-  }
-  a[0] = a0;
-  a[1] = a1;
-  a[2] = a2;
-  a[3] = a3;
-}
-
 void glider_gap8_dense(const uint8_t *in, const int8_t *weight, const int32_t *bias, int32_t *acc, uint8_t *out_u8,
                        int32_t *out_i32, int32_t k, int32_t n0, int32_t n1, const glider_q8_requant *q) {
   const int32_t store = out_u8 != 0 || out_i32 != 0;
@@ -211,7 +164,7 @@ void glider_gap8_dense(const uint8_t *in, const int8_t *weight, const int32_t *b
       for (r = 0; r < m; ++r) a[r] = bias[i + r];
     }
     if (m == 4) {
-      dense_rows4(in, weight + i * k, k, a);
+      rows_4(in, weight + i * k, k, a);
     } else {
       for (r = 0; r < m; ++r) a[r] = dot_1(in, weight + (i + r) * k, k, a[r]);
     }

@@ -63,7 +63,7 @@ static inline int32_t glider_v4_lane_s(glider_v4 v, int i) { return (int32_t)(in
 /* acc + sum_i u8(a_i) * s8(b_i): pv.sdotusp.b (activations unsigned, weights signed). */
 static inline int32_t glider_xp_sdotusp4(int32_t acc, glider_v4 a, glider_v4 b) {
 #if defined(GLIDER_XPULP_ASM)
-  __asm__(".insn r 0x57, 1, 0x55, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
+  __asm__(".insn r 0x57, 1, 0x54, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
   return acc;
 #elif defined(GLIDER_XPULP_BUILTINS)
   return __builtin_pulp_sdotusp4((v4u)a, (v4s)b, acc);
@@ -78,7 +78,7 @@ static inline int32_t glider_xp_sdotusp4(int32_t acc, glider_v4 a, glider_v4 b) 
 /* acc + sum_i s8(a_i) * s8(b_i): pv.sdotsp.b. */
 static inline int32_t glider_xp_sdotsp4(int32_t acc, glider_v4 a, glider_v4 b) {
 #if defined(GLIDER_XPULP_ASM)
-  __asm__(".insn r 0x57, 1, 0x5d, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
+  __asm__(".insn r 0x57, 1, 0x5c, %0, %1, %2" : "+r"(acc) : "r"(a), "r"(b));
   return acc;
 #elif defined(GLIDER_XPULP_BUILTINS)
   return __builtin_pulp_sdotsp4((v4s)a, (v4s)b, acc);
@@ -144,12 +144,129 @@ static inline int32_t glider_xp_clip(int32_t x, int32_t lo, int32_t hi) {
 static inline int32_t glider_xp_clipu8(int32_t x) {
 #if defined(GLIDER_XPULP_ASM)
   int32_t r;
-  __asm__(".insn i 0x33, 1, %0, %1, %2" : "=r"(r) : "r"(x), "i"(0x149)); /* funct7 0x0a, imm5 9 */
+  __asm__(".insn i 0x33, 2, %0, %1, %2" : "=r"(r) : "r"(x), "i"(0x149)); /* funct7 0x0a, imm5 9 */
   return r;
 #elif defined(GLIDER_XPULP_BUILTINS)
   return __builtin_pulp_clipu(x, 0, 255);
 #else
   return x < 0 ? 0 : x > 255 ? 255 : x;
+#endif
+}
+
+/* ---- The inner loops: dot products over `words` 4-byte words ----
+ *
+ * The kernels' hot loops, written once over the primitives above and, for a stock
+ * compiler (GLIDER_XPULP_ASM), once more as one hardware loop (lp.setup) of post-increment
+ * loads (p.lw rd, 4(rs1!)) and pv.sdotusp.b, which a stock GCC cannot generate: the
+ * 4x2 block is 6 loads and 8 dot products a word, no branch and no pointer arithmetic.
+ * The loads come first so that no dot product waits for the load before it.
+ * Both versions compute the same sums. words >= 1. */
+
+/* acc[0..3] += x_a . w_r and acc[4..7] += x_b . w_r for rows w_r = w + r * stride. */
+static inline void glider_xp_dot_4x2(const uint8_t *xa, const uint8_t *xb, const int8_t *w, int32_t stride, int32_t words,
+                                     int32_t *acc) {
+  const int8_t *w0 = w, *w1 = w + stride, *w2 = w1 + stride, *w3 = w2 + stride;
+#if defined(GLIDER_XPULP_ASM)
+  /* One weight pointer stepping down the 4 rows (p.lw rd, rs2(rs1!): + stride) and back up
+   * to the next word (+ 4 - 3 * stride); two data registers reused (GCC allows 30 asm
+   * operands, and a "+r" counts twice). */
+  int32_t a0 = acc[0], a1 = acc[1], a2 = acc[2], a3 = acc[3], b0 = acc[4], b1 = acc[5], b2 = acc[6], b3 = acc[7];
+  const int32_t back = 4 - 3 * stride;
+  uint32_t va, vb, v0, v1;
+  (void)w1, (void)w2, (void)w3;
+  __asm__ volatile(
+      ".insn i 0x7b, 4, x0, %[n], 28\n\t"                /* lp.setup L0, n, end (14 insns) */
+      ".insn i 0x0b, 2, %[va], %[xa], 4\n\t"             /* p.lw va, 4(xa!) */
+      ".insn i 0x0b, 2, %[vb], %[xb], 4\n\t"
+      ".insn r 0x0b, 7, 0x10, %[v0], %[w], %[k]\n\t"     /* p.lw v0, k(w!): row 0 */
+      ".insn r 0x0b, 7, 0x10, %[v1], %[w], %[k]\n\t"     /* row 1 */
+      ".insn r 0x57, 1, 0x54, %[a0], %[va], %[v0]\n\t"   /* pv.sdotusp.b */
+      ".insn r 0x57, 1, 0x54, %[b0], %[vb], %[v0]\n\t"
+      ".insn r 0x0b, 7, 0x10, %[v0], %[w], %[k]\n\t"     /* row 2 */
+      ".insn r 0x57, 1, 0x54, %[a1], %[va], %[v1]\n\t"
+      ".insn r 0x57, 1, 0x54, %[b1], %[vb], %[v1]\n\t"
+      ".insn r 0x0b, 7, 0x10, %[v1], %[w], %[back]\n\t"  /* row 3, then back to row 0's next word */
+      ".insn r 0x57, 1, 0x54, %[a2], %[va], %[v0]\n\t"
+      ".insn r 0x57, 1, 0x54, %[b2], %[vb], %[v0]\n\t"
+      ".insn r 0x57, 1, 0x54, %[a3], %[va], %[v1]\n\t"
+      ".insn r 0x57, 1, 0x54, %[b3], %[vb], %[v1]\n\t"
+      : [a0] "+r"(a0), [a1] "+r"(a1), [a2] "+r"(a2), [a3] "+r"(a3), [b0] "+r"(b0), [b1] "+r"(b1), [b2] "+r"(b2),
+        [b3] "+r"(b3), [xa] "+r"(xa), [xb] "+r"(xb), [w] "+r"(w0), [va] "=&r"(va), [vb] "=&r"(vb), [v0] "=&r"(v0),
+        [v1] "=&r"(v1)
+      : [n] "r"(words), [k] "r"(stride), [back] "r"(back)
+      : "memory");
+  acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3, acc[4] = b0, acc[5] = b1, acc[6] = b2, acc[7] = b3;
+#else
+  int32_t j;
+  for (j = 0; j < 4 * words; j += 4) {
+    const glider_v4 va = glider_v4_load(xa + j), vb = glider_v4_load(xb + j);
+    const glider_v4 v0 = glider_v4_load(w0 + j), v1 = glider_v4_load(w1 + j);
+    const glider_v4 v2 = glider_v4_load(w2 + j), v3 = glider_v4_load(w3 + j);
+    acc[0] = glider_xp_sdotusp4(acc[0], va, v0);
+    acc[1] = glider_xp_sdotusp4(acc[1], va, v1);
+    acc[2] = glider_xp_sdotusp4(acc[2], va, v2);
+    acc[3] = glider_xp_sdotusp4(acc[3], va, v3);
+    acc[4] = glider_xp_sdotusp4(acc[4], vb, v0);
+    acc[5] = glider_xp_sdotusp4(acc[5], vb, v1);
+    acc[6] = glider_xp_sdotusp4(acc[6], vb, v2);
+    acc[7] = glider_xp_sdotusp4(acc[7], vb, v3);
+  }
+#endif
+}
+
+/* acc[r] += x . w_r for the 4 rows w_r = w + r * stride. */
+static inline void glider_xp_dot_4x1(const uint8_t *x, const int8_t *w, int32_t stride, int32_t words, int32_t *acc) {
+  const int8_t *w0 = w, *w1 = w + stride, *w2 = w1 + stride, *w3 = w2 + stride;
+#if defined(GLIDER_XPULP_ASM)
+  int32_t a0 = acc[0], a1 = acc[1], a2 = acc[2], a3 = acc[3];
+  const int32_t back = 4 - 3 * stride;
+  uint32_t vx, v0, v1, v2, v3;
+  (void)w1, (void)w2, (void)w3;
+  __asm__ volatile(
+      ".insn i 0x7b, 4, x0, %[n], 18\n\t"                /* lp.setup L0, n, end (9 insns) */
+      ".insn i 0x0b, 2, %[vx], %[x], 4\n\t"              /* p.lw vx, 4(x!) */
+      ".insn r 0x0b, 7, 0x10, %[v0], %[w], %[k]\n\t"     /* p.lw v0, k(w!) */
+      ".insn r 0x0b, 7, 0x10, %[v1], %[w], %[k]\n\t"
+      ".insn r 0x0b, 7, 0x10, %[v2], %[w], %[k]\n\t"
+      ".insn r 0x0b, 7, 0x10, %[v3], %[w], %[back]\n\t"
+      ".insn r 0x57, 1, 0x54, %[a0], %[vx], %[v0]\n\t"   /* pv.sdotusp.b */
+      ".insn r 0x57, 1, 0x54, %[a1], %[vx], %[v1]\n\t"
+      ".insn r 0x57, 1, 0x54, %[a2], %[vx], %[v2]\n\t"
+      ".insn r 0x57, 1, 0x54, %[a3], %[vx], %[v3]\n\t"
+      : [a0] "+r"(a0), [a1] "+r"(a1), [a2] "+r"(a2), [a3] "+r"(a3), [x] "+r"(x), [w] "+r"(w0), [vx] "=&r"(vx),
+        [v0] "=&r"(v0), [v1] "=&r"(v1), [v2] "=&r"(v2), [v3] "=&r"(v3)
+      : [n] "r"(words), [k] "r"(stride), [back] "r"(back)
+      : "memory");
+  acc[0] = a0, acc[1] = a1, acc[2] = a2, acc[3] = a3;
+#else
+  int32_t j;
+  for (j = 0; j < 4 * words; j += 4) {
+    const glider_v4 v = glider_v4_load(x + j);
+    acc[0] = glider_xp_sdotusp4(acc[0], v, glider_v4_load(w0 + j));
+    acc[1] = glider_xp_sdotusp4(acc[1], v, glider_v4_load(w1 + j));
+    acc[2] = glider_xp_sdotusp4(acc[2], v, glider_v4_load(w2 + j));
+    acc[3] = glider_xp_sdotusp4(acc[3], v, glider_v4_load(w3 + j));
+  }
+#endif
+}
+
+/* acc + x . w. */
+static inline int32_t glider_xp_dot_1(const uint8_t *x, const int8_t *w, int32_t words, int32_t acc) {
+#if defined(GLIDER_XPULP_ASM)
+  uint32_t vx, vw;
+  __asm__ volatile(
+      ".insn i 0x7b, 4, x0, %[n], 6\n\t"                  /* lp.setup L0, n, end (3 insns) */
+      ".insn i 0x0b, 2, %[vx], %[x], 4\n\t"
+      ".insn i 0x0b, 2, %[vw], %[w], 4\n\t"
+      ".insn r 0x57, 1, 0x54, %[a], %[vx], %[vw]\n\t"
+      : [a] "+r"(acc), [x] "+r"(x), [w] "+r"(w), [vx] "=&r"(vx), [vw] "=&r"(vw)
+      : [n] "r"(words)
+      : "memory");
+  return acc;
+#else
+  int32_t j;
+  for (j = 0; j < 4 * words; j += 4) acc = glider_xp_sdotusp4(acc, glider_v4_load(x + j), glider_v4_load(w + j));
+  return acc;
 #endif
 }
 

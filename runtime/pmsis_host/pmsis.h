@@ -89,6 +89,15 @@ void pi_ram_write(struct pi_device *device, uint32_t pi_ram_addr, void *data, ui
 void pi_cl_ram_read(struct pi_device *device, uint32_t pi_ram_addr, void *addr, uint32_t size, pi_cl_ram_req_t *req);
 void pi_cl_ram_read_wait(pi_cl_ram_req_t *req);
 
+/* Performance counters: the host has no cluster clock; the cycle counter reads 0, so a
+ * -DGLIDER_LAYER_CYCLES build runs and prints its lines here too. */
+typedef enum { PI_PERF_CYCLES = 0 } pi_perf_event_e;
+void pi_perf_conf(unsigned events);
+void pi_perf_reset(void);
+void pi_perf_start(void);
+void pi_perf_stop(void);
+unsigned int pi_perf_read(int event);
+
 /* glider's checks (used through GLIDER_DMA_CHECK / GLIDER_TILE in glider_gap8.h). */
 void glider_host_tile(const char *layer, int32_t tile);
 void glider_host_dma_check(const char *what, uint32_t ext, uint32_t ext_base, uint32_t ext_bytes, uint32_t loc,

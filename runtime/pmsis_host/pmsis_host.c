@@ -111,6 +111,15 @@ void pi_cl_team_fork(int nb_cores, void (*entry)(void *arg), void *arg) {
 void pi_cl_team_barrier(void) {}
 int pi_core_id(void) { return current_core; }
 
+void pi_perf_conf(unsigned events) { (void)events; }
+void pi_perf_reset(void) {}
+void pi_perf_start(void) {}
+void pi_perf_stop(void) {}
+unsigned int pi_perf_read(int event) {
+  (void)event;
+  return 0;
+}
+
 void pi_cl_dma_cmd(uint32_t ext, uint32_t loc, uint32_t size, pi_cl_dma_dir_e dir, pi_cl_dma_cmd_t *cmd) {
   if (dir == PI_CL_DMA_DIR_EXT2LOC) {
     memcpy(ptr(loc), ptr(ext), size);
