@@ -193,7 +193,9 @@ TrainResult train(const PpoConfig& cfg) {
   torch::set_num_threads(cfg.threads);
   const envs::EnvOptions eo = env_options(cfg);
   const int N = cfg.num_envs, S = cfg.num_steps, B = N * S, M = B / cfg.num_minibatches;
-  const int64_t num_updates = std::max<int64_t>(1, cfg.total_steps / B);
+  // Whole rollouts only, rounded up: at least the steps asked for (the minibatches need the
+  // full B samples, so a short last rollout would change the update).
+  const int64_t num_updates = (cfg.total_steps + B - 1) / B;
   const std::string dir = cfg.out_dir;
   make_dir(dir);
 
@@ -276,6 +278,9 @@ TrainResult train(const PpoConfig& cfg) {
   } else {
     write_file_atomic(dir + "/config.json", cfg_json.dump(2) + "\n");
   }
+  if (!cfg.quiet && num_updates * B != cfg.total_steps)
+    std::cout << "training " << num_updates * B << " steps: " << cfg.total_steps << " rounded up to " << num_updates
+              << " whole rollouts of " << N << " environments x " << S << " steps\n";
 
   // Every training instruction, tokenised: the GRU encodes this table once per batch.
   const auto train_text = ins.enumerate(envs::InstructionSplit::Train);

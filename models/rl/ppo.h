@@ -20,7 +20,8 @@ namespace glider::rl {
 
 struct PpoConfig {
   std::string env = "gotodoor";    // environment name (models/envs)
-  int64_t total_steps = 2000000;   // environment steps to train for (all environments together)
+  int64_t total_steps = 2000000;   // environment steps to train for (all environments together), rounded
+                                   // up to whole rollouts of num_envs x num_steps
   uint64_t seed = 1;               // seeds environments, initialisation and action sampling
   int num_envs = 16;               // environments stepped together
   int num_steps = 128;             // rollout length per environment per update
@@ -54,7 +55,7 @@ struct PpoConfig {
 };
 
 struct TrainResult {
-  int64_t steps = 0;
+  int64_t steps = 0;  // environment steps trained: whole rollouts (a complete run: total_steps rounded up)
   double seconds = 0;
   double success_rate = 0;  // over the last 100 finished episodes
   int updates = 0;

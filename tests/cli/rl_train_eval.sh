@@ -12,6 +12,12 @@ for f in config.json log.csv model/model.json model/model.safetensors checkpoint
   [ -s "$work/run/$f" ] || { echo "FAIL: missing $f"; exit 1; }
 done
 [ "$(wc -l < "$work/run/log.csv")" -eq 5 ] || { echo "FAIL: log.csv should hold a header and 4 rows"; exit 1; }
+# --steps rounds up to whole rollouts (4 x 32 = 128 steps each) and says so.
+"$rl" train --env drone --image 32x24 --steps 500 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --stop-after 1 -o "$work/rounded" > "$work/rounded.txt"
+grep -q "^training 512 steps: 500 rounded up to 4 whole rollouts of 4 environments x 32 steps" "$work/rounded.txt" || {
+  echo "FAIL: no rounding message"; cat "$work/rounded.txt"; exit 1; }
+grep -q "^\[drone\] step 128/512 " "$work/rounded.txt"
 # Running the same command again finds the finished run and changes nothing.
 "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
   --threads 1 --checkpoint-every 2 -o "$work/run" > "$work/rerun.txt"

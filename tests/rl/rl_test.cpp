@@ -151,6 +151,19 @@ PpoConfig small(const std::string& env, const std::string& dir) {
   return c;
 }
 
+std::vector<std::string> learning_columns(const std::string& path) {  // log.csv without wall-clock columns
+  std::ifstream f(path);
+  std::vector<std::string> out;
+  for (std::string line; std::getline(f, line);) {
+    std::stringstream ss(line);
+    std::string cell, kept;
+    for (int col = 0; std::getline(ss, cell, ','); ++col)
+      if (col != 2 && col != 3) kept += cell + ",";
+    out.push_back(kept);
+  }
+  return out;
+}
+
 TEST(Ppo, SmokeRunOnEveryEnvironment) {
   for (const std::string& env : envs::env_names()) {
     const std::string dir = scratch("smoke_" + env);
@@ -179,23 +192,22 @@ TEST(Ppo, ResumeContinuesTheSameRun) {
   train(cb);
   EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
   // The logs agree on everything but wall-clock columns.
-  auto learning_columns = [](const std::string& path) {
-    std::ifstream f(path);
-    std::vector<std::string> out;
-    for (std::string line; std::getline(f, line);) {
-      std::stringstream ss(line);
-      std::string cell, kept;
-      for (int col = 0; std::getline(ss, cell, ','); ++col)
-        if (col != 2 && col != 3) kept += cell + ",";
-      out.push_back(kept);
-    }
-    return out;
-  };
   EXPECT_EQ(learning_columns(a + "/log.csv"), learning_columns(b + "/log.csv"));
   // A different configuration in the same directory is refused.
   PpoConfig other = ca;
   other.seed = 99;
   EXPECT_THROW(train(other), std::invalid_argument);
+}
+
+TEST(Ppo, StepsAreHonoured) {
+  // --steps that is not a whole number of rollouts rounds up: at least the steps asked for.
+  const std::string dir = scratch("steps");
+  PpoConfig c = small("gotodoor", dir);
+  c.total_steps = 4 * 32 * 3 + 1;
+  const TrainResult r = train(c);
+  EXPECT_EQ(r.steps, 4 * 32 * 4);
+  EXPECT_EQ(r.updates, 4);
+  EXPECT_EQ(learning_columns(dir + "/log.csv").size(), 1u + 4);
 }
 
 TEST(Ppo, ShortGoToDoorTrainingLearns) {
