@@ -79,6 +79,7 @@ ir::KernelCosts kernels(Fields& f) {
   glider_gap8_conv_cost& v = k.conv2d;
   v.call = c("conv2d.call");
   v.pixel = c("conv2d.pixel");
+  v.im2col_row = c("conv2d.im2col_row");
   v.im2col_byte = c("conv2d.im2col_byte");
   v.block_4x2 = c("conv2d.block_4x2");
   v.word_4x2 = c("conv2d.word_4x2");

@@ -204,10 +204,12 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   } else {
     const bool conv = l.kind == LayerKind::Conv;
     const int32_t K = static_cast<int32_t>(l.kh * l.kw * l.in_c), taps = static_cast<int32_t>(l.kh * l.kw);
-    const int32_t im2col = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
-                                                    static_cast<int32_t>(l.in_c)) != 0;
+    const int32_t im2col_rows = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                         static_cast<int32_t>(l.in_c)) != 0
+                                    ? static_cast<int32_t>(l.kh)
+                                    : 0;
     auto work = [&](int32_t pixels, int32_t channels) {
-      return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col)
+      return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col_rows)
                   : glider_gap8_pool_cycles(&k.pool, pixels, channels, taps);
     };
     // One tile of `pixels` x `channels` shared by output pixels (in pairs) or by output

@@ -52,7 +52,8 @@ static inline int32_t glider_gap8_max_share(int32_t total, int32_t granule, int3
 /* Cycle constants of the kernels, per core (targets/gap8.json "kernels"). */
 typedef struct {
   double call;       /* per kernel call: argument set-up, loop entry */
-  double pixel;      /* per output pixel: window set-up (and im2col's fixed part) */
+  double pixel;      /* per output pixel: window set-up */
+  double im2col_row; /* per window row copied into the im2col scratch */
   double im2col_byte; /* per byte copied into the im2col scratch */
   double block_4x2;  /* per 4-channel x 2-pixel block: 8 accumulators, 8 requantisations, stores */
   double word_4x2;   /* per input word (4 bytes of K) in a 4x2 block: 6 loads, 8 SIMD dot products */
@@ -96,14 +97,15 @@ static inline double glider_gap8_csr_cycles(const glider_gap8_csr_cost *c, int32
 }
 
 /* One core's cycles for `pixels` output pixels x `channels` output channels of a
- * convolution with K = k_h * k_w * in_c; im2col: 0 when the windows are read in place. */
+ * convolution with K = k_h * k_w * in_c; rows: the window rows (k_h) copied per pixel, 0
+ * when the windows are read in place (1x1). */
 static inline double glider_gap8_conv_cycles(const glider_gap8_conv_cost *c, int32_t pixels, int32_t channels, int32_t k,
-                                             int32_t im2col) {
+                                             int32_t rows) {
   const double words = (double)(k / 4), tail = (double)(k % 4);
   const double pairs = (double)(pixels / 2), odd = (double)(pixels % 2);
   const double blocks = (double)(channels / 4), single = (double)(channels % 4);
   if (pixels <= 0 || channels <= 0) return 0;
-  return c->call + pixels * (c->pixel + (im2col ? c->im2col_byte * k : 0.0)) +
+  return c->call + pixels * (c->pixel + (rows ? c->im2col_row * rows + c->im2col_byte * k : 0.0)) +
          pairs * blocks * (c->block_4x2 + c->word_4x2 * words) + odd * blocks * (c->block_4x1 + c->word_4x1 * words) +
          (double)pixels * single * (c->dot_1 + c->word_1 * words) + c->tail_term * tail * pixels * channels;
 }

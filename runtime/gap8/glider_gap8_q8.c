@@ -10,6 +10,27 @@
 #define GLIDER_SIM_WORK(kind, a, b, c, d) ((void)0)
 #endif
 
+/* glider_q8_requantize (runtime/int8/glider_q8.h), bit for bit, without 64-bit shifts for
+ * the usual shifts >= 32: with the product hi * 2^32 + lo (|hi| < 2^30 since both factors
+ * are below 2^31), adding 2^(s-1) and shifting right by s only needs hi, because lo / 2^32
+ * < 1 never reaches the next multiple of 2^(s-32). A 64-bit shift by a variable amount is
+ * a libgcc call on rv32; this is a multiply-high, an add and a shift. */
+static inline int32_t requant(int32_t acc, int32_t c, const glider_q8_requant *q) {
+  const int32_t s = q->shift[c];
+  int32_t r;
+  if (s > 32) {
+    const int64_t prod = (int64_t)acc * q->multiplier[c];
+    const int32_t hi = (int32_t)(prod >> 32); /* mulh */
+    r = (hi + ((int32_t)1 << (s - 33))) >> (s - 32);
+  } else if (s == 32) {
+    const int64_t prod = (int64_t)acc * q->multiplier[c];
+    r = (int32_t)(prod >> 32) + (int32_t)((uint32_t)prod >> 31);
+  } else {
+    return glider_q8_requantize(acc, c, q);
+  }
+  return glider_xp_clip(r + q->out_zp, q->act_min, q->act_max);
+}
+
 /* n bytes of `value`. */
 static void fill_bytes(uint8_t *dst, int32_t n, uint8_t value) {
   int32_t i;
@@ -29,9 +50,8 @@ static void copy_bytes(uint8_t *dst, const uint8_t *src, int32_t n) {
 /* The window of output pixel `pix` as k_h * k_w * in_c bytes at dst, padding as in_zp;
  * or, when the window lies in one contiguous run of the input (pointwise), a pointer to
  * it. */
-static const uint8_t *window_of(const uint8_t *in, const glider_window_params *p, int32_t pix, uint8_t zp,
+static const uint8_t *window_of(const uint8_t *in, const glider_window_params *p, int32_t oy, int32_t ox, uint8_t zp,
                                 uint8_t *dst) {
-  const int32_t oy = pix / p->out_w, ox = pix - oy * p->out_w;
   const int32_t y0 = oy * p->stride_h - p->pad_top, x0 = ox * p->stride_w - p->pad_left;
   const int32_t row = p->k_w * p->in_c;
   int32_t ky, kx;
@@ -66,8 +86,8 @@ static int32_t tail_dot(const uint8_t *x, const int8_t *w, int32_t from, int32_t
 
 /* Four requantised channels of one pixel into o[0..3]: one word store when aligned. */
 static void store4(uint8_t *o, int32_t a0, int32_t a1, int32_t a2, int32_t a3, int32_t c, const glider_q8_requant *q) {
-  const int32_t r0 = glider_q8_requantize(a0, c, q), r1 = glider_q8_requantize(a1, c + 1, q);
-  const int32_t r2 = glider_q8_requantize(a2, c + 2, q), r3 = glider_q8_requantize(a3, c + 3, q);
+  const int32_t r0 = requant(a0, c, q), r1 = requant(a1, c + 1, q);
+  const int32_t r2 = requant(a2, c + 2, q), r3 = requant(a3, c + 3, q);
   if (((uintptr_t)o & 3u) == 0) {
     glider_v4_store(o, glider_xp_pack4((uint32_t)r0, (uint32_t)r1, (uint32_t)r2, (uint32_t)r3));
   } else {
@@ -130,24 +150,30 @@ void glider_gap8_conv_hwc(const uint8_t *in, const int8_t *weight, const int32_t
   const uint8_t zp = (uint8_t)q->in_zp;
   uint8_t *col_a = glider_gap8_im2col_bytes(p->k_h, p->k_w, p->in_c) ? col : 0;
   uint8_t *col_b = col_a ? col_a + kp : 0;
-  int32_t pix, c;
+  int32_t pix, c, oy, ox;
   if (pix1 <= pix0 || ch1 <= ch0) return;
-  GLIDER_SIM_WORK(GLIDER_SIM_CONV, pix1 - pix0, ch1 - ch0, k, col_a != 0);
+  GLIDER_SIM_WORK(GLIDER_SIM_CONV, pix1 - pix0, ch1 - ch0, k, col_a ? p->k_h : 0);
+  oy = pix0 / p->out_w; /* the one division: the pixels' rows and columns are stepped */
+  ox = pix0 - oy * p->out_w;
   for (pix = pix0; pix + 1 < pix1; pix += 2) {
-    const uint8_t *xa = window_of(in, p, pix, zp, col_a), *xb = window_of(in, p, pix + 1, zp, col_b);
+    const uint8_t *xa, *xb;
+    xa = window_of(in, p, oy, ox, zp, col_a);
+    if (++ox == p->out_w) ox = 0, ++oy;
+    xb = window_of(in, p, oy, ox, zp, col_b);
+    if (++ox == p->out_w) ox = 0, ++oy;
     uint8_t *oa = out + pix * p->out_c, *ob = oa + p->out_c;
     for (c = ch0; c < c4; c += 4) block_4x2(xa, xb, weight, k, bias, c, oa, ob, q);
     for (; c < ch1; ++c) {
       const int8_t *w = weight + c * k;
-      oa[c] = (uint8_t)glider_q8_requantize(dot_1(xa, w, k, bias[c]), c, q);
-      ob[c] = (uint8_t)glider_q8_requantize(dot_1(xb, w, k, bias[c]), c, q);
+      oa[c] = (uint8_t)requant(dot_1(xa, w, k, bias[c]), c, q);
+      ob[c] = (uint8_t)requant(dot_1(xb, w, k, bias[c]), c, q);
     }
   }
   if (pix < pix1) {
-    const uint8_t *x = window_of(in, p, pix, zp, col_a);
+    const uint8_t *x = window_of(in, p, oy, ox, zp, col_a);
     uint8_t *o = out + pix * p->out_c;
     for (c = ch0; c < c4; c += 4) block_4x1(x, weight, k, bias, c, o, q);
-    for (; c < ch1; ++c) o[c] = (uint8_t)glider_q8_requantize(dot_1(x, weight + c * k, k, bias[c]), c, q);
+    for (; c < ch1; ++c) o[c] = (uint8_t)requant(dot_1(x, weight + c * k, k, bias[c]), c, q);
   }
 }
 
@@ -170,7 +196,7 @@ void glider_gap8_dense(const uint8_t *in, const int8_t *weight, const int32_t *b
     }
     if (!store) continue;
     for (r = 0; r < m; ++r) {
-      const int32_t v = glider_q8_requantize(a[r], i + r, q);
+      const int32_t v = requant(a[r], i + r, q);
       if (out_u8) {
         out_u8[i + r] = (uint8_t)v;
       } else {

@@ -26,7 +26,8 @@ void glider_sim_core(int core);
 void glider_sim_fork_end(void);
 /* One kernel call on the current core, in the counts its loops run; its cycles are the
  * formula of runtime/gap8/glider_gap8_model.h that the cost model evaluates too:
- *   CONV: a pixels, b channels, c = K (k_h * k_w * in_c), d = 1 if the windows are copied;
+ *   CONV: a pixels, b channels, c = K (k_h * k_w * in_c), d = window rows copied per pixel
+ *         (k_h; 0 for 1x1 windows, read in place);
  *   POOL: a pixels, b channels, c window positions;
  *   DENSE: a rows, b = K of the chunk, c = 1 on the first chunk, d = 1 on the last;
  *   DENSE_CSR: a rows, b stored weights. */

@@ -113,7 +113,9 @@ Requant random_requant(Rng& r, int32_t channels, bool relu, bool i32) {
   Requant rq;
   for (int32_t c = 0; c < channels; ++c) {
     rq.mult.push_back(static_cast<int32_t>(r.in(int64_t{1} << 30, (int64_t{1} << 31) - 1)));
-    rq.shift.push_back(static_cast<int32_t>(r.in(i32 ? 20 : 38, i32 ? 30 : 44)));
+    // Around 32, where the kernels' requantisation changes path, and beyond.
+    const int64_t shift = r.in(0, 3) == 0 ? r.in(30, 34) : r.in(i32 ? 20 : 38, i32 ? 30 : 44);
+    rq.shift.push_back(static_cast<int32_t>(shift));
   }
   rq.q.in_zp = static_cast<int32_t>(r.in(0, 255));
   rq.q.out_zp = i32 ? 0 : static_cast<int32_t>(r.in(0, 255));
@@ -269,12 +271,12 @@ TEST(Gap8Kernels, MaxPoolMatchesTheReference) {
 }
 
 TEST(Gap8Model, CyclesGrowWithWorkAndVanishWithout) {
-  glider_gap8_conv_cost c{10, 5, 1, 20, 8, 12, 5, 6, 2, 3};
-  EXPECT_EQ(glider_gap8_conv_cycles(&c, 0, 8, 16, 1), 0);
-  EXPECT_EQ(glider_gap8_conv_cycles(&c, 4, 0, 16, 1), 0);
+  glider_gap8_conv_cost c{10, 5, 0, 1, 20, 8, 12, 5, 6, 2, 3};
+  EXPECT_EQ(glider_gap8_conv_cycles(&c, 0, 8, 16, 2), 0);
+  EXPECT_EQ(glider_gap8_conv_cycles(&c, 4, 0, 16, 2), 0);
   // 4 pixels x 8 channels, K = 16 (4 words): 2 pairs x 2 blocks of (20 + 8 x 4), windows
   // 4 x (5 + 16), the call 10.
-  EXPECT_DOUBLE_EQ(glider_gap8_conv_cycles(&c, 4, 8, 16, 1), 10 + 4 * (5 + 16) + 4 * (20 + 32));
+  EXPECT_DOUBLE_EQ(glider_gap8_conv_cycles(&c, 4, 8, 16, 2), 10 + 4 * (5 + 16) + 4 * (20 + 32));
   EXPECT_DOUBLE_EQ(glider_gap8_conv_cycles(&c, 4, 8, 16, 0), 10 + 4 * 5 + 4 * (20 + 32));
   glider_gap8_dense_cost d{10, 20, 9, 7, 3, 2, 1, 4};
   EXPECT_DOUBLE_EQ(glider_gap8_dense_cycles(&d, 5, 10, 1, 1), 10 + (20 + 9 * 2) + (7 + 3 * 2) + 2 * 2 * 5 + 5 + 4 * 5);
