@@ -6,6 +6,7 @@
 // specified here: the same seed gives the same episode on every platform.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 namespace glider::envs {
@@ -36,6 +37,12 @@ class Rng {
   void reseed(uint64_t seed) {
     uint64_t s = seed;
     for (uint64_t& w : s_) w = splitmix64(s);
+  }
+
+  // The generator's whole state, to checkpoint it and continue the same stream later.
+  std::array<uint64_t, 4> state() const { return {s_[0], s_[1], s_[2], s_[3]}; }
+  void set_state(const std::array<uint64_t, 4>& s) {
+    for (int i = 0; i < 4; ++i) s_[i] = s[i];
   }
 
   uint64_t next_u64() {

@@ -15,6 +15,7 @@ VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options,
   max_tokens_ = info().instructions->max_tokens();
   const size_t n = envs_.size();
   episode_.assign(n, 0);
+  actions_.assign(n, {});
   returns_.assign(n, 0);
   obs_.assign(n * obs_size(), 0);
   tokens_.assign(n * max_tokens_, 0);
@@ -42,6 +43,7 @@ void VecEnv::reset() {
 void VecEnv::start_episode(int i) {
   envs_[i]->reset(derive_seed(run_seed_, static_cast<uint64_t>(i), episode_[i]));
   returns_[i] = 0;
+  actions_[i].clear();
   copy_out(i);
 }
 
@@ -65,6 +67,7 @@ void VecEnv::step(const int* actions) {
     truncated_[i] = r.truncated;
     success_[i] = r.success;
     returns_[i] += r.reward;
+    actions_[i].push_back(actions[i]);
     if (r.terminated || r.truncated) {
       finished_.push_back({i, envs_[i]->step_count(), returns_[i], r.success, envs_[i]->instruction().index});
       ++episode_[i];
@@ -72,6 +75,32 @@ void VecEnv::step(const int* actions) {
     } else {
       copy_out(i);
     }
+  }
+}
+
+VecEnvPosition VecEnv::position() const { return {episode_, actions_}; }
+
+void VecEnv::restore(const VecEnvPosition& p) {
+  if (p.episode.size() != envs_.size() || p.actions.size() != envs_.size())
+    throw std::invalid_argument("environment position for " + std::to_string(p.episode.size()) +
+                                " environments restored into " + std::to_string(envs_.size()));
+  finished_.clear();
+  for (int i = 0; i < size(); ++i) {
+    episode_[i] = p.episode[i];
+    start_episode(i);
+    rewards_[i] = 0;
+    terminated_[i] = truncated_[i] = success_[i] = 0;
+    for (size_t k = 0; k < p.actions[i].size(); ++k) {
+      const StepResult r = envs_[i]->step(p.actions[i][k]);
+      if (r.terminated || r.truncated)
+        throw std::invalid_argument("environment " + std::to_string(i) + ": the episode ends at replayed action " +
+                                    std::to_string(k + 1) + " of " + std::to_string(p.actions[i].size()) +
+                                    " (a position from another run seed or environment?)");
+      rewards_[i] = r.reward;
+      returns_[i] += r.reward;
+    }
+    actions_[i] = p.actions[i];
+    copy_out(i);
   }
 }
 

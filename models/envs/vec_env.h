@@ -6,6 +6,10 @@
 // instruction, while rewards and flags describe the step that ended the old one, and the
 // finished episode's statistics are appended to `finished()`. Episode k of environment i is
 // seeded with derive_seed(run_seed, i, k): a run is reproducible from its seed alone.
+//
+// Every environment is a deterministic function of its seed and the actions applied, so the
+// whole batch's state is its Position (episode numbers and the actions since each episode
+// began): a trainer checkpoints that and restores it by replay, instead of cutting episodes.
 #pragma once
 
 #include <cstdint>
@@ -23,6 +27,12 @@ struct EpisodeStats {
   float episode_return = 0;
   bool success = false;
   int instruction = -1;  // Instruction::index of the episode
+};
+
+// Where a VecEnv is: per environment, the episode number and the actions taken in it so far.
+struct VecEnvPosition {
+  std::vector<uint64_t> episode;
+  std::vector<std::vector<int>> actions;
 };
 
 class VecEnv {
@@ -50,6 +60,15 @@ class VecEnv {
   const uint8_t* success() const { return success_.data(); }
   Env& env(int i) { return *envs_[i]; }
 
+  // The batch's position, and its restoration on a VecEnv made with the same name, options
+  // and run seed: each environment is reset to its episode and the actions replayed, so
+  // observations, instructions and episode returns are exactly where they were. rewards()
+  // and the flags describe the last replayed step (zeros for an environment at its episode's
+  // start); finished() is cleared. Throws std::invalid_argument if the position does not fit
+  // (wrong size, or an episode that ends during the replay).
+  VecEnvPosition position() const;
+  void restore(const VecEnvPosition& position);
+
   // Episodes finished since the last clear_finished().
   const std::vector<EpisodeStats>& finished() const { return finished_; }
   void clear_finished() { finished_.clear(); }
@@ -62,6 +81,7 @@ class VecEnv {
   uint64_t run_seed_;
   int max_tokens_ = 0;
   std::vector<uint64_t> episode_;
+  std::vector<std::vector<int>> actions_;  // per environment, since its episode began
   std::vector<float> returns_;
   std::vector<uint8_t> obs_;
   std::vector<int32_t> tokens_, token_counts_, instruction_index_, target_;

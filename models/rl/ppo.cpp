@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <array>
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
@@ -258,6 +259,15 @@ TrainResult train(const PpoConfig& cfg) {
   std::vector<LogRow> rows;
   std::deque<std::pair<bool, float>> window;  // the last 100 episodes: success, return
   std::deque<int> window_length;
+  // The environments and the action sampler run on through the whole run; a checkpoint
+  // holds where they are (VecEnvPosition, the sampler's state), and a resume replays the
+  // environments to that point instead of resetting them.
+  std::unique_ptr<envs::VecEnv> vec;
+  envs::Rng sampler;
+  auto fresh_envs = [&](int64_t at_update) {  // at_update > 0 only for checkpoints older than positions
+    vec = std::make_unique<envs::VecEnv>(cfg.env, N, eo, envs::derive_seed(cfg.seed, 0xE5, at_update));
+    sampler.reseed(envs::derive_seed(cfg.seed, 0x5A, at_update));
+  };
   if (exists(ckpt + "/state.json")) {
     std::ifstream f(ckpt + "/state.json");
     const json st = json::parse(f);
@@ -274,7 +284,26 @@ TrainResult train(const PpoConfig& cfg) {
       window_length.push_back(e.at(2).get<int>());
     }
     rows = read_csv(dir + "/log.csv", update);
-    if (!cfg.quiet) std::cout << "resuming " << dir << " at update " << update << " (" << global_step << " steps)\n";
+    if (st.contains("envs")) {
+      envs::VecEnvPosition pos;
+      pos.episode = st.at("envs").at("episode").get<std::vector<uint64_t>>();
+      pos.actions = st.at("envs").at("actions").get<std::vector<std::vector<int>>>();
+      fresh_envs(0);
+      try {
+        vec->restore(pos);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(ckpt + ": its environments cannot be replayed (" + e.what() +
+                                    "); has the environment changed since?");
+      }
+      sampler.set_state(st.at("sampler").get<std::array<uint64_t, 4>>());
+    } else {
+      // A checkpoint from before positions were saved: the environments were reset at every
+      // checkpoint, seeded from (seed, update); start them there as that code did.
+      fresh_envs(update);
+    }
+    if (!cfg.quiet)
+      std::cout << "resuming " << dir << " at update " << update << " (" << global_step << " steps)"
+                << (st.contains("envs") ? "" : "; an older checkpoint: the environments start new episodes") << "\n";
   } else {
     write_file_atomic(dir + "/config.json", cfg_json.dump(2) + "\n");
   }
@@ -292,8 +321,7 @@ TrainResult train(const PpoConfig& cfg) {
     all_lengths[i] = static_cast<int64_t>(tk.size());
   }
 
-  std::unique_ptr<envs::VecEnv> vec;
-  envs::Rng sampler;
+  if (!vec) fresh_envs(0);
   torch::Tensor obs_buf = torch::empty({S, N, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
   torch::Tensor id_buf = torch::empty({S, N}, torch::kInt64);  // instruction ids into the table
   std::vector<float> rewards(B), values(B), dones(B), logprobs(B), next_done(N), next_value(N);
@@ -311,13 +339,9 @@ TrainResult train(const PpoConfig& cfg) {
   };
   const int64_t first_update = update;
   TrainResult result;
+  // next_done starts at 0, after a resume too: a rollout's first done flags are never read
+  // (GAE reads dones[t + 1]), so they need no checkpointing.
   for (; update < num_updates; ++update) {
-    // A new segment: environments and sampler re-seeded from (seed, update).
-    if (update % cfg.checkpoint_every == 0 || !vec) {
-      vec = std::make_unique<envs::VecEnv>(cfg.env, N, eo, envs::derive_seed(cfg.seed, 0xE5, update));
-      sampler.reseed(envs::derive_seed(cfg.seed, 0x5A, update));
-      std::fill(next_done.begin(), next_done.end(), 0.0f);
-    }
     const float lr = cfg.anneal_lr ? cfg.learning_rate * (1.0f - static_cast<float>(update) / num_updates)
                                    : cfg.learning_rate;
     for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
@@ -489,8 +513,14 @@ TrainResult train(const PpoConfig& cfg) {
       torch::save(optimizer, fresh + "/optim.pt");
       json win = json::array();
       for (size_t i = 0; i < window.size(); ++i) win.push_back({window[i].first, window[i].second, window_length[i]});
-      const json st = {{"config", cfg_json}, {"update", update + 1}, {"steps", global_step},
-                       {"seconds", row.seconds}, {"window", win}};
+      const envs::VecEnvPosition pos = vec->position();
+      const json st = {{"config", cfg_json},
+                       {"update", update + 1},
+                       {"steps", global_step},
+                       {"seconds", row.seconds},
+                       {"window", win},
+                       {"envs", {{"episode", pos.episode}, {"actions", pos.actions}}},
+                       {"sampler", sampler.state()}};
       write_file_atomic(fresh + "/state.json", st.dump(2) + "\n");
       remove_tree(ckpt + ".old");
       if (exists(ckpt)) std::rename(ckpt.c_str(), (ckpt + ".old").c_str());

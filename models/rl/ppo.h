@@ -6,8 +6,9 @@
 // A run lives in one directory: config.json, log.csv (one row per update), curves.png
 // (success rate and value loss against steps), checkpoint/ (network, optimiser, counters
 // and the sampler's random state) and model/ (the latest policy in glider's model format).
-// Environments are re-seeded from (seed, update) at every checkpoint boundary, so a run
-// resumed from a checkpoint continues exactly as the uninterrupted run would have.
+// The environments and the action sampler run on through the whole run (no episode is cut
+// at a checkpoint); a checkpoint holds their position, and a resume replays the environments
+// to it, so a resumed run continues exactly as the uninterrupted run would have.
 #pragma once
 
 #include <cstdint>
@@ -44,7 +45,7 @@ struct PpoConfig {
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline
-  int checkpoint_every = 20;       // updates between checkpoints (and environment re-seeding)
+  int checkpoint_every = 20;       // updates between checkpoints (does not change the run)
   std::string init_from;           // a run directory whose checkpoint initialises the network (fine-tuning)
   double fc_density = 1.0;         // keep this share of FC1's image weights (largest magnitudes), pruned
                                    // at the start and held at zero through training (glider --fc-density)

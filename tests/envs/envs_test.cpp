@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <set>
 
 #include "models/envs/boxroom.h"
@@ -513,6 +514,53 @@ TEST_P(EveryEnv, VecEnvAutoResetsWithDerivedSeeds) {
   }
   EXPECT_GE(finished, 4);
   for (const EpisodeStats& e : vec.finished()) EXPECT_EQ(e.success, e.episode_return > 0);
+}
+
+TEST_P(EveryEnv, VecEnvRestoreReplaysToTheSamePosition) {
+  // A batch stepped with random actions, its position taken mid-episode, restored into a
+  // fresh batch by replay: both then hold the same observations and continue identically.
+  EnvOptions o;
+  if (std::string(GetParam()) != "gotodoor") o.width = 32, o.height = 24;
+  const int n = 3;
+  VecEnv a(GetParam(), n, o, 91);
+  Rng pick(5);
+  std::vector<int> actions(n);
+  const int num_actions = static_cast<int>(a.info().action_names.size());
+  auto random_step = [&](VecEnv& v) {
+    for (int i = 0; i < n; ++i) actions[i] = pick.uniform_int(0, num_actions);
+    v.step(actions.data());
+  };
+  for (int step = 0; step < 137; ++step) random_step(a);  // not a multiple of any step limit
+  const VecEnvPosition pos = a.position();
+  ASSERT_EQ(pos.episode.size(), static_cast<size_t>(n));
+  size_t replayed = 0;
+  for (const auto& acts : pos.actions) replayed += acts.size();
+  EXPECT_GT(replayed, 0u) << "no episode in flight: nothing to replay";
+  VecEnv b(GetParam(), n, o, 91);
+  b.restore(pos);
+  EXPECT_TRUE(b.finished().empty());
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(b.position().episode[i], pos.episode[i]);
+    EXPECT_EQ(b.position().actions[i], pos.actions[i]);
+    EXPECT_EQ(b.instruction_index()[i], a.instruction_index()[i]);
+  }
+  ASSERT_EQ(0, std::memcmp(a.observations(), b.observations(), n * a.obs_size()));
+  a.clear_finished();
+  const Rng saved = pick;
+  for (int step = 0; step < 100; ++step) random_step(a);
+  pick = saved;
+  for (int step = 0; step < 100; ++step) random_step(b);
+  ASSERT_EQ(0, std::memcmp(a.observations(), b.observations(), n * a.obs_size()));
+  ASSERT_EQ(a.finished().size(), b.finished().size());
+  for (size_t k = 0; k < a.finished().size(); ++k) {
+    EXPECT_EQ(a.finished()[k].env, b.finished()[k].env);
+    EXPECT_EQ(a.finished()[k].length, b.finished()[k].length);
+    EXPECT_EQ(a.finished()[k].episode_return, b.finished()[k].episode_return);  // returns replayed too
+    EXPECT_EQ(a.finished()[k].success, b.finished()[k].success);
+  }
+  // A position that does not fit is refused, not replayed into nonsense.
+  VecEnv c(GetParam(), n + 1, o, 91);
+  EXPECT_THROW(c.restore(pos), std::invalid_argument);
 }
 
 // Golden checksums of each renderer: the observation after a few oracle steps from a fixed

@@ -199,6 +199,35 @@ TEST(Ppo, ResumeContinuesTheSameRun) {
   EXPECT_THROW(train(other), std::invalid_argument);
 }
 
+TEST(Ppo, CheckpointsDoNotCutEpisodes) {
+  // Checkpointing must not reset the environments: episodes running at a checkpoint would
+  // be dropped from the logged success rate, and the dropped ones are the long ones (the
+  // failures), which biases it upward. So a run is the same whatever --checkpoint-every is,
+  // and an episode longer than the updates between two checkpoints still gets logged.
+  const std::string a = scratch("cut_a"), b = scratch("cut_b");
+  PpoConfig ca = small("drone", a);
+  ca.num_steps = 16;
+  ca.num_minibatches = 1;
+  ca.update_epochs = 1;
+  ca.total_steps = 4 * 16 * 16;
+  ca.checkpoint_every = 1;
+  train(ca);
+  PpoConfig cb = ca;
+  cb.out_dir = b;
+  cb.checkpoint_every = 100;
+  train(cb);
+  EXPECT_EQ(learning_columns(a + "/log.csv"), learning_columns(b + "/log.csv"));
+  EXPECT_TRUE(slurp(a + "/model/model.safetensors") == slurp(b + "/model/model.safetensors")) << "the weights differ";
+  // mean_length (column 7) of the last row: episodes of more than 16 steps were counted.
+  std::ifstream f(a + "/log.csv");
+  std::string line, last;
+  while (std::getline(f, line)) last = line;
+  std::stringstream ss(last);
+  std::string cell;
+  for (int col = 0; col <= 7; ++col) std::getline(ss, cell, ',');
+  EXPECT_GT(std::stod(cell), 16.0) << "the window holds only episodes shorter than a checkpoint interval";
+}
+
 TEST(Ppo, StepsAreHonoured) {
   // --steps that is not a whole number of rollouts rounds up: at least the steps asked for.
   const std::string dir = scratch("steps");
