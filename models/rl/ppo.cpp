@@ -504,8 +504,11 @@ TrainResult train(const PpoConfig& cfg) {
     }
 
     // ---- checkpoint ----
+    // At the regular interval, at the end, and where --stop-after stops this call (or the
+    // next call would redo the updates since the last checkpoint).
     const bool last = update + 1 == num_updates;
-    if ((update + 1) % cfg.checkpoint_every == 0 || last) {
+    const bool stopping = cfg.stop_after > 0 && update + 1 - first_update >= cfg.stop_after;
+    if ((update + 1) % cfg.checkpoint_every == 0 || last || stopping) {
       const std::string fresh = ckpt + ".new";
       remove_tree(fresh);
       make_dir(fresh);
@@ -531,7 +534,7 @@ TrainResult train(const PpoConfig& cfg) {
       plot_curves(dir, ex.name);
     }
     result.success_rate = row.success_rate;
-    if (cfg.stop_after > 0 && update + 1 - first_update >= cfg.stop_after) {
+    if (stopping) {
       ++update;
       break;
     }

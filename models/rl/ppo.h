@@ -51,8 +51,8 @@ struct PpoConfig {
                                    // at the start and held at zero through training (glider --fc-density)
   std::string out_dir;             // the run directory
   bool quiet = false;              // no progress lines
-  int64_t stop_after = 0;          // stop after this many updates in this invocation (0: run to the end);
-                                   // not part of the run's identity: a later call resumes
+  int64_t stop_after = 0;          // stop (and checkpoint) after this many updates in this invocation (0: run
+                                   // to the end); not part of the run's identity: a later call resumes
 };
 
 struct TrainResult {

@@ -18,6 +18,7 @@ done
 grep -q "^training 512 steps: 500 rounded up to 4 whole rollouts of 4 environments x 32 steps" "$work/rounded.txt" || {
   echo "FAIL: no rounding message"; cat "$work/rounded.txt"; exit 1; }
 grep -q "^\[drone\] step 128/512 " "$work/rounded.txt"
+grep -q '"update": 1,' "$work/rounded/checkpoint/state.json" || { echo "FAIL: --stop-after 1 wrote no checkpoint"; exit 1; }
 # Running the same command again finds the finished run and changes nothing.
 "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
   --threads 1 --checkpoint-every 2 -o "$work/run" > "$work/rerun.txt"

@@ -164,6 +164,14 @@ std::vector<std::string> learning_columns(const std::string& path) {  // log.csv
   return out;
 }
 
+int64_t checkpointed_update(const std::string& dir) {
+  std::ifstream f(dir + "/checkpoint/state.json");
+  if (!f) return -1;
+  const std::string text = slurp(dir + "/checkpoint/state.json");
+  const size_t at = text.find("\"update\":");
+  return at == std::string::npos ? -1 : std::stoll(text.substr(at + 9));
+}
+
 TEST(Ppo, SmokeRunOnEveryEnvironment) {
   for (const std::string& env : envs::env_names()) {
     const std::string dir = scratch("smoke_" + env);
@@ -186,7 +194,7 @@ TEST(Ppo, ResumeContinuesTheSameRun) {
   train(ca);
   PpoConfig cb = ca;
   cb.out_dir = b;
-  cb.stop_after = 3;  // interrupted after update 3: the checkpoint holds update 2
+  cb.stop_after = 3;  // interrupted after update 3, between two regular checkpoints
   train(cb);
   cb.stop_after = 0;
   train(cb);
@@ -197,6 +205,30 @@ TEST(Ppo, ResumeContinuesTheSameRun) {
   PpoConfig other = ca;
   other.seed = 99;
   EXPECT_THROW(train(other), std::invalid_argument);
+}
+
+TEST(Ppo, StopAfterCheckpointsAtTheStop) {
+  // --stop-after 3 with checkpoints every 4 updates: the stop itself must be checkpointed,
+  // or the next call redoes updates 1..3.
+  const std::string a = scratch("stop_a"), b = scratch("stop_b");
+  PpoConfig ca = small("gotodoor", a);
+  ca.total_steps = 4 * 32 * 6;
+  ca.checkpoint_every = 4;
+  train(ca);
+  PpoConfig cb = ca;
+  cb.out_dir = b;
+  cb.stop_after = 3;
+  const TrainResult first = train(cb);
+  EXPECT_EQ(first.updates, 3);
+  EXPECT_EQ(checkpointed_update(b), 3);
+  EXPECT_EQ(learning_columns(b + "/log.csv").size(), 1u + 3);
+  cb.stop_after = 1;  // one more update: resumed at 3, stops (and checkpoints) at 4
+  EXPECT_EQ(train(cb).updates, 4);
+  EXPECT_EQ(checkpointed_update(b), 4);
+  cb.stop_after = 0;
+  train(cb);
+  EXPECT_TRUE(slurp(a + "/model/model.safetensors") == slurp(b + "/model/model.safetensors")) << "the weights differ";
+  EXPECT_EQ(learning_columns(a + "/log.csv"), learning_columns(b + "/log.csv"));
 }
 
 TEST(Ppo, CheckpointsDoNotCutEpisodes) {

@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
   t->add_option("--init-from", ppo.init_from, "Start from this run directory's checkpoint (fine-tuning)");
   t->add_option("--fc-density", ppo.fc_density, "Prune FC1's image weights to this density and train with them held at zero");
-  t->add_option("--stop-after", ppo.stop_after, "Stop after this many updates (resume later with the same command)");
+  t->add_option("--stop-after", ppo.stop_after, "Stop (and checkpoint) after this many updates (resume later with the same command)");
   t->add_option("-o,--output", ppo.out_dir, "Run directory")->required();
 #endif
 
