@@ -25,18 +25,27 @@ static inline int32_t glider_gap8_im2col_bytes(int32_t k_h, int32_t k_w, int32_t
   return 2 * ((k_h * k_w * in_c + 3) & ~3);
 }
 
-/* Work granules: conv and pool tiles are shared by output pixels in pairs (the 4x2
- * block's two pixels) or by output channels in fours (its four channels); dense tiles by
- * rows in fours. */
+/* Work granules: conv and pool tiles are shared by output pixels, preferably in pairs (the
+ * 4x2 block's two pixels), or by output channels, preferably in fours (its four
+ * channels); dense tiles by rows, preferably in fours. */
 #define GLIDER_GAP8_PIXEL_GRANULE 2
 #define GLIDER_GAP8_CHANNEL_GRANULE 4
 
-/* The items [lo, hi) of `total` that core `core` of `cores` takes: equal shares rounded up
- * to a multiple of `granule`, the last cores taking what is left (possibly nothing). */
+/* Items per core: the equal share ceil(total / cores), rounded up to a multiple of
+ * `granule` unless that leaves a core idle that the equal share would have used (24
+ * pixels on 8 cores: 3 each, not 4 on 6 cores). */
+static inline int32_t glider_gap8_per_core(int32_t total, int32_t granule, int32_t cores) {
+  const int32_t per = (total + cores - 1) / cores;
+  const int32_t rounded = (per + granule - 1) / granule * granule;
+  if (per <= 0) return 0;
+  return (total + rounded - 1) / rounded == (total + per - 1) / per ? rounded : per;
+}
+
+/* The items [lo, hi) of `total` that core `core` of `cores` takes: glider_gap8_per_core()
+ * each, the last cores taking what is left (possibly nothing). */
 static inline void glider_gap8_share(int32_t total, int32_t granule, int32_t cores, int32_t core, int32_t *lo,
                                      int32_t *hi) {
-  int32_t per = (total + cores - 1) / cores;
-  per = (per + granule - 1) / granule * granule;
+  const int32_t per = glider_gap8_per_core(total, granule, cores);
   *lo = core * per;
   if (*lo > total) *lo = total;
   *hi = *lo + per < total ? *lo + per : total;
@@ -44,8 +53,7 @@ static inline void glider_gap8_share(int32_t total, int32_t granule, int32_t cor
 
 /* The largest share any core gets: the one the barrier waits for. */
 static inline int32_t glider_gap8_max_share(int32_t total, int32_t granule, int32_t cores) {
-  int32_t per = (total + cores - 1) / cores;
-  per = (per + granule - 1) / granule * granule;
+  const int32_t per = glider_gap8_per_core(total, granule, cores);
   return per < total ? per : total;
 }
 

@@ -16,15 +16,15 @@
  * < 1 never reaches the next multiple of 2^(s-32). A 64-bit shift by a variable amount is
  * a libgcc call on rv32; this is a multiply-high, an add and a shift. */
 static inline int32_t requant(int32_t acc, int32_t c, const glider_q8_requant *q) {
-  const int32_t s = q->shift[c];
+  const int32_t s = q->shift[c], m = q->multiplier[c];
   int32_t r;
   if (s > 32) {
-    const int64_t prod = (int64_t)acc * q->multiplier[c];
-    const int32_t hi = (int32_t)(prod >> 32); /* mulh */
+    const int32_t hi = glider_xp_mulh(acc, m);
     r = (hi + ((int32_t)1 << (s - 33))) >> (s - 32);
   } else if (s == 32) {
-    const int64_t prod = (int64_t)acc * q->multiplier[c];
-    r = (int32_t)(prod >> 32) + (int32_t)((uint32_t)prod >> 31);
+    const int32_t hi = glider_xp_mulh(acc, m);
+    const uint32_t lo = (uint32_t)acc * (uint32_t)m;
+    r = hi + (int32_t)(lo >> 31);
   } else {
     return glider_q8_requantize(acc, c, q);
   }
@@ -104,7 +104,11 @@ static void block_4x2(const uint8_t *xa, const uint8_t *xb, const int8_t *w, int
   const int8_t *w0 = w + c * k;
   const int32_t k4 = k & ~3;
   int32_t acc[8], r;
-  for (r = 0; r < 4; ++r) acc[r] = acc[r + 4] = bias[c + r];
+  /* element by element: a loop here becomes a memcpy call */
+  acc[0] = acc[4] = bias[c];
+  acc[1] = acc[5] = bias[c + 1];
+  acc[2] = acc[6] = bias[c + 2];
+  acc[3] = acc[7] = bias[c + 3];
   if (k4) glider_xp_dot_4x2(xa, xb, w0, k, k4 / 4, acc);
   if (k4 < k) {
     for (r = 0; r < 4; ++r) {

@@ -126,6 +126,19 @@ static inline glider_v4 glider_xp_pack4(uint32_t b0, uint32_t b1, uint32_t b2, u
 #endif
 }
 
+/* The high word of the 64-bit product a * b: RV32M's mulh. In C, GCC computes the low
+ * word too (a mul whose result nobody reads) when the product is shared; the asm form
+ * keeps it to the one instruction. */
+static inline int32_t glider_xp_mulh(int32_t a, int32_t b) {
+#if defined(GLIDER_XPULP_ASM)
+  int32_t r;
+  __asm__("mulh %0, %1, %2" : "=r"(r) : "r"(a), "r"(b));
+  return r;
+#else
+  return (int32_t)(((int64_t)a * b) >> 32);
+#endif
+}
+
 /* x clamped to [lo, hi] (lo <= hi): p.max then p.min. */
 static inline int32_t glider_xp_clip(int32_t x, int32_t lo, int32_t hi) {
 #if defined(GLIDER_XPULP_ASM)

@@ -74,6 +74,12 @@ TEST(Xpulp, MaxPackAndClipMatchTheirDefinition) {
     const int32_t hi = static_cast<int32_t>(lo + r.in(0, 400));
     ASSERT_EQ(glider_xp_clip(x % 1000, lo, hi), std::min(std::max(x % 1000, lo), hi));
   }
+  for (int i = 0; i < 20000; ++i) {
+    const int32_t a = static_cast<int32_t>(i % 5 ? r.word() : edge_word(r)), b = static_cast<int32_t>(r.word());
+    ASSERT_EQ(glider_xp_mulh(a, b), static_cast<int32_t>((static_cast<int64_t>(a) * b) >> 32)) << a << " " << b;
+  }
+  EXPECT_EQ(glider_xp_mulh(INT32_MIN, INT32_MIN), 1 << 30);
+  EXPECT_EQ(glider_xp_mulh(-1, 1), -1);
   for (int32_t x : {INT32_MIN, -256, -1, 0, 1, 127, 128, 255, 256, INT32_MAX}) {
     EXPECT_EQ(glider_xp_clipu8(x), x < 0 ? 0 : x > 255 ? 255 : x) << x;
     EXPECT_EQ(glider_xp_clip(x, 7, 7), 7);
@@ -93,12 +99,18 @@ TEST(Gap8Model, SharesCoverEveryItemOnce) {
         glider_gap8_share(total, granule, 8, core, &lo, &hi);
         ASSERT_LE(lo, hi);
         if (hi > lo && hi < total) {
-          EXPECT_EQ((hi - lo) % granule, 0) << total << " " << granule;
+          EXPECT_EQ(hi - lo, glider_gap8_per_core(total, granule, 8)) << total << " " << granule;
         }
         for (int32_t i = lo; i < hi; ++i) ++seen[static_cast<size_t>(i)];
         biggest = std::max(biggest, hi - lo);
       }
       for (int v : seen) ASSERT_EQ(v, 1) << total << " " << granule;
+      // As many cores busy as with equal shares: rounding to the granule never idles one.
+      const int32_t per = (total + 7) / 8;
+      if (total > 0) {
+        EXPECT_EQ((total + glider_gap8_per_core(total, granule, 8) - 1) / glider_gap8_per_core(total, granule, 8),
+                  (total + per - 1) / per);
+      }
       EXPECT_EQ(biggest, glider_gap8_max_share(total, granule, 8));
     }
   }
@@ -268,6 +280,13 @@ TEST(Gap8Kernels, MaxPoolMatchesTheReference) {
     }
     ASSERT_EQ(got, want) << "iter " << iter;
   }
+}
+
+TEST(Gap8Model, SharesPreferTheGranuleWhenNoCoreIdles) {
+  EXPECT_EQ(glider_gap8_per_core(24, 2, 8), 3);   // 4 would leave 2 cores idle
+  EXPECT_EQ(glider_gap8_per_core(165, 2, 8), 22);  // 21 rounded to pairs, still 8 cores
+  EXPECT_EQ(glider_gap8_per_core(64, 4, 8), 8);
+  EXPECT_EQ(glider_gap8_per_core(16, 4, 8), 2);
 }
 
 TEST(Gap8Model, CyclesGrowWithWorkAndVanishWithout) {
