@@ -76,6 +76,7 @@ ir::KernelCosts kernels(Fields& f) {
   ir::KernelCosts k;
   auto c = [&](const std::string& path) { return f.number("kernels." + path, 0, 1e7); };
   k.fork_cycles = c("fork_cycles");
+  k.layer_cycles = c("layer_cycles");
   glider_gap8_conv_cost& v = k.conv2d;
   v.call = c("conv2d.call");
   v.pixel = c("conv2d.pixel");

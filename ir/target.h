@@ -16,6 +16,7 @@ namespace glider::ir {
 // the same formulas with these constants.
 struct KernelCosts {
   double fork_cycles = 0;  // one pi_cl_team_fork with its barrier, on top of the kernels
+  double layer_cycles = 0;  // per layer and inference: its loop's code, fetched cold
   glider_gap8_conv_cost conv2d{};
   glider_gap8_dense_cost dense{};
   glider_gap8_pool_cost pool{};

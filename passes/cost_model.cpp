@@ -247,7 +247,9 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
     c.split = by_pixels <= by_channels ? CoreSplit::Rows : CoreSplit::Channels;
     cycles = std::min(by_pixels, by_channels);
   }
-  c.compute_cycles = cycles;
+  // The master core's own cost per layer: its loop's code comes through a cold
+  // instruction cache every inference (4 KB shared, thrashed by the layers before).
+  c.compute_cycles = cycles + k.layer_cycles;
 
   // ---- combination per the overlap mode ----
   if (target.dma_blocking) {

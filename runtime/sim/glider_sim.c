@@ -73,6 +73,8 @@ void glider_sim_layer(const char *layer, int32_t tile) {
     if (cur >= 0) layers[cur].cycles += master - entered;
     entered = master;
     cur = found;
+    /* the layer's own code, fetched cold each inference (targets/gap8.json layer_cycles) */
+    master += ceil_cycles(GLIDER_SIM_LAYER);
     record(master, GLIDER_SIM_CORES + 2, cur);
   }
   layers[cur].tiles++;

@@ -69,7 +69,7 @@ std::string sim_config(const ir::Target& t, const std::string& report, const std
                 "#define GLIDER_SIM_CORES %lld\n#define GLIDER_SIM_CLOCK_HZ ((double)%.17g)\n"
                 "#define GLIDER_SIM_DMA_BYTES_PER_CYCLE ((double)%.17g)\n#define GLIDER_SIM_DMA_SETUP ((double)%.17g)\n"
                 "#define GLIDER_SIM_L3_BYTES_PER_CYCLE ((double)%.17g)\n#define GLIDER_SIM_L3_SETUP ((double)%.17g)\n"
-                "#define GLIDER_SIM_FORK ((double)%.17g)\n"
+                "#define GLIDER_SIM_FORK ((double)%.17g)\n#define GLIDER_SIM_LAYER ((double)%.17g)\n"
                 "static const glider_gap8_conv_cost glider_sim_conv_cost = {%.17g, %.17g, %.17g, %.17g, %.17g, %.17g, %.17g, "
                 "%.17g, %.17g, %.17g, %.17g};\n"
                 "static const glider_gap8_dense_cost glider_sim_dense_cost = {%.17g, %.17g, %.17g, %.17g, %.17g, %.17g, %.17g, "
@@ -77,7 +77,7 @@ std::string sim_config(const ir::Target& t, const std::string& report, const std
                 "static const glider_gap8_pool_cost glider_sim_pool_cost = {%.17g, %.17g, %.17g, %.17g, %.17g, %.17g};\n"
                 "static const glider_gap8_csr_cost glider_sim_csr_cost = {%.17g, %.17g, %.17g};\n",
                 t.name.c_str(), static_cast<long long>(t.cores), t.cluster_clock_hz, t.l2_l1_bytes_per_cycle,
-                t.l2_l1_setup_cycles, t.l3_bytes_per_cycle(), t.l3_l2_setup_cycles, k.fork_cycles, c.call, c.pixel,
+                t.l2_l1_setup_cycles, t.l3_bytes_per_cycle(), t.l3_l2_setup_cycles, k.fork_cycles, k.layer_cycles, c.call, c.pixel,
                 c.im2col_row, c.im2col_byte, c.block_4x2, c.word_4x2, c.block_4x1, c.word_4x1, c.dot_1, c.word_1, c.tail_term, d.call,
                 d.block_4, d.word_4, d.row_1, d.word_1, d.tail_term, d.init, d.requant, p.call, p.pixel, p.group_4, p.tap_4,
                 p.channel_1, p.tap_1, k.csr.call, k.csr.row, k.csr.nonzero);
