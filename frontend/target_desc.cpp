@@ -105,6 +105,10 @@ ir::KernelCosts kernels(Fields& f) {
   p.tap_4 = c("pool.tap_4");
   p.channel_1 = c("pool.channel_1");
   p.tap_1 = c("pool.tap_1");
+  k.conv_ref.call = c("conv2d_portable.call");
+  k.conv_ref.pixel = c("conv2d_portable.pixel");
+  k.conv_ref.output = c("conv2d_portable.output");
+  k.conv_ref.mac = c("conv2d_portable.mac");
   k.csr.call = c("dense_csr.call");
   k.csr.row = c("dense_csr.row");
   k.csr.nonzero = c("dense_csr.nonzero");

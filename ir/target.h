@@ -21,6 +21,7 @@ struct KernelCosts {
   glider_gap8_dense_cost dense{};
   glider_gap8_pool_cost pool{};
   glider_gap8_csr_cost csr{};
+  glider_gap8_conv_ref_cost conv_ref{};
 };
 
 struct Target {

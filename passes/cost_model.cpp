@@ -208,23 +208,38 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
                                                          static_cast<int32_t>(l.in_c)) != 0
                                     ? static_cast<int32_t>(l.kh)
                                     : 0;
+    const bool portable = conv && !glider_gap8_conv_uses_im2col(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                                 static_cast<int32_t>(l.in_c), P, target.l1_budget());
     auto work = [&](int32_t pixels, int32_t channels) {
+      if (portable) return glider_gap8_conv_ref_cycles(&k.conv_ref, pixels, channels, K);
       return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col_rows)
                   : glider_gap8_pool_cycles(&k.pool, pixels, channels, taps);
     };
-    // One tile of `pixels` x `channels` shared by output pixels (in pairs) or by output
-    // channels (in fours): the slowest core's cycles.
-    auto tile_cycles = [&](CoreSplit how, int32_t pixels, int32_t channels) {
-      double slowest = 0;
-      for (int32_t core = 0; core < P; ++core) {
-        int32_t lo, hi;
-        if (how == CoreSplit::Rows) {
-          glider_gap8_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, P, core, &lo, &hi);
-          slowest = std::max(slowest, std::ceil(work(hi - lo, channels)));
-        } else {
-          glider_gap8_share(channels, GLIDER_GAP8_CHANNEL_GRANULE, P, core, &lo, &hi);
-          slowest = std::max(slowest, std::ceil(work(pixels, hi - lo)));
+    // One tile of `pixels` x `channels` shared by the cores as `how` says (pixels in
+    // pairs, channels in fours; a grid: channel groups, each group's cores sharing the
+    // pixels): the slowest core's cycles.
+    auto tile_cycles = [&](CoreSplit how, int32_t rows_n, int32_t cols, int32_t channels) {
+      const int32_t cg = channel_groups(how, P), pg = P / cg, pixels = rows_n * cols;
+      if (portable) {  // the portable kernel takes whole output rows (or channels, one at a time)
+        double slowest = 0;
+        for (int32_t core = 0; core < P; ++core) {
+          int32_t lo, hi;
+          if (how == CoreSplit::Channels) {
+            glider_gap8_share(channels, 1, P, core, &lo, &hi);
+            slowest = std::max(slowest, std::ceil(work(pixels, hi - lo)));
+          } else {
+            glider_gap8_share(rows_n, 1, P, core, &lo, &hi);
+            slowest = std::max(slowest, std::ceil(work((hi - lo) * cols, channels)));
+          }
         }
+        return fork + slowest;
+      }
+      double slowest = 0;
+      for (int32_t core = 0; core < pg * cg; ++core) {
+        int32_t p0, p1, c0, c1;
+        glider_gap8_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, pg, core / cg, &p0, &p1);
+        glider_gap8_share(channels, GLIDER_GAP8_CHANNEL_GRANULE, cg, core % cg, &c0, &c1);
+        slowest = std::max(slowest, std::ceil(work(p1 - p0, c1 - c0)));
       }
       return fork + slowest;
     };
@@ -237,18 +252,23 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
             const int64_t count = rows.count[a] * cols.count[b] * ch.count[d];
             if (!count) continue;
             sum += static_cast<double>(count) *
-                   tile_cycles(how, static_cast<int32_t>(rows.size[a] * cols.size[b]), static_cast<int32_t>(ch.size[d]));
+                   tile_cycles(how, static_cast<int32_t>(rows.size[a]), static_cast<int32_t>(cols.size[b]),
+                               static_cast<int32_t>(ch.size[d]));
           }
       return sum;
     };
-    // Cores share a tile by output pixels or by output channels, whichever runs faster
-    // (pixels: each core builds the windows of its own pixels only).
-    const double by_pixels = total(CoreSplit::Rows), by_channels = total(CoreSplit::Channels);
-    c.split = by_pixels <= by_channels ? CoreSplit::Rows : CoreSplit::Channels;
-    cycles = std::min(by_pixels, by_channels);
+    // Whichever split runs fastest (the first of equals): pixels, where each core builds
+    // only its own pixels' windows, unless a tile has too few pixels for the cores.
+    cycles = -1;
+    for (CoreSplit how : {CoreSplit::Rows, CoreSplit::Channels, CoreSplit::Grid2, CoreSplit::Grid4}) {
+      if (P % channel_groups(how, P) != 0 || (portable && how != CoreSplit::Rows && how != CoreSplit::Channels)) continue;
+      const double t = total(how);
+      if (cycles < 0 || t < cycles) {
+        cycles = t;
+        c.split = how;
+      }
+    }
   }
-  // The master core's own cost per layer: its loop's code comes through a cold
-  // instruction cache every inference (4 KB shared, thrashed by the layers before).
   c.compute_cycles = cycles + k.layer_cycles;
 
   // ---- combination per the overlap mode ----

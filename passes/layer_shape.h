@@ -17,7 +17,19 @@ namespace glider::passes {
 
 enum class LayerKind { Conv, Pool, Dense };
 enum class LoopOrder : int { WeightsOuter = 0, InputsOuter = 1 };
-enum class CoreSplit : int { Rows = 0, Channels = 1 };
+// How the cores share a conv or pool tile: by output pixels (Rows, the historical name),
+// by output channels, or as a grid of 2 or 4 channel groups, each group's cores sharing
+// the pixels (runtime/gap8/glider_gap8_model.h).
+enum class CoreSplit : int { Rows = 0, Channels = 1, Grid2 = 2, Grid4 = 3 };
+// The channel groups of a split on `cores` cores (the pixel groups are cores / that).
+inline int32_t channel_groups(CoreSplit s, int64_t cores) {
+  switch (s) {
+    case CoreSplit::Channels: return static_cast<int32_t>(cores);
+    case CoreSplit::Grid2: return cores >= 2 ? 2 : 1;
+    case CoreSplit::Grid4: return cores >= 4 ? 4 : 1;
+    default: return 1;
+  }
+}
 
 struct LayerShape {
   std::string name;

@@ -223,7 +223,10 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
   if (dense && n_k > 1) take("acc", (t.order == LoopOrder::InputsOuter ? l.out_c : t.channels) * 4, false);
   // Each core's im2col scratch: the windows of the two output pixels its 4x2 register
   // block works on (runtime/gap8/glider_gap8_q8.h); none for a pointwise layer.
-  if (conv) {
+  const bool im2col = conv && glider_gap8_conv_uses_im2col(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                           static_cast<int32_t>(l.in_c),
+                                                           static_cast<int32_t>(target.cores), target.l1_budget());
+  if (im2col) {
     take("im2col",
          target.cores * glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
                                                  static_cast<int32_t>(l.in_c)),
@@ -233,12 +236,15 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
   y.l1_bytes = off;
 
   // ---- the kernel ----
-  const char* split = t.split == CoreSplit::Rows ? "pixels" : "channels";
+  const char* split = t.split == CoreSplit::Rows       ? "pixels"
+                      : t.split == CoreSplit::Channels ? "channels"
+                      : t.split == CoreSplit::Grid2    ? "grid2"
+                                                       : "grid4";
   if (dense) {
     y.kernel.name = l.mac_fraction < 1.0 ? "glider_q8_dense_csr_tile" : n_k > 1 ? "glider_gap8_dense_acc" : "glider_gap8_dense";
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"out", n_k > 1 ? "acc" : "output"}, {"split", "outputs"}});
   } else if (conv) {
-    y.kernel.name = "glider_gap8_conv_hwc";
+    y.kernel.name = im2col ? "glider_gap8_conv_hwc" : "glider_q8_conv2d_hwc_part";
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"bias", "bias"}, {"out", "output"}, {"split", split}});
   } else {
     y.kernel.name = "glider_gap8_maxpool_hwc";

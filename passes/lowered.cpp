@@ -26,10 +26,10 @@ const char* intern(std::string_view text) {
       // buffers and tensors
       "input", "weights", "bias", "multiplier", "shift", "output", "acc", "im2col", "stage",
       // kernels
-      "glider_gap8_conv_hwc", "glider_gap8_maxpool_hwc", "glider_gap8_dense", "glider_gap8_dense_acc",
+      "glider_gap8_conv_hwc", "glider_q8_conv2d_hwc_part", "glider_gap8_maxpool_hwc", "glider_gap8_dense", "glider_gap8_dense_acc",
       "glider_q8_dense_csr_tile",
       // kernel arguments and values
-      "in", "w", "out", "split", "pixels", "channels", "outputs"};
+      "in", "w", "out", "split", "pixels", "channels", "grid2", "grid4", "outputs"};
   for (const char* w : kWords) {
     if (text == w) return w;
   }
@@ -178,7 +178,14 @@ TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t
 namespace {
 
 const char* order_name(LoopOrder o) { return o == LoopOrder::WeightsOuter ? "weights_outer" : "inputs_outer"; }
-const char* split_name(CoreSplit s) { return s == CoreSplit::Rows ? "rows" : "channels"; }
+const char* split_name(CoreSplit s) {
+  switch (s) {
+    case CoreSplit::Channels: return "channels";
+    case CoreSplit::Grid2: return "grid2";
+    case CoreSplit::Grid4: return "grid4";
+    default: return "rows";
+  }
+}
 
 std::string extents(LayerKind kind, const Extents& list) {
   std::string s;
@@ -348,7 +355,9 @@ class Parser {
       const std::string split = key(head, "split");
       if (split == "rows") y.split = CoreSplit::Rows;
       else if (split == "channels") y.split = CoreSplit::Channels;
-      else fail(head, "split must be rows or channels");
+      else if (split == "grid2") y.split = CoreSplit::Grid2;
+      else if (split == "grid4") y.split = CoreSplit::Grid4;
+      else fail(head, "split must be rows, channels, grid2 or grid4");
       y.l1_bytes = integer(head, "l1");
       for (++i; i < lines_.size() && lines_[i].words[0] != "lowered"; ++i) {
         const Line& l = lines_[i];

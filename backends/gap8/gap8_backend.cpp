@@ -34,6 +34,9 @@ struct Layer {
   int64_t in_off = 0, w_off = 0, bias_off = 0, mult_off = 0, shift_off = 0, out_off = 0, acc_off = 0, col_off = 0, end = 0;
   int64_t in_bytes = 0, w_bytes = 0, ch_bytes = 0, out_bytes = 0, acc_bytes = 0, col_bytes = 0;
   int64_t l3_offset = -1;  // weights in the L3 image, or -1 when resident in L2
+  // A convolution whose im2col scratch would not fit L1 runs the portable kernel
+  // (glider_gap8_conv_uses_im2col), with the zero point per term: its bias stays as is.
+  bool portable = false;
   // A pruned dense layer (sparse=[1]): its weights as one blob of tiles, each either
   // compressed rows (u16 row pointers, u16 columns, i8 values) or, where that would not be
   // smaller, the dense block; `tiles` holds {offset, bytes, compressed} per tile, n-major.
@@ -65,6 +68,7 @@ Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tilin
   place("acc", &y.acc_off, &y.acc_bytes);
   place("im2col", &y.col_off, &y.col_bytes);
   y.end = lowered.l1_bytes;
+  y.portable = std::string(lowered.kernel.name) == "glider_q8_conv2d_hwc_part";
   return y;
 }
 
@@ -186,7 +190,11 @@ void Emitter::emit_window_layer(const Layer& y) {
   fn_ << "/* " << n.name << ": " << ir::op_name(n.op) << " u8" << ir::shape_str(n.shape) << ", tiles " << t.rows << "x"
       << t.cols << "x" << t.channels << " (" << nty << "x" << ntx << "x" << ntc << "), "
       << (t.order == LoopOrder::WeightsOuter ? "weights outer" : "inputs outer") << ", cores split "
-      << (t.split == passes::CoreSplit::Rows ? "rows" : "channels") << (y.l3_offset >= 0 ? ", weights from L3" : "")
+      << (t.split == passes::CoreSplit::Rows       ? "pixels"
+          : t.split == passes::CoreSplit::Channels ? "channels"
+                                                   : std::to_string(passes::channel_groups(t.split, target_.cores)) +
+                                                         " channel groups sharing the pixels")
+      << (y.l3_offset >= 0 ? ", weights from L3" : "")
       << " */\nstatic void " << P << "_layer_" << id << "(void) {\n"
       << "  pi_cl_dma_cmd_t cmd;\n  " << P << "_window_job job;\n"
       << "  int32_t ty, tx, ct, tile = 0, loaded_in = -1" << (conv ? ", loaded_w = -1" : "") << ";\n";
@@ -246,7 +254,7 @@ void Emitter::emit_window_layer(const Layer& y) {
       << l.sw << ";\n"
       << ind << "job.p.pad_top = iy0 - ylo; job.p.pad_left = ix0 - xlo;\n"
       << ind << "job.in = " << L1 << " + " << y.in_off << "; job.out = " << L1 << " + " << y.out_off << ";\n"
-      << ind << "job.split_channels = " << (t.split == passes::CoreSplit::Channels ? 1 : 0) << ";\n";
+      << ind << "job.channel_groups = " << passes::channel_groups(t.split, target_.cores) << ";\n";
   if (conv) {
     fn_ << ind << "job.col = " << L1 << " + " << y.col_off << "; job.col_bytes = " << y.col_bytes / target_.cores << ";\n";
     fn_ << ind << "job.w = (const int8_t *)(" << L1 << " + " << y.w_off << ");\n"
@@ -255,7 +263,8 @@ void Emitter::emit_window_layer(const Layer& y) {
         << (ir::has_relu(n) ? q.zero_point : 0) << "; job.q.act_max = 255;\n"
         << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
         << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
-        << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_conv_worker, &job);\n";
+        << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << (y.portable ? "_conv_portable_worker" : "_conv_worker")
+        << ", &job);\n";
   } else {
     fn_ << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_pool_worker, &job);\n";
   }
@@ -280,7 +289,7 @@ void Emitter::correct_biases() {
   for (const ir::Node& n : g_.nodes)
     for (const std::string& in : n.inputs) ++uses[in];
   for (const Layer& y : layers_) {
-    if (y.l.kind == LayerKind::Pool || y.sparse) continue;
+    if (y.l.kind == LayerKind::Pool || y.sparse || y.portable) continue;
     const ir::Node& n = *y.node;
     const std::string& name = n.inputs[2];
     GLIDER_INTERNAL_CHECK(uses[name] == 1 && consts_.count(name), "gap8 backend: bias " + name + " of " + n.name +
@@ -438,17 +447,36 @@ static void PREFIX_share(int32_t total, int32_t granule, int32_t *lo, int32_t *h
 }
 
 )";
+/* The cores as channel groups x pixel groups (glider_gap8_model.h; the cost model
+ * assumes the same split): this core's pixels [p0, p1) and channels [c0, c1). */
+const char* kWindowShare = R"(static void PREFIX_window_share(const PREFIX_window_job *j, int32_t *p0, int32_t *p1, int32_t *c0,
+                                int32_t *c1) {
+  const int32_t cg = j->channel_groups, id = (int32_t)pi_core_id();
+  glider_gap8_share(j->p.out_h * j->p.out_w, GLIDER_GAP8_PIXEL_GRANULE, PREFIX_CORES / cg, id / cg, p0, p1);
+  glider_gap8_share(j->p.out_c, GLIDER_GAP8_CHANNEL_GRANULE, cg, id % cg, c0, c1);
+}
+
+)";
 const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
   const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
-  const int32_t pixels = j->p.out_h * j->p.out_w;
-  uint8_t *col = j->col + pi_core_id() * j->col_bytes;
+  int32_t p0, p1, c0, c1;
+  PREFIX_window_share(j, &p0, &p1, &c0, &c1);
+  glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, p0, p1, c0, c1, j->col + pi_core_id() * j->col_bytes);
+  pi_cl_team_barrier();
+}
+
+)";
+const char* kConvPortableWorker = R"(/* A convolution too wide for the im2col scratch: the portable kernel, by output rows
+ * or output channels (the bias not corrected). */
+static void PREFIX_conv_portable_worker(void *arg) {
+  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
   int32_t lo, hi;
-  if (j->split_channels) {
-    PREFIX_share(j->p.out_c, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
-    glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, pixels, lo, hi, col);
+  if (j->channel_groups > 1) {
+    glider_gap8_share(j->p.out_c, 1, PREFIX_CORES, (int32_t)pi_core_id(), &lo, &hi);
+    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, j->p.out_h, lo, hi);
   } else {
-    PREFIX_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, &lo, &hi);
-    glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c, col);
+    glider_gap8_share(j->p.out_h, 1, PREFIX_CORES, (int32_t)pi_core_id(), &lo, &hi);
+    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c);
   }
   pi_cl_team_barrier();
 }
@@ -456,15 +484,9 @@ const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
 )";
 const char* kPoolWorker = R"(static void PREFIX_pool_worker(void *arg) {
   const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
-  const int32_t pixels = j->p.out_h * j->p.out_w;
-  int32_t lo, hi;
-  if (j->split_channels) {
-    PREFIX_share(j->p.out_c, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
-    glider_gap8_maxpool_hwc(j->in, j->out, &j->p, 0, pixels, lo, hi);
-  } else {
-    PREFIX_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, &lo, &hi);
-    glider_gap8_maxpool_hwc(j->in, j->out, &j->p, lo, hi, 0, j->p.out_c);
-  }
+  int32_t p0, p1, c0, c1;
+  PREFIX_window_share(j, &p0, &p1, &c0, &c1);
+  glider_gap8_maxpool_hwc(j->in, j->out, &j->p, p0, p1, c0, c1);
   pi_cl_team_barrier();
 }
 
@@ -659,13 +681,20 @@ EmitResult Emitter::run() {
     if (y.l3_offset < 0) s << "extern PI_L2 const uint8_t " << P << "_sparse_" << id << "[" << y.blob.size() << "];\n";
   }
   s << "\ntypedef struct {\n  glider_window_params p;\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n"
-       "  const int32_t *bias;\n  uint8_t *out;\n  uint8_t *col;\n  int32_t col_bytes, split_channels;\n} " << P << "_window_job;\n\n"
+       "  const int32_t *bias;\n  uint8_t *out;\n  uint8_t *col;\n  int32_t col_bytes, channel_groups;\n} " << P << "_window_job;\n\n"
     << "typedef struct {\n  glider_q8_requant q;\n  const uint8_t *in;\n  const int8_t *w;\n  const int32_t *bias;\n"
        "  int32_t *acc;\n  uint8_t *out;\n  int32_t k, n, first, last, i32, csr;\n} " << P << "_dense_job;\n\n"
     << replace_prefix(kShare, P);
   bool has[3] = {false, false, false};
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
-  if (has[static_cast<int>(LayerKind::Conv)]) s << replace_prefix(kConvWorker, P);
+  if (has[static_cast<int>(LayerKind::Conv)] || has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kWindowShare, P);
+  bool fast_conv = false, portable_conv = false;
+  for (const Layer& y : layers_) {
+    fast_conv = fast_conv || (y.l.kind == LayerKind::Conv && !y.portable);
+    portable_conv = portable_conv || y.portable;
+  }
+  if (fast_conv) s << replace_prefix(kConvWorker, P);
+  if (portable_conv) s << replace_prefix(kConvPortableWorker, P);
   if (has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kPoolWorker, P);
   bool sparse = false, dense = false;
   for (const Layer& y : layers_) {

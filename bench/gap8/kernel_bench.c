@@ -3,6 +3,7 @@
  * fork on all cores, and of cluster DMA transfers. Prints one line per case:
  *
  *   bench conv KH KW CIN PIXELS CHANNELS CYCLES
+ *   bench conv_portable KH KW CIN PIXELS CHANNELS CYCLES   (the fallback, glider_q8_conv2d_hwc_part)
  *   bench dense ROWS K FIRST LAST CYCLES
  *   bench pool KH KW PIXELS CHANNELS CYCLES
  *   bench fork CORES CYCLES
@@ -103,6 +104,19 @@ static void conv_case(int kh, int kw, int cin, int pixels, int channels) {
     }
   }
   printf("bench conv %d %d %d %d %d %u\n", kh, kw, cin, pixels, channels, t);
+}
+
+static void conv_portable_case(int kh, int kw, int cin, int pixels, int channels) {
+  const glider_window_params p = window(kh, kw, cin, pixels, channels);
+  const glider_q8_requant q = requant();
+  unsigned int t = 0;
+  int run;
+  for (run = 0; run < 2; ++run) {
+    const unsigned int t0 = now();
+    glider_q8_conv2d_hwc_part(in_l1, w_l1, bias_l1, out_l1, &p, &q, 0, 1, 0, channels);
+    t = now() - t0;
+  }
+  printf("bench conv_portable %d %d %d %d %d %u\n", kh, kw, cin, pixels, channels, t);
 }
 
 static void dense_case(int rows, int k, int first, int last) {
@@ -211,6 +225,14 @@ static void cluster_entry(void *arg) {
         conv_case(kh, kw, cin, pixels, channels);
       }
     }
+  }
+  {
+    static const int shapes[][3] = {{1, 1, 16}, {3, 3, 8}, {4, 4, 32}, {2, 2, 64}};
+    static const int pixels[] = {1, 3};
+    static const int channels[] = {1, 4, 9};
+    for (s = 0; s < sizeof shapes / sizeof shapes[0]; ++s)
+      for (i = 0; i < 2; ++i)
+        for (j = 0; j < 3; ++j) conv_portable_case(shapes[s][0], shapes[s][1], shapes[s][2], pixels[i], channels[j]);
   }
   for (i = 0; i < sizeof dense_rows / sizeof dense_rows[0]; ++i) {
     for (j = 0; j < sizeof dense_k / sizeof dense_k[0]; ++j) {

@@ -25,6 +25,14 @@ static inline int32_t glider_gap8_im2col_bytes(int32_t k_h, int32_t k_w, int32_t
   return 2 * ((k_h * k_w * in_c + 3) & ~3);
 }
 
+/* A convolution whose 8 cores' im2col scratch would take more than a quarter of this L1
+ * budget runs the portable reference kernel instead (glider_q8_conv2d_hwc_part: no
+ * scratch, rows or channels per core, the zero point per term). */
+static inline int32_t glider_gap8_conv_uses_im2col(int32_t k_h, int32_t k_w, int32_t in_c, int32_t cores,
+                                                   int64_t l1_budget) {
+  return (int64_t)cores * glider_gap8_im2col_bytes(k_h, k_w, in_c) * 4 <= l1_budget;
+}
+
 /* Work granules: conv and pool tiles are shared by output pixels, preferably in pairs (the
  * 4x2 block's two pixels), or by output channels, preferably in fours (its four
  * channels); dense tiles by rows, preferably in fours. */
@@ -91,6 +99,20 @@ typedef struct {
   double channel_1; /* per channel beyond a multiple of 4 */
   double tap_1;    /* per window position of such a channel */
 } glider_gap8_pool_cost;
+
+/* The portable convolution (runtime/int8/glider_q8.c), the fallback above: scalar. */
+typedef struct {
+  double call;   /* per kernel call */
+  double pixel;  /* per output pixel */
+  double output; /* per output: bias, requantisation, store */
+  double mac;    /* per multiply-accumulate */
+} glider_gap8_conv_ref_cost;
+
+static inline double glider_gap8_conv_ref_cycles(const glider_gap8_conv_ref_cost *c, int32_t pixels, int32_t channels,
+                                                 int32_t k) {
+  if (pixels <= 0 || channels <= 0) return 0;
+  return c->call + c->pixel * pixels + (double)pixels * channels * (c->output + c->mac * k);
+}
 
 /* The pruned dense layers' compressed-row kernel (runtime/int8/glider_q8.c), scalar. */
 typedef struct {

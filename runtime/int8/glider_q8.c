@@ -4,7 +4,9 @@
 #ifdef GLIDER_SIM
 #include "glider_sim.h" /* simulator accounting: host builds of --target sim only */
 #define GLIDER_SIM_CSR(rows, nonzeros) glider_sim_work(GLIDER_SIM_DENSE_CSR, (rows), (int32_t)(nonzeros), 0, 0)
+#define GLIDER_SIM_CONV_REF(pixels, channels, k) glider_sim_work(GLIDER_SIM_CONV_REF, (pixels), (channels), (k), 0)
 #else
+#define GLIDER_SIM_CONV_REF(pixels, channels, k) ((void)0)
 #define GLIDER_SIM_CSR(rows, nonzeros) ((void)0)
 #endif
 
@@ -12,6 +14,7 @@ void glider_q8_conv2d_hwc_part(const uint8_t *in, const int8_t *weight, const in
                                const glider_window_params *p, const glider_q8_requant *q, int32_t row0, int32_t row1,
                                int32_t ch0, int32_t ch1) {
   int32_t oy, ox, co, ky, kx, ci;
+  if (row1 > row0 && ch1 > ch0) GLIDER_SIM_CONV_REF((row1 - row0) * p->out_w, ch1 - ch0, p->k_h * p->k_w * p->in_c);
   for (oy = row0; oy < row1; ++oy) {
     for (ox = 0; ox < p->out_w; ++ox) {
       uint8_t *o = out + ((int32_t)oy * p->out_w + ox) * p->out_c;

@@ -144,6 +144,10 @@ void glider_sim_work(int kind, int32_t a, int32_t b, int32_t c, int32_t d) {
       cycles = glider_gap8_dense_cycles(&glider_sim_dense_cost, a, b, c, d);
       macs = (int64_t)a * b;
       break;
+    case GLIDER_SIM_CONV_REF:
+      cycles = glider_gap8_conv_ref_cycles(&glider_sim_conv_ref_cost, a, b, c);
+      macs = (int64_t)a * b * c;
+      break;
     default:
       cycles = glider_gap8_csr_cycles(&glider_sim_csr_cost, a, (double)b);
       macs = b;

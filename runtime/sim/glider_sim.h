@@ -13,7 +13,7 @@
 extern "C" {
 #endif
 
-enum { GLIDER_SIM_CONV = 0, GLIDER_SIM_POOL = 1, GLIDER_SIM_DENSE = 2, GLIDER_SIM_DENSE_CSR = 3 };
+enum { GLIDER_SIM_CONV = 0, GLIDER_SIM_POOL = 1, GLIDER_SIM_DENSE = 2, GLIDER_SIM_DENSE_CSR = 3, GLIDER_SIM_CONV_REF = 4 };
 enum { GLIDER_SIM_L2_TO_L1 = 0, GLIDER_SIM_L1_TO_L2 = 1, GLIDER_SIM_L3_TO_L2 = 2 };
 
 void glider_sim_layer(const char *layer, int32_t tile);
@@ -30,7 +30,8 @@ void glider_sim_fork_end(void);
  *         (k_h; 0 for 1x1 windows, read in place);
  *   POOL: a pixels, b channels, c window positions;
  *   DENSE: a rows, b = K of the chunk, c = 1 on the first chunk, d = 1 on the last;
- *   DENSE_CSR: a rows, b stored weights. */
+ *   DENSE_CSR: a rows, b stored weights;
+ *   CONV_REF (the portable convolution): a pixels, b channels, c = K. */
 void glider_sim_work(int kind, int32_t a, int32_t b, int32_t c, int32_t d);
 
 #ifdef __cplusplus

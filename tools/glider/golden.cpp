@@ -75,12 +75,14 @@ std::string sim_config(const ir::Target& t, const std::string& report, const std
                 "static const glider_gap8_dense_cost glider_sim_dense_cost = {%.17g, %.17g, %.17g, %.17g, %.17g, %.17g, %.17g, "
                 "%.17g};\n"
                 "static const glider_gap8_pool_cost glider_sim_pool_cost = {%.17g, %.17g, %.17g, %.17g, %.17g, %.17g};\n"
-                "static const glider_gap8_csr_cost glider_sim_csr_cost = {%.17g, %.17g, %.17g};\n",
+                "static const glider_gap8_csr_cost glider_sim_csr_cost = {%.17g, %.17g, %.17g};\n"
+                "static const glider_gap8_conv_ref_cost glider_sim_conv_ref_cost = {%.17g, %.17g, %.17g, %.17g};\n",
                 t.name.c_str(), static_cast<long long>(t.cores), t.cluster_clock_hz, t.l2_l1_bytes_per_cycle,
                 t.l2_l1_setup_cycles, t.l3_bytes_per_cycle(), t.l3_l2_setup_cycles, k.fork_cycles, k.layer_cycles, c.call, c.pixel,
                 c.im2col_row, c.im2col_byte, c.block_4x2, c.word_4x2, c.block_4x1, c.word_4x1, c.dot_1, c.word_1, c.tail_term, d.call,
                 d.block_4, d.word_4, d.row_1, d.word_1, d.tail_term, d.init, d.requant, p.call, p.pixel, p.group_4, p.tap_4,
-                p.channel_1, p.tap_1, k.csr.call, k.csr.row, k.csr.nonzero);
+                p.channel_1, p.tap_1, k.csr.call, k.csr.row, k.csr.nonzero, k.conv_ref.call, k.conv_ref.pixel,
+                k.conv_ref.output, k.conv_ref.mac);
   return std::string(buf) + "#define GLIDER_SIM_REPORT " + quote(report) + "\n#define GLIDER_SIM_TRACE " + quote(trace) + "\n";
 }
 
