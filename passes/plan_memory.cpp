@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <map>
 #include <vector>
 
 #include "ir/support.h"
 #include "ir/ops.h"
 #include "passes/cost_model.h"
+#include "passes/tile.h"
 
 namespace glider::passes {
 
@@ -129,13 +131,44 @@ MemoryPlan plan_memory(const ir::Graph& g, const ir::Target& t) {
   std::vector<std::pair<std::string, int64_t>> by_size = weights;
   std::stable_sort(by_size.begin(), by_size.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   std::set<std::string> spilled;
-  const int64_t staging = 2 * t.l3_chunk_bytes;
+  // The L2 staging buffer that weights streamed from L3 pass through: once the layers are
+  // tiled, the largest weight tile of a spilled layer (what the lowered code allocates,
+  // passes/lower.cpp); before that, two L3 chunks. Spilling more can only enlarge it, so
+  // the spill set is recomputed until the staging it needs stops growing.
+  std::map<std::string, int64_t> tile_bytes;  // weights key -> its largest weight tile
+  for (const ir::Node& n : g.nodes) {
+    const auto l = layer_shape(g, n);
+    const auto tiling = tiling_of(n);
+    if (!l || !tiling || l->weight_bytes() <= 0) continue;
+    const int64_t per_channel = l->kind == LayerKind::Dense ? std::min(tiling->cols, l->in_c) : l->kh * l->kw * l->in_c;
+    tile_bytes[weights_key(n.name)] = aligned4(std::min(tiling->channels, l->out_c) * per_channel * l->weight_elem);
+  }
+  auto staging_for = [&] {
+    int64_t need = 0;
+    bool known = !spilled.empty();
+    for (const std::string& name : spilled) {
+      auto it = tile_bytes.find(name);
+      if (it == tile_bytes.end()) known = false;
+      else need = std::max(need, it->second);
+    }
+    return known ? need : 2 * t.l3_chunk_bytes;
+  };
+  int64_t staging = 2 * t.l3_chunk_bytes;
   auto room = [&] { return plan.l2_budget - plan.l2_activation_peak - (spilled.empty() && act_l3.empty() ? 0 : staging); };
-  int64_t resident = total;
-  for (const auto& [name, bytes] : by_size) {
-    if (resident <= room()) break;
-    spilled.insert(name);
-    resident -= bytes;
+  for (int round = 0; round < 8; ++round) {
+    spilled.clear();
+    int64_t resident = total;
+    for (const auto& [name, bytes] : by_size) {
+      if (resident <= room()) break;
+      spilled.insert(name);
+      resident -= bytes;
+    }
+    const int64_t need = staging_for();
+    if (need <= staging || round == 7) {
+      staging = spilled.empty() ? staging : need;
+      break;
+    }
+    staging = need;
   }
   int64_t act_l3_bytes = 0;
   for (const Activation& a : acts) act_l3_bytes += act_l3.count(a.name) ? a.bytes : 0;

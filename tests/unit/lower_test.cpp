@@ -108,6 +108,8 @@ void check_graph(const std::string& what, const ir::Graph& deployed, const Lower
   EXPECT_LE(lowered.plan.l2_activation_peak + lowered.plan.l2_weights + lowered.stage_bytes, lowered.plan.l2_budget)
       << "activations " << lowered.plan.l2_activation_peak << " + weights " << lowered.plan.l2_weights << " + staging "
       << lowered.stage_bytes << " (the plan reserved " << lowered.plan.l2_staging << ")";
+  // The plan reserves exactly the staging buffer the code allocates (no more, no less).
+  EXPECT_EQ(lowered.stage_bytes, lowered.plan.l2_staging);
   for (const LoweredLayer& y : lowered.layers) {
     SCOPED_TRACE(y.name);
     EXPECT_LE(y.l1_bytes, t.l1_budget());
