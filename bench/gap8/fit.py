@@ -19,6 +19,7 @@ CONV = ["call", "pixel", "im2col_row", "im2col_byte", "block_4x2", "word_4x2", "
 DENSE = ["call", "block_4", "word_4", "row_1", "word_1", "tail_term", "init", "requant"]
 POOL = ["call", "pixel", "group_4", "tap_4", "channel_1", "tap_1"]
 CONV_PORTABLE = ["call", "pixel", "output", "mac"]
+CSR = ["call", "row", "nonzero"]
 
 
 def conv_features(kh, kw, cin, pixels, channels):
@@ -78,7 +79,7 @@ def main():
     ap.add_argument("--write", help="target description to update")
     ap.add_argument("--source", default="", help="where the measurement comes from (required with --write)")
     args = ap.parse_args()
-    conv, conv_portable, dense, pool, forks, dma = [], [], [], [], [], []
+    conv, conv_portable, dense, pool, forks, dma, csr = [], [], [], [], [], [], []
     with open(args.bench_output) as f:
         for line in f:
             if line.startswith("FAIL"):
@@ -87,12 +88,13 @@ def main():
             if not m:
                 continue
             v = [int(t) for t in m.group(2).split()]
-            {"conv": conv, "conv_portable": conv_portable, "dense": dense, "pool": pool, "fork": forks, "dma": dma}[m.group(1)].append(v)
-    if not conv or not conv_portable or not dense or not pool or not forks or not dma:
+            {"conv": conv, "conv_portable": conv_portable, "dense": dense, "pool": pool, "fork": forks, "dma": dma, "csr": csr}[m.group(1)].append(v)
+    if not conv or not conv_portable or not dense or not pool or not forks or not dma or not csr:
         sys.exit(f"{args.bench_output}: no complete bench run (conv, dense, pool, fork and dma lines expected)")
     c = fit("conv2d", CONV, [conv_features(*r[:5]) for r in conv], [r[5] for r in conv])
     d = fit("dense", DENSE, [dense_features(*r[:4]) for r in dense], [r[4] for r in dense])
     p = fit("pool", POOL, [pool_features(*r[:4]) for r in pool], [r[4] for r in pool])
+    cs = fit("dense_csr", CSR, [[1, r[0], r[0] * r[1]] for r in csr], [r[2] for r in csr])
     cp = fit("conv2d_portable", CONV_PORTABLE, [conv_portable_features(*r[:5]) for r in conv_portable],
              [r[5] for r in conv_portable])
     fork = max(r[1] for r in forks if r[0] > 1)
@@ -116,7 +118,8 @@ def main():
             entry = json.dumps({"value": round(value, 3), "source": f"{args.source}; {how}"})
             text = text[:at] + f'"{key}": ' + entry + text[end:]
 
-        for group, (values, n, med, mx) in (("conv2d", c), ("dense", d), ("pool", p), ("conv2d_portable", cp)):
+        for group, (values, n, med, mx) in (("conv2d", c), ("dense", d), ("pool", p), ("conv2d_portable", cp),
+                                              ("dense_csr", cs)):
             for k, v in values.items():
                 put(f"kernels.{group}.{k}", v, f"fitted by bench/gap8/fit.py over {n} cases (median |error| "
                     f"{100 * med:.1f}%, max {100 * mx:.1f}%)")

@@ -5,6 +5,7 @@
  *   bench conv KH KW CIN PIXELS CHANNELS CYCLES
  *   bench conv_portable KH KW CIN PIXELS CHANNELS CYCLES   (the fallback, glider_q8_conv2d_hwc_part)
  *   bench dense ROWS K FIRST LAST CYCLES
+ *   bench csr ROWS NONZEROS_PER_ROW CYCLES   (a pruned dense tile, glider_q8_dense_csr_tile)
  *   bench pool KH KW PIXELS CHANNELS CYCLES
  *   bench fork CORES CYCLES
  *   bench dma BYTES LINES CYCLES          (L2 -> L1, LINES rows of BYTES / LINES bytes)
@@ -145,6 +146,22 @@ static void dense_case(int rows, int k, int first, int last) {
   printf("bench dense %d %d %d %d %u\n", rows, k, first, last, t);
 }
 
+PI_L1 static uint16_t csr_ptr[65], csr_col[4096];
+
+static void csr_case(int rows, int per_row) {
+  const glider_q8_requant q = requant();
+  unsigned int t = 0;
+  int run, r, j;
+  for (r = 0; r <= rows; ++r) csr_ptr[r] = (uint16_t)(r * per_row);
+  for (j = 0; j < rows * per_row; ++j) csr_col[j] = (uint16_t)((j * 37) % 1024); /* scattered columns */
+  for (run = 0; run < 2; ++run) {
+    const unsigned int t0 = now();
+    glider_q8_dense_csr_tile(in_l1, csr_ptr, csr_col, w_l1, bias_l1, out_l1, NULL, 0, rows, &q);
+    t = now() - t0;
+  }
+  printf("bench csr %d %d %u\n", rows, per_row, t);
+}
+
 static void pool_case(int kh, int kw, int pixels, int channels) {
   const glider_window_params p = window(kh, kw, channels, pixels, channels);
   unsigned int t = 0;
@@ -249,6 +266,11 @@ static void cluster_entry(void *arg) {
       pool_case(2, 2, pixel_counts[i], pool_channels[j]);
       pool_case(3, 3, pixel_counts[i], pool_channels[j]);
     }
+  }
+  {
+    static const int csr_rows[] = {1, 4, 16}, csr_per_row[] = {1, 8, 64, 200};
+    for (i = 0; i < 3; ++i)
+      for (j = 0; j < 4; ++j) csr_case(csr_rows[i], csr_per_row[j]);
   }
   fork_case(CORES);
   fork_case(1);
