@@ -644,7 +644,8 @@ EmitResult Emitter::run() {
   files.push_back({P + ".h", api_header(g_, opt_, target_label, "int32_t", macros,
                                         "/* Opens the cluster" + std::string(l3 ? " and the HyperRAM, and loads the L3 weights" : "") +
                                             ". Returns 0, or -1 if a device does not open. */\n",
-                                        ", -2 before " + P + "_init")});
+                                        ", -2 before " + P + "_init, -3 if the cluster task could not be sent (its stacks did not fit L1, "
+                                            "say): the logits are then not written")});
 
   std::ostringstream s;
   s << file_header(g_, opt_, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n#include <stddef.h>\n#include <string.h>\n";
@@ -758,7 +759,7 @@ EmitResult Emitter::run() {
     << "  memcpy(" << l2(image->name) << ", image, " << PU << "_IMAGE_BYTES); /* on the board: the camera's DMA */\n"
     << "  " << P << "_current_instruction = instruction_id;\n"
     << "  pi_cluster_task(&task, " << P << "_cluster_entry, NULL);\n"
-    << "  pi_cluster_send_task_to_cl(&" << P << "_cluster, &task);\n"
+    << "  if (pi_cluster_send_task_to_cl(&" << P << "_cluster, &task) != 0) return -3;\n"
     << "  for (a = 1; a < " << actions << "; ++a) {\n    if (out[a] > out[best]) best = a;\n  }\n"
     << "  if (logits != NULL) memcpy(logits, out, " << actions << " * sizeof(int32_t));\n  return (int)best;\n}\n";
   files.push_back({P + ".c", s.str()});

@@ -20,8 +20,11 @@ grep -q "pruned, [0-9]* tiles in" "$work/gap8/policy.c"
 grep -qE "^  fc1: weights [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), MACs 262144 -> 26214, cycles" "$work/tune.txt" || {
   cat "$work/tune.txt"; echo "FAIL: tune shows no pruned/dense comparison"; exit 1; }
 "$glider" sim "$m" --fc-density 0.1 > "$work/sim.txt"
-grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), L2->L1 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), cycles [0-9]+ -> [0-9]+ \(x0\.[0-9]+\)" "$work/sim.txt" || {
-  cat "$work/sim.txt"; echo "FAIL: sim shows no pruned/dense ratio for fc1 below 1"; exit 1; }
+# Fewer bytes always; fewer cycles only where the bytes bound the layer: an L2-resident
+# FC1 runs the scalar compressed-row kernel (14 cycles a stored weight, measured on
+# GVSoC) against the SIMD dense one, and is slower at 10% density (docs/sparse.md).
+grep -qE "^  fc1: L3->L2 [0-9]+ -> [0-9]+ B \(x[0-9.]+\), L2->L1 [0-9]+ -> [0-9]+ B \(x0\.[0-9]+\), cycles [0-9]+ -> [0-9]+ \(x[0-9.]+\)" "$work/sim.txt" || {
+  cat "$work/sim.txt"; echo "FAIL: sim shows no pruned/dense L2->L1 ratio for fc1 below 1"; exit 1; }
 "$glider" compile "$m" --target x86 --quant int8 --fc-density 0.1 -o "$work/sparse" > /dev/null
 "$glider" compile "$m" --target x86 --quant int8 -o "$work/dense" > /dev/null
 grep -q "glider_q8_dense_csr_x86" "$work/sparse/policy.c"

@@ -203,11 +203,13 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   std::vector<std::string> build;
   if (qemu) {
     if (!opt.cflags.empty()) user_error("golden --cflags applies to host builds (x86, gap8, sim); rv32 builds use fixed flags");
-    // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000.
+    // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000:
+    // 64 MB of "flash" (code, weights, the L3 image), then 128 MB of RAM (the emulated
+    // HyperRAM holds a 324x244 model's 32.8 MB L3 image).
     build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
              "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DGOLDEN_INPUTS=\"" + inputs + "\"",
              "-DGOLDEN_OUTPUTS=\"" + outputs + "\"", "-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x04000000",
-             "-Wl,--defsym=__ram=0x84000000", "-Wl,--defsym=__ram_size=0x02000000"};
+             "-Wl,--defsym=__ram=0x84000000", "-Wl,--defsym=__ram_size=0x08000000"};  // of -m 256M
   } else {
     std::string cc = opt.cc;
     if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
