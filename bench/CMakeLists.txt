@@ -7,6 +7,12 @@ find_package(benchmark REQUIRED)
 add_executable(glider_bench_envs envs/env_steps.cpp)
 target_link_libraries(glider_bench_envs PRIVATE glider_envs benchmark::benchmark)
 
+# rl/profile_training.cpp (docs/training-speed.md): the trainer under libtorch's profiler.
+if(TARGET glider_rl)
+  add_executable(glider_bench_rl_profile rl/profile_training.cpp)
+  target_link_libraries(glider_bench_rl_profile PRIVATE glider_rl)
+endif()
+
 # x86/overlap.c (docs/results.md, "Overlapping FC1 with the convolutions"): built here so
 # that it keeps compiling; it checks at start that the CPU has AVX-512 VNNI.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")

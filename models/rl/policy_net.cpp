@@ -69,7 +69,11 @@ PolicyNetImpl::Output PolicyNetImpl::forward(const torch::Tensor& images, const 
 }
 
 PolicyNetImpl::Output PolicyNetImpl::forward_encoded(const torch::Tensor& images, const torch::Tensor& text) {
-  torch::Tensor x = images.to(torch::kFloat32).mul(config_.input_scale).permute({0, 3, 1, 2});  // NCHW
+  // A copy in float (copy = true: never the caller's tensor), scaled in place: one 4-byte
+  // image buffer per batch instead of two.
+  torch::Tensor x = images.to(torch::kFloat32, /*non_blocking=*/false, /*copy=*/true)
+                        .mul_(config_.input_scale)
+                        .permute({0, 3, 1, 2});  // NCHW
   for (size_t i = 0; i < convs.size(); ++i) {
     x = torch::relu(convs[i]->forward(x));
     if (config_.convs[i].pool) x = torch::max_pool2d(x, 2, 2);

@@ -1,10 +1,15 @@
 #include "models/rl/ppo.h"
 
 #include <sys/stat.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <array>
 #include <cerrno>
 #include <chrono>
+#include <climits>
+#include <ctime>
 #include <cstdlib>
 #include <cstring>
 #include <cmath>
@@ -147,6 +152,18 @@ void plot_curves(const std::string& dir, const std::string& title) {
   }
 }
 
+// Training allocates and frees tensors of tens of MB many times per update (at 129x97 a
+// minibatch's float images are 77 MB, conv1's activations 47 MB). glibc serves those with
+// mmap and returns them with munmap, so every allocation faults its pages in afresh: on
+// this machine (a VM) ~100 ms per 77 MB, a third of the update. Heap memory that is kept
+// is reused without faults. Process-wide, once; the results do not change.
+void keep_freed_memory() {
+#ifdef __GLIBC__
+  mallopt(M_MMAP_MAX, 0);                 // large blocks from the heap, not from mmap
+  mallopt(M_TRIM_THRESHOLD, INT_MAX);     // and never give the heap's top back
+#endif
+}
+
 std::string format_duration(double seconds) {
   const int64_t s = static_cast<int64_t>(seconds);
   std::ostringstream os;
@@ -192,6 +209,7 @@ void compute_gae(const std::vector<float>& rewards, const std::vector<float>& va
 TrainResult train(const PpoConfig& cfg) {
   check_config(cfg);
   torch::set_num_threads(cfg.threads);
+  keep_freed_memory();
   const envs::EnvOptions eo = env_options(cfg);
   const int N = cfg.num_envs, S = cfg.num_steps, B = N * S, M = B / cfg.num_minibatches;
   // Whole rollouts only, rounded up: at least the steps asked for (the minibatches need the
@@ -349,7 +367,9 @@ TrainResult train(const PpoConfig& cfg) {
     // ---- rollout ----
     int64_t episodes_this_update = 0;
     const auto t_rollout = std::chrono::steady_clock::now();
+    const std::clock_t cpu_rollout = std::clock();  // process CPU time, all threads
     {
+      RECORD_USER_SCOPE("ppo::rollout");  // phases named for bench/rl/profile_training.cpp; free when not profiling
       torch::NoGradGuard no_grad;
       const torch::Tensor table = net->encode_text(all_tokens, all_lengths);  // fixed during the rollout
       for (int t = 0; t < S; ++t) {
@@ -408,7 +428,7 @@ TrainResult train(const PpoConfig& cfg) {
     compute_gae(rewards, values, dones, next_value, next_done, S, N, cfg.gamma, cfg.gae_lambda, advantages, returns);
 
     // ---- update ----
-    const torch::Tensor b_obs = obs_buf.view({B, info.obs_height, info.obs_width, info.obs_channels});
+    const uint8_t* b_obs = obs_buf.data_ptr<uint8_t>();  // B observations of obs_bytes each
     const torch::Tensor b_ids = id_buf.view({B});
     const torch::Tensor b_act = torch::from_blob(actions.data(), {B}, torch::kInt64);
     const torch::Tensor b_logp = torch::from_blob(logprobs.data(), {B}, torch::kFloat32);
@@ -422,9 +442,15 @@ TrainResult train(const PpoConfig& cfg) {
       for (int i = 0; i < B; ++i) order[i] = i;
       for (int i = B - 1; i > 0; --i) std::swap(order[i], order[sampler.uniform_int(0, i + 1)]);  // Fisher-Yates
       for (int mb = 0; mb < B; mb += M) {
+        RECORD_USER_SCOPE("ppo::minibatch");
         const torch::Tensor idx = torch::from_blob(order.data() + mb, {M}, torch::kInt64);
         const torch::Tensor text = net->encode_text(all_tokens, all_lengths).index_select(0, b_ids.index_select(0, idx));
-        const auto out = net->forward_encoded(b_obs.index_select(0, idx), text);
+        // The minibatch's images by memcpy: index_select on a uint8 [B, H, W, C] tensor takes
+        // ~40 ms at 129x97 on this machine for what a copy does in ~1 ms.
+        torch::Tensor mb_obs = torch::empty({M, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
+        for (int i = 0; i < M; ++i)
+          std::memcpy(mb_obs.data_ptr<uint8_t>() + i * obs_bytes, b_obs + order[mb + i] * obs_bytes, obs_bytes);
+        const auto out = net->forward_encoded(mb_obs, text);
         const torch::Tensor logp_all = torch::log_softmax(out.logits, 1);
         const torch::Tensor act = b_act.index_select(0, idx);
         const torch::Tensor new_logp = logp_all.gather(1, act.unsqueeze(1)).squeeze(1);
@@ -451,12 +477,18 @@ TrainResult train(const PpoConfig& cfg) {
         }
         const torch::Tensor loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss;
         optimizer.zero_grad();
-        loss.backward();
-        torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
-        optimizer.step();
-        if (fc1_mask.defined()) {
-          torch::NoGradGuard g;
-          net->fc1->weight.mul_(fc1_mask);
+        {
+          RECORD_USER_SCOPE("ppo::backward");
+          loss.backward();
+        }
+        {
+          RECORD_USER_SCOPE("ppo::optimizer");
+          torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
+          optimizer.step();
+          if (fc1_mask.defined()) {
+            torch::NoGradGuard g;
+            net->fc1->weight.mul_(fc1_mask);
+          }
         }
         v_loss_sum += v_loss.item<double>();
         pg_loss_sum += pg_loss.item<double>();
@@ -467,9 +499,10 @@ TrainResult train(const PpoConfig& cfg) {
 
     // ---- logging ----
     const auto t_done = std::chrono::steady_clock::now();
-    if (std::getenv("GLIDER_RL_PROFILE"))
+    if (std::getenv("GLIDER_RL_PROFILE"))  // wall-clock seconds of each phase, CPU seconds of both (bench/rl_speed.sh)
       std::cerr << "rollout " << std::chrono::duration<double>(t_update - t_rollout).count() << " s, update "
-                << std::chrono::duration<double>(t_done - t_update).count() << " s\n";
+                << std::chrono::duration<double>(t_done - t_update).count() << " s, cpu "
+                << static_cast<double>(std::clock() - cpu_rollout) / CLOCKS_PER_SEC << " s\n";
     LogRow row;
     row.update = update + 1;
     row.steps = global_step;
