@@ -39,7 +39,8 @@ struct PpoConfig {
   float ent_coef = 0.01f;          // entropy bonus weight
   float vf_coef = 0.5f;            // value loss weight
   float max_grad_norm = 0.5f;      // global gradient-norm clip
-  int threads = 2;                 // libtorch intra-op threads (this machine has 2 cores)
+  int threads = 1;                 // libtorch intra-op threads (1: faster than 2 on a busy 2-core machine,
+                                   // docs/training-speed.md)
   int width = 0, height = 0;       // observation size; 0 = the environment's training default
   bool symbolic = true;            // gotodoor: train on the 7x7x3 symbolic view
   int text_dim = 128;              // GRU hidden width (the paper's text size)

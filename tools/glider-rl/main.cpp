@@ -93,7 +93,7 @@ int main(int argc, char** argv) {
   t->add_option("--lr", ppo.learning_rate, "Initial learning rate (default 2.5e-4)");
   t->add_option("--ent-coef", ppo.ent_coef, "Entropy bonus (default 0.01)");
   t->add_option("--gamma", ppo.gamma, "Discount (default 0.99)");
-  t->add_option("--threads", ppo.threads, "libtorch threads (default 2)");
+  t->add_option("--threads", ppo.threads, "libtorch threads (default 1; see docs/training-speed.md before raising it)");
   t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
   t->add_option("--init-from", ppo.init_from, "Start from this run directory's checkpoint (fine-tuning)");
