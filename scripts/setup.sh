@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev zlib1g-dev libsuitesparse-dev libonnx-dev libprotobuf-dev protobuf-compiler python3-onnx
   python3 python3-numpy python3-torch libtorch-dev
+  libopenblas0-pthread
   gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc perl gnuplot-nox
 )
 
@@ -30,6 +31,11 @@ if [ "${#missing[@]}" -gt 0 ]; then
 else
   echo "setup: all Debian packages present"
 fi
+
+# libtorch calls BLAS through libblas.so.3; Debian points that at the reference BLAS unless
+# an optimised one is installed. libopenblas0-pthread registers itself as the preferred
+# alternative (training at 129x97 ran 2-3x faster on it; docs/training-speed.md).
+echo "setup: libblas.so.3 is $(readlink -f /usr/lib/x86_64-linux-gnu/libblas.so.3 2>/dev/null || echo '(not found)')"
 
 if [ "${1:-}" = "--no-build" ]; then exit 0; fi
 
