@@ -8,6 +8,7 @@ add_library(glider_frontend STATIC
   native/model_io.cpp
   npy.cpp
   native/safetensors.cpp
+  onnx/const_fold.cpp
   onnx/onnx_import.cpp
   target_desc.cpp
 )

@@ -10,10 +10,11 @@
 
 namespace glider::frontend {
 
-ir::Graph load_model(const std::string& path) {
+ir::Graph load_model(const std::string& path, ModelInfo* info) {
+  if (info) *info = ModelInfo{};
   const std::string ext = std::filesystem::path(path).extension().string();
-  if (ext == ".json") return read_model(path);
-  if (ext == ".onnx") return read_onnx(path);
+  if (ext == ".json") return read_model(path, info);
+  if (ext == ".onnx") return read_onnx(path, info);
   if (ext == ".ir") {
     // IR text (ir/printer.h), as --print-after prints it; verified like any model.
     ir::Graph g = ir::parse_graph(read_text_file(path, uint64_t{1} << 30), path);

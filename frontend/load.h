@@ -3,6 +3,7 @@
 
 #include <string>
 
+#include "frontend/model_info.h"
 #include "ir/graph.h"
 
 namespace glider::frontend {
@@ -10,6 +11,7 @@ namespace glider::frontend {
 // `.json`: the native format (docs/model-format.md); `.onnx`: ONNX (docs/onnx.md); `.ir`:
 // IR text (ir/printer.h), verified.
 // UserError for anything else.
-ir::Graph load_model(const std::string& path);
+// `info` (optional) receives the reader's notes and the model's calibration file.
+ir::Graph load_model(const std::string& path, ModelInfo* info = nullptr);
 
 }  // namespace glider::frontend

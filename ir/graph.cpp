@@ -269,6 +269,17 @@ std::vector<int32_t> tokenize(const Graph& graph, std::string_view instruction) 
     }
     ids.push_back(id);
   }
+  const Input* tokens = graph.find_input_of_kind(InputKind::Tokens);
+  if (tokens && tokens->shape.size() == 1 && tokens->shape[0] != kDynamic) {
+    const int64_t t = tokens->shape[0];
+    if (static_cast<int64_t>(ids.size()) > t) {
+      user_error("instruction " + quote(instruction) + " has " + std::to_string(ids.size()) +
+                 " words, but the model takes exactly " + std::to_string(t) +
+                 " tokens (it was exported with a static token length); shorten the instruction or re-export "
+                 "with a larger length");
+    }
+    ids.resize(static_cast<size_t>(t), tokens->pad_id);
+  }
   return ids;
 }
 

@@ -85,6 +85,10 @@ struct Input {
   DType dtype = DType::U8;
   Shape shape;
   float scale = 1.0f / 255.0f;  // images only
+  // Tokens only. shape [?] (kDynamic): the instruction's words, unpadded. shape [T] with
+  // pad_id >= 0: the model was trained on instructions right-padded with pad_id to exactly T
+  // tokens; tokenize() pads the same way and refuses an instruction longer than T.
+  int32_t pad_id = -1;
   // Set by the quantize pass on the image: the graph then computes on the raw pixels
   // (u8, zero point 0, this scale) instead of on pixel * scale in float.
   std::optional<QuantInfo> quant;
@@ -161,7 +165,9 @@ Input make_input(std::string name, InputKind kind, Shape shape, float scale = 1.
 bool is_valid_name(std::string_view name);
 
 // Lower-cases and splits on white space, then maps words through the vocabulary. A word
-// that is not in it raises a UserError naming the word and listing the vocabulary.
+// that is not in it raises a UserError naming the word and listing the vocabulary. When
+// the graph's tokens input has a static length T (a padded export), the ids are padded
+// on the right with its pad_id to T; an instruction of more than T words is a UserError.
 std::vector<int32_t> tokenize(const Graph& graph, std::string_view instruction);
 // Lower-cases and collapses white space: the form instructions are compared in.
 std::string normalize_instruction(std::string_view text);

@@ -354,6 +354,13 @@ Graph parse_graph(std::string_view text, const std::string& source) {
         p.punct('=');
         in.scale = p.real();
       }
+      if (p.peek().kind == Tok::Name && p.peek().text == "pad_id") {
+        p.take(Tok::Name, "pad_id");
+        p.punct('=');
+        const int64_t pad = p.integer();
+        if (pad < 0 || pad > INT32_MAX) user_error(p.where() + ": pad_id must be in 0..2^31-1");
+        in.pad_id = static_cast<int32_t>(pad);
+      }
       p.maybe_quant(in.dtype, &in.quant);
       p.end();
       graph.inputs.push_back(std::move(in));

@@ -56,6 +56,7 @@ std::string print_graph(const Graph& graph, const PrintOptions& options) {
   for (const Input& in : graph.inputs) {
     os << "input " << in.name << " : " << type_text(in.dtype, in.shape) << " " << input_kind_name(in.kind);
     if (in.kind == InputKind::Image) os << " scale=" << format_float(in.scale);
+    if (in.kind == InputKind::Tokens && in.pad_id >= 0) os << " pad_id=" << in.pad_id;
     if (in.quant) os << quant_text(*in.quant);
     os << "\n";
   }

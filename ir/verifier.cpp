@@ -47,12 +47,24 @@ void check_input(const Input& in) {
         user_error(what + ": scale must be a positive finite number (1/255 for 8-bit pixels)");
       }
       break;
-    case InputKind::Tokens:
-      if (in.dtype != DType::I32 || in.shape != Shape{kDynamic}) {
-        user_error(what + ": a tokens input must be i32 [?] (shape [-1] in JSON), got " + dtype_name(in.dtype) +
-                   shape_str(in.shape));
+    case InputKind::Tokens: {
+      const bool dynamic = in.shape == Shape{kDynamic};
+      const bool padded = in.shape.size() == 1 && in.shape[0] >= 1 && in.shape[0] <= 4096;
+      if (in.dtype != DType::I32 || !(dynamic || padded)) {
+        user_error(what + ": a tokens input must be i32 [?] (shape [-1] in JSON: unpadded) or i32 [T] with T in "
+                   "1..4096 (padded to T), got " + dtype_name(in.dtype) + shape_str(in.shape));
+      }
+      if (dynamic && in.pad_id >= 0) {
+        user_error(what + ": pad_id " + std::to_string(in.pad_id) +
+                   " is given but the token length is dynamic [?]; a padded model declares its length T as shape [T]");
+      }
+      if (padded && in.pad_id < 0) {
+        user_error(what + ": a static token length " + shape_str(in.shape) +
+                   " means instructions are padded to it; give the pad id (\"pad_id\" in JSON, the vocabulary index "
+                   "the model was trained with)");
       }
       break;
+    }
     case InputKind::InstructionId:
       if (in.dtype != DType::I32 || in.shape != Shape{1}) {
         user_error(what + ": an instruction_id input must be i32 [1], got " + dtype_name(in.dtype) +
@@ -157,6 +169,12 @@ void walk(Graph& graph, bool update) {
       user_error("vocabulary word " + quote(w) + " must be a single lower-case word without white space");
     }
     if (!seen_words.insert(w).second) user_error("vocabulary word " + quote(w) + " appears twice");
+  }
+  if (const Input* tokens = graph.find_input_of_kind(InputKind::Tokens);
+      tokens && tokens->pad_id >= 0 && !graph.vocabulary.empty() &&
+      tokens->pad_id >= static_cast<int64_t>(graph.vocabulary.size())) {
+    user_error("input " + quote(tokens->name) + ": pad_id " + std::to_string(tokens->pad_id) +
+               " is not a word id of the vocabulary (" + std::to_string(graph.vocabulary.size()) + " words)");
   }
   for (const std::string& text : graph.instructions) tokenize(graph, text);
   std::set<std::string> seen_instr;

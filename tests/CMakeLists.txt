@@ -107,6 +107,10 @@ add_test(NAME long.gap8_sweep_golden
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/gap8_sweep_golden.sh $<TARGET_FILE:glider> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/gap8_sweep_golden)
 set_tests_properties(long.gap8_sweep_golden PROPERTIES LABELS long TIMEOUT 7200)
 
+add_test(NAME cli.calibration_travels
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/calibration_travels.sh $<TARGET_FILE:glider> $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/calibration_travels)
+set_tests_properties(cli.calibration_travels PROPERTIES LABELS cli TIMEOUT 600)
+
 add_test(NAME cli.rl_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_render.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_render)
 set_tests_properties(cli.rl_render PROPERTIES LABELS cli TIMEOUT 300)
@@ -123,6 +127,11 @@ endif()
 add_test(NAME torch.regenerate_onnx_fixtures
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/onnx/check_fixtures_regenerate.sh ${CMAKE_CURRENT_BINARY_DIR}/onnx_regen)
 set_tests_properties(torch.regenerate_onnx_fixtures PROPERTIES LABELS torch TIMEOUT 600)
+
+add_test(NAME torch.export_helper
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/onnx/export_helper_test.py ${CMAKE_CURRENT_BINARY_DIR}/export_helper)
+set_tests_properties(torch.export_helper PROPERTIES LABELS torch TIMEOUT 300
+                     ENVIRONMENT "GLIDER=$<TARGET_FILE:glider>")
 
 add_test(NAME torch.regenerate_fixture
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/golden/check_fixture_regenerates.sh ${CMAKE_CURRENT_BINARY_DIR}/torch_regen)

@@ -111,8 +111,9 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
                " is not supported; this glider reads version 1 (re-export the model with a matching glider)");
   }
 
-  check_keys(r, doc, "", {"format", "version", "name", "weights", "inputs", "vocabulary", "instructions", "actions",
-                          "nodes", "outputs"});
+  check_keys(r, doc, "", {"format", "version", "name", "weights", "calibration", "inputs", "vocabulary", "instructions",
+                          "actions", "nodes", "outputs"});
+  if (doc.contains("calibration")) r.string(doc, "", "calibration");
   ir::Graph g;
   g.name = r.string(doc, "", "name");
   g.vocabulary = r.strings(doc, "", "vocabulary", true);
@@ -122,7 +123,7 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
   const json& inputs = r.array(doc, "", "inputs");
   for (size_t i = 0; i < inputs.size(); ++i) {
     const std::string path = Reader::at("inputs", i);
-    check_keys(r, inputs[i], path, {"name", "kind", "dtype", "shape", "scale"});
+    check_keys(r, inputs[i], path, {"name", "kind", "dtype", "shape", "scale", "pad_id"});
     ir::Input in;
     in.name = r.string(inputs[i], path, "name");
     const std::string kind = r.string(inputs[i], path, "kind");
@@ -138,6 +139,12 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
       const json& s = inputs[i]["scale"];
       if (!s.is_number()) r.fail(path + ".scale", "must be a number");
       in.scale = s.get<float>();
+    }
+    if (inputs[i].contains("pad_id")) {
+      const json& p = inputs[i]["pad_id"];
+      if (!p.is_number_integer() || p.get<int64_t>() < 0 || p.get<int64_t>() > INT32_MAX)
+        r.fail(path + ".pad_id", "must be a word id (an integer >= 0)");
+      in.pad_id = static_cast<int32_t>(p.get<int64_t>());
     }
     g.inputs.push_back(std::move(in));
   }
@@ -191,34 +198,58 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
   return g;
 }
 
-ir::Graph read_model(const std::string& json_path) {
+namespace {
+
+void check_relative(const std::string& json_path, const char* field, const std::string& file) {
+  if (file.empty() || file.find("..") != std::string::npos || file[0] == '/') {
+    user_error(json_path + ": field '" + field + "': " + quote(file) +
+               " must be a file name relative to the model's folder, without '..'");
+  }
+}
+
+}  // namespace
+
+ir::Graph read_model(const std::string& json_path, ModelInfo* info) {
   const std::string text = read_text_file(json_path, kMaxModelJsonBytes);
   // The weights path is read first so its errors name the right file.
-  std::string weights_file;
+  std::string weights_file, calibration;
   try {
     const json doc = json::parse(text);
     if (doc.is_object() && doc.contains("weights") && doc["weights"].is_string()) {
       weights_file = doc["weights"].get<std::string>();
     }
+    if (doc.is_object() && doc.contains("calibration") && doc["calibration"].is_string()) {
+      calibration = doc["calibration"].get<std::string>();
+    }
   } catch (const json::exception&) {
     // parse_model_json reports it with the position.
   }
-  if (weights_file.empty()) return parse_model_json(text, json_path, {});
-  if (weights_file.find("..") != std::string::npos || (!weights_file.empty() && weights_file[0] == '/')) {
-    user_error(json_path + ": field 'weights': " + quote(weights_file) +
-               " must be a file name relative to the model's folder, without '..'");
-  }
   const std::filesystem::path dir = std::filesystem::path(json_path).parent_path();
+  if (info) {
+    info->notes.clear();
+    info->calibration.clear();
+    if (!calibration.empty()) {
+      check_relative(json_path, "calibration", calibration);
+      info->calibration = (dir / calibration).string();
+      if (!std::filesystem::exists(info->calibration)) {
+        user_error(json_path + ": field 'calibration': " + info->calibration +
+                   " does not exist (copy the model's folder whole, or remove the field and pass --calib)");
+      }
+    }
+  }
+  if (weights_file.empty()) return parse_model_json(text, json_path, {});
+  check_relative(json_path, "weights", weights_file);
   Safetensors st = read_safetensors((dir / weights_file).string());
   return parse_model_json(text, json_path, std::move(st.tensors));
 }
 
-std::string model_json(const ir::Graph& g, const std::string& weights_file) {
+std::string model_json(const ir::Graph& g, const std::string& weights_file, const std::string& calibration) {
   nlohmann::ordered_json doc;
   doc["format"] = "glider-model";
   doc["version"] = 1;
   doc["name"] = g.name;
   doc["weights"] = weights_file;
+  if (!calibration.empty()) doc["calibration"] = calibration;
   doc["inputs"] = nlohmann::ordered_json::array();
   for (const ir::Input& in : g.inputs) {
     nlohmann::ordered_json j;
@@ -227,6 +258,7 @@ std::string model_json(const ir::Graph& g, const std::string& weights_file) {
     j["dtype"] = ir::dtype_name(in.dtype);
     j["shape"] = in.shape;
     if (in.kind == ir::InputKind::Image) j["scale"] = in.scale;
+    if (in.kind == ir::InputKind::Tokens && in.pad_id >= 0) j["pad_id"] = in.pad_id;
     doc["inputs"].push_back(j);
   }
   doc["vocabulary"] = g.vocabulary;
@@ -250,7 +282,7 @@ std::string model_json(const ir::Graph& g, const std::string& weights_file) {
   return doc.dump(2) + "\n";
 }
 
-void write_model(const ir::Graph& g, const std::string& dir) {
+void write_model(const ir::Graph& g, const std::string& dir, const std::string& calibration) {
   Safetensors st;
   st.metadata["generator"] = "glider";
   for (const ir::Node& n : g.nodes) {
@@ -260,7 +292,7 @@ void write_model(const ir::Graph& g, const std::string& dir) {
   }
   const std::filesystem::path base(dir);
   write_safetensors((base / "model.safetensors").string(), st);
-  write_file_atomic((base / "model.json").string(), model_json(g, "model.safetensors"));
+  write_file_atomic((base / "model.json").string(), model_json(g, "model.safetensors", calibration));
 }
 
 }  // namespace glider::frontend

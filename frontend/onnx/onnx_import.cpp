@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "frontend/onnx/const_fold.h"
 #include "ir/support.h"
 #include "ir/verifier.h"
 
@@ -24,9 +25,13 @@ constexpr int kMinOpset = 13, kMaxOpset = 17;
 constexpr uint64_t kMaxFileBytes = uint64_t{2} << 30;   // protobuf's own limit
 constexpr int64_t kMaxElements = int64_t{1} << 31;
 
-const char* kSupported =
-    "Gather, GRU, Conv, Relu, MaxPool, Flatten, Reshape, Concat, Gemm, MatMul, Add, Constant, Shape, Slice, "
-    "Squeeze, Unsqueeze, Transpose, ConstantOfShape, Expand, Cast, Identity";
+// The ops mapped onto glider's IR; on constants, the constant evaluator's table
+// (const_fold.h) is the other half of the supported set.
+const char* kNetworkOps = "Gather, GRU, Conv, Relu, MaxPool, Flatten, Reshape, Concat, Gemm, MatMul, Add, Constant, Shape, "
+                          "Slice, Squeeze, Unsqueeze, Transpose, Cast, Identity";
+std::string supported_ops() {
+  return std::string(kNetworkOps) + "; on constants also " + onnx_fold::foldable_ops();
+}
 
 // What an ONNX value is, as far as the import is concerned.
 enum class Kind {
@@ -39,13 +44,11 @@ enum class Kind {
   GruYh,     // the GRU's last state [1, 1, H]
 };
 
-struct Value {
+// shape: the ONNX shape (-1 for a dynamic token count); Known values also hold their data
+// (is_int: int64 `i`, else float `f`).
+struct Value : onnx_fold::Const {
   Kind kind = Kind::Known;
   std::string g;                // glider value name (activations)
-  std::vector<int64_t> shape;   // ONNX shape; -1 for the dynamic token count
-  bool is_int = false;          // Known: int64 (i) or float (f) data
-  std::vector<float> f;
-  std::vector<int64_t> i;
   std::vector<int64_t> perm;    // Vector: glider index of each ONNX element (empty: identity)
   bool time_major = false;      // Embedded
   std::string bias;             // Vector made by MatMul: the dense's bias constant (Add folds into it)
@@ -69,6 +72,7 @@ class Importer {
     declare_inputs(graph);
     for (int n = 0; n < graph.node_size(); ++n) import_node(graph.node(n), n);
     declare_outputs(graph);
+    finish_metadata();
     ir::infer_types(g_);
     return std::move(g_);
   }
@@ -164,12 +168,11 @@ class Importer {
       if (!j.is_object()) user_error(side.string() + ": expected a JSON object with vocabulary, instructions, actions");
       for (auto it = j.begin(); it != j.end(); ++it) meta[it.key()] = it.value().dump();
     }
+    side_ = side.string();
     auto strings = [&](const std::string& key) {
       const auto it = meta.find(key);
-      if (it == meta.end())
-        user_error(path_ + ": no " + key + " for the policy: add metadata_props key glider." + key +
-                   " (a JSON array of strings) or a side file " + side.string() + " (docs/onnx.md)");
       std::vector<std::string> out;
+      if (it == meta.end()) return out;
       try {
         const nlohmann::json j = nlohmann::json::parse(it->second);
         if (!j.is_array()) throw std::runtime_error("not an array");
@@ -182,6 +185,31 @@ class Importer {
     g_.vocabulary = strings("vocabulary");
     g_.instructions = strings("instructions");
     g_.actions = strings("actions");
+    auto integer = [&](const std::string& key, int64_t lo, int64_t hi) -> int64_t {
+      const auto it = meta.find(key);
+      if (it == meta.end()) return -1;
+      int64_t v = -1;
+      try {
+        const nlohmann::json j = nlohmann::json::parse(it->second);
+        if (j.is_number_integer()) v = j.get<int64_t>();
+        else if (j.is_string()) v = std::stoll(j.get<std::string>());
+        else throw std::runtime_error("not an integer");
+      } catch (const std::exception&) {
+        user_error(path_ + ": " + key + " (from " + source + ") must be an integer, got " + quote(it->second));
+      }
+      if (v < lo || v > hi)
+        user_error(path_ + ": " + key + " (from " + source + ") must be in " + std::to_string(lo) + ".." + std::to_string(hi));
+      return v;
+    };
+    pad_id_ = integer("pad_id", 0, INT32_MAX);
+    max_tokens_ = integer("max_tokens", 1, 4096);
+    if (const auto it = meta.find("calibration"); it != meta.end()) {
+      try {
+        calibration_ = nlohmann::json::parse(it->second).get<std::string>();
+      } catch (const std::exception&) {
+        calibration_ = it->second;
+      }
+    }
     if (const auto it = meta.find("image_scale"); it != meta.end()) {
       try {
         image_scale_ = std::stof(it->second);
@@ -274,9 +302,22 @@ class Importer {
       } else if ((tt.elem_type() == onnx::TensorProto::INT64 || tt.elem_type() == onnx::TensorProto::INT32) &&
                  shape.size() == 2) {
         v.kind = Kind::Tokens;
-        v.shape = {1, -1};
+        if (shape[0] > 1) user_error(path_ + ": token input " + quote(vi.name()) + " has batch " + std::to_string(shape[0]) + "; glider compiles batch 1");
+        const int64_t t = shape[1] > 0 ? shape[1] : max_tokens_;
+        if (shape[1] > 0 && max_tokens_ > 0 && shape[1] != max_tokens_)
+          user_error(path_ + ": the token input " + quote(vi.name()) + " has static length " + std::to_string(shape[1]) +
+                     " but glider.max_tokens says " + std::to_string(max_tokens_) + "; make them agree");
+        v.shape = {1, t > 0 ? t : -1};
         v.g = "tokens";
-        g_.inputs.push_back(ir::make_input("tokens", ir::InputKind::Tokens, {ir::kDynamic}));
+        ir::Input in = ir::make_input("tokens", ir::InputKind::Tokens, {t > 0 ? t : ir::kDynamic});
+        if (t > 0) {
+          in.pad_id = pad_id_for(vi.name(), t);
+          notes_.push_back("the token input " + quote(vi.name()) + " has a static length of " + std::to_string(t) +
+                           (shape[1] > 0 ? "" : " (glider.max_tokens)") + ": instructions are right-padded with id " +
+                           std::to_string(in.pad_id) + " (" + quote(g_.vocabulary.empty() ? "?" : g_.vocabulary[static_cast<size_t>(in.pad_id)]) +
+                           ") to " + std::to_string(t) + " tokens, as the model was trained");
+        }
+        g_.inputs.push_back(std::move(in));
         ++tokens_;
       } else {
         user_error(path_ + ": input " + quote(vi.name()) + " (" + ir::shape_str(shape) +
@@ -311,12 +352,15 @@ class Importer {
     const std::string& op = node.op_type();
     if (!node.domain().empty() && node.domain() != "ai.onnx")
       fail(node, "operator domain " + quote(node.domain()) + " is not supported");
+    if (op != "Shape" && op != "Constant" && onnx_fold::foldable(op) && all_inputs_known(node)) {
+      fold_node(node);
+      return;
+    }
     using Handler = void (Importer::*)(const onnx::NodeProto&);
     static const std::map<std::string, Handler> handlers = {
         {"Add", &Importer::op_add},           {"Cast", &Importer::op_cast},
         {"Concat", &Importer::op_concat},     {"Constant", &Importer::op_constant},
-        {"ConstantOfShape", &Importer::op_constant_of_shape},
-        {"Conv", &Importer::op_conv},         {"Expand", &Importer::op_expand},
+        {"Conv", &Importer::op_conv},
         {"Flatten", &Importer::op_flatten},   {"Gather", &Importer::op_gather},
         {"Gemm", &Importer::op_gemm},         {"GRU", &Importer::op_gru},
         {"Identity", &Importer::op_identity}, {"MatMul", &Importer::op_matmul},
@@ -326,8 +370,40 @@ class Importer {
         {"Transpose", &Importer::op_transpose}, {"Unsqueeze", &Importer::op_unsqueeze},
     };
     const auto it = handlers.find(op);
-    if (it == handlers.end()) fail(node, "operator " + op + " is not supported (supported: " + kSupported + ")");
-    (this->*(it->second))(node);
+    if (it != handlers.end()) {
+      (this->*(it->second))(node);
+      return;
+    }
+    if (onnx_fold::foldable(op)) {
+      for (int k = 0; k < node.input_size(); ++k)
+        if (has_input(node, k) && in(node, k).kind != Kind::Known)
+          fail(node, op + " is supported on constants only (evaluated at import time), but input " + std::to_string(k) +
+                         " " + quote(node.input(k)) + " is an activation");
+    }
+    fail(node, "operator " + op + " is not supported (supported: " + supported_ops() + ")");
+  }
+
+  bool all_inputs_known(const onnx::NodeProto& node) const {
+    bool any = false;
+    for (int k = 0; k < node.input_size(); ++k) {
+      if (!has_input(node, k)) continue;
+      if (in(node, k).kind != Kind::Known) return false;
+      any = true;
+    }
+    return any || node.op_type() == "Range";
+  }
+
+  // Every input a constant: the constant evaluator computes the outputs now.
+  void fold_node(const onnx::NodeProto& node) {
+    std::vector<const onnx_fold::Const*> inputs;
+    for (int k = 0; k < node.input_size(); ++k) inputs.push_back(has_input(node, k) ? &in(node, k) : nullptr);
+    std::vector<onnx_fold::Const> out =
+        onnx_fold::fold(node, inputs, [&](const std::string& what) { fail(node, what); });
+    for (size_t k = 0; k < out.size(); ++k) {
+      Value v;
+      static_cast<onnx_fold::Const&>(v) = std::move(out[k]);
+      set(node, static_cast<int>(k), std::move(v));
+    }
   }
 
   void op_constant(const onnx::NodeProto& node) {
@@ -340,18 +416,7 @@ class Importer {
 
   void op_cast(const onnx::NodeProto& node) {
     Value v = in(node, 0);
-    const int64_t to = attr_int(node, "to", 0);
-    if (v.kind == Kind::Known) {
-      if (to == onnx::TensorProto::FLOAT && v.is_int) {
-        v.f.assign(v.i.begin(), v.i.end());
-        v.i.clear();
-        v.is_int = false;
-      } else if ((to == onnx::TensorProto::INT64 || to == onnx::TensorProto::INT32) && !v.is_int) {
-        for (float x : v.f) v.i.push_back(static_cast<int64_t>(x));
-        v.f.clear();
-        v.is_int = true;
-      }
-    } else if (v.kind != Kind::Tokens) {
+    if (v.kind != Kind::Tokens) {
       fail(node, "Cast is supported on constants and on the token input only");
     }
     set(node, 0, v);
@@ -378,31 +443,28 @@ class Importer {
     const int64_t axis = axis_of(node, attr_int(node, "axis", 0), std::max<size_t>(1, data.shape.size()));
     if (data.kind == Kind::Known && idx.kind == Kind::Tokens) {  // the word embedding
       if (data.is_int || data.shape.size() != 2 || axis != 0) fail(node, "an embedding is a float [V, E] table gathered on axis 0");
-      if (data.shape[0] != static_cast<int64_t>(g_.vocabulary.size()))
-        fail(node, "the embedding has " + std::to_string(data.shape[0]) + " rows but the vocabulary " +
-                   std::to_string(g_.vocabulary.size()) + " words");
+      embedding_rows_ = data.shape[0];
+      embeddings_.push_back({node_label(node), data.shape[0]});
       const std::string name = fresh("embed");
       g_.constants[name + ".weight"] = ir::Tensor::from_f32({data.shape[0], data.shape[1]}, data.f);
       g_.nodes.push_back(ir::make_node(name, OpKind::Embedding, {"tokens", name + ".weight"}));
       Value v;
       v.kind = Kind::Embedded;
       v.g = name;
-      v.shape = {1, -1, data.shape[1]};
+      v.shape = {1, idx.shape.size() == 2 ? idx.shape[1] : -1, data.shape[1]};
       set(node, 0, v);
       return;
     }
-    if (data.kind == Kind::Known && idx.kind == Kind::Known) {
-      set(node, 0, gather_known(node, data, idx, axis));
-      return;
-    }
-    if ((data.kind == Kind::GruYh || data.kind == Kind::GruY) && idx.kind == Kind::Known && axis == 0 && idx.i.size() == 1) {
-      const int64_t k = idx.i[0], n = data.shape[0];
+    if ((data.kind == Kind::GruYh || data.kind == Kind::GruY) && idx.kind == Kind::Known && idx.i.size() == 1 &&
+        (data.kind == Kind::GruY ? is_time_axis(data, axis) : axis == 0)) {
+      const int64_t k = idx.i[0], n = data.shape[static_cast<size_t>(axis)];
       if (k != -1 && k != n - 1 && !(data.kind == Kind::GruYh && k == 0))
         fail(node, "only the GRU's last state can be taken (index -1), got index " + std::to_string(k));
       Value v = data;
       v.kind = data.kind == Kind::GruYh ? Kind::GruYh : Kind::GruYh;  // both reduce to the last state
-      v.shape = std::vector<int64_t>(data.shape.begin() + 1, data.shape.end());
-      if (!idx.shape.empty()) v.shape.insert(v.shape.begin(), 1);
+      v.shape = data.shape;
+      v.shape.erase(v.shape.begin() + axis);
+      if (!idx.shape.empty()) v.shape.insert(v.shape.begin() + axis, 1);
       settle_state(node, v);
       return;
     }
@@ -410,29 +472,15 @@ class Importer {
                "to take the GRU's last state");
   }
 
-  Value gather_known(const onnx::NodeProto& node, const Value& data, const Value& idx, int64_t axis) {
-    if (!idx.is_int) fail(node, "Gather indices must be integers");
-    const std::vector<int64_t>& s = data.shape;
-    if (s.empty()) fail(node, "Gather on a scalar");
-    int64_t outer = 1, inner = 1;
-    for (int64_t k = 0; k < axis; ++k) outer *= s[k];
-    for (size_t k = axis + 1; k < s.size(); ++k) inner *= s[k];
-    Value v;
-    v.is_int = data.is_int;
-    v.shape.assign(s.begin(), s.begin() + axis);
-    v.shape.insert(v.shape.end(), idx.shape.begin(), idx.shape.end());
-    v.shape.insert(v.shape.end(), s.begin() + axis + 1, s.end());
-    for (int64_t o = 0; o < outer; ++o)
-      for (int64_t j : idx.i) {
-        const int64_t jj = j < 0 ? j + s[axis] : j;
-        if (jj < 0 || jj >= s[axis]) fail(node, "Gather index " + std::to_string(j) + " out of range");
-        for (int64_t q = 0; q < inner; ++q) {
-          const size_t at = static_cast<size_t>((o * s[axis] + jj) * inner + q);
-          if (data.is_int) v.i.push_back(data.i[at]);
-          else v.f.push_back(data.f[at]);
-        }
-      }
-    return v;
+  // The GRU's sequence output keeps its time axis wherever Squeeze/Transpose moved it: the
+  // one axis other than the last whose size is not 1 (any but the last when T = 1).
+  bool is_time_axis(const Value& y, int64_t axis) const {
+    const int64_t last = static_cast<int64_t>(y.shape.size()) - 1;
+    if (axis >= last) return false;
+    if (y.shape[static_cast<size_t>(axis)] != 1) return true;
+    for (int64_t k = 0; k < last; ++k)
+      if (y.shape[static_cast<size_t>(k)] != 1) return false;
+    return true;
   }
 
   // A GRU state reduced to [1, H] (or still [1, 1, H]): a Vector once it has two dims.
@@ -522,12 +570,6 @@ class Importer {
       set(node, 0, flatten_image(v));
       return;
     }
-    if (v.kind == Kind::Known) {
-      if (numel(target) != total) fail(node, "reshape to " + ir::shape_str(target) + " changes the element count");
-      v.shape = target;
-      set(node, 0, v);
-      return;
-    }
     if (total >= 0 && numel(target) != total) fail(node, "reshape to " + ir::shape_str(target) + " changes the element count");
     v.shape = target;
     reshaped(node, v);
@@ -571,27 +613,8 @@ class Importer {
   void op_concat(const onnx::NodeProto& node) {
     std::vector<const Value*> parts;
     for (int k = 0; k < node.input_size(); ++k) parts.push_back(&in(node, k));
-    bool all_known = true, all_vectors = true;
-    for (const Value* p : parts) {
-      all_known = all_known && p->kind == Kind::Known;
-      all_vectors = all_vectors && p->kind == Kind::Vector;
-    }
-    if (all_known) {
-      Value v = *parts[0];
-      const int64_t axis = axis_of(node, attr_int(node, "axis", 0), v.shape.size());
-      if (v.shape.size() != 1 || axis != 0) {
-        // General constant concat is not needed by the exporters' glue; keep it 1-D.
-        fail(node, "Concat of constants is supported for 1-D tensors");
-      }
-      for (size_t k = 1; k < parts.size(); ++k) {
-        if (parts[k]->is_int != v.is_int || parts[k]->shape.size() != 1) fail(node, "mixed constant Concat");
-        v.i.insert(v.i.end(), parts[k]->i.begin(), parts[k]->i.end());
-        v.f.insert(v.f.end(), parts[k]->f.begin(), parts[k]->f.end());
-        v.shape[0] += parts[k]->shape[0];
-      }
-      set(node, 0, v);
-      return;
-    }
+    bool all_vectors = true;
+    for (const Value* p : parts) all_vectors = all_vectors && p->kind == Kind::Vector;
     if (!all_vectors) fail(node, "Concat is supported on constants and on [1, K] vectors (image features and the GRU state)");
     const int64_t axis = attr_int(node, "axis", 1);
     const size_t rank = parts[0]->shape.size();
@@ -681,14 +704,6 @@ class Importer {
     const Value& b = in(node, 1);
     const Value* vec = a.kind == Kind::Vector ? &a : (b.kind == Kind::Vector ? &b : nullptr);
     const Value* con = a.kind == Kind::Known ? &a : (b.kind == Kind::Known ? &b : nullptr);
-    if (a.kind == Kind::Known && b.kind == Kind::Known) {
-      if (a.shape != b.shape || a.is_int != b.is_int) fail(node, "Add of constants needs equal shapes");
-      Value v = a;
-      for (size_t k = 0; k < v.f.size(); ++k) v.f[k] += b.f[k];
-      for (size_t k = 0; k < v.i.size(); ++k) v.i[k] += b.i[k];
-      set(node, 0, v);
-      return;
-    }
     if (!vec || !con || vec->bias.empty() || g_.users(vec->g).size() > 0)
       fail(node, "Add is supported as the bias of a MatMul (MatMul + Add = a dense layer)");
     ir::Tensor& bias = g_.constants.at(vec->bias);
@@ -822,59 +837,16 @@ class Importer {
     if (has_input(node, 4)) steps = known_ints(node, 4, "steps");
     if (axes.empty())
       for (size_t k = 0; k < starts.size(); ++k) axes.push_back(static_cast<int64_t>(k));
-    if (v.kind == Kind::Known) {
-      if (v.shape.size() != 1 || axes.size() != 1 || (!steps.empty() && steps[0] != 1))
-        fail(node, "Slice of constants is supported on 1-D tensors with step 1");
-      const int64_t n = v.shape[0];
-      int64_t s = starts[0] < 0 ? starts[0] + n : starts[0], e = ends[0] < 0 ? ends[0] + n : ends[0];
-      s = std::clamp<int64_t>(s, 0, n);
-      e = std::clamp<int64_t>(e, s, n);
-      Value out;
-      out.is_int = v.is_int;
-      out.shape = {e - s};
-      if (v.is_int) out.i.assign(v.i.begin() + s, v.i.begin() + e);
-      else out.f.assign(v.f.begin() + s, v.f.begin() + e);
-      set(node, 0, out);
-      return;
-    }
-    if (v.kind == Kind::GruY && axes.size() == 1 && axis_of(node, axes[0], v.shape.size()) == 0 && starts[0] == -1) {
+    if (v.kind == Kind::GruY && axes.size() == 1 && is_time_axis(v, axis_of(node, axes[0], v.shape.size())) &&
+        (starts[0] == -1 || (v.shape[static_cast<size_t>(axis_of(node, axes[0], v.shape.size()))] > 0 &&
+                             starts[0] == v.shape[static_cast<size_t>(axis_of(node, axes[0], v.shape.size()))] - 1)) &&
+        (steps.empty() || steps[0] == 1)) {
       v.kind = Kind::GruYh;
-      v.shape[0] = 1;
+      v.shape[static_cast<size_t>(axis_of(node, axes[0], v.shape.size()))] = 1;
       settle_state(node, v);
       return;
     }
     fail(node, "Slice is supported on constants and to take the GRU's last time step");
-  }
-
-  void op_constant_of_shape(const onnx::NodeProto& node) {
-    const std::vector<int64_t> shape = known_ints(node, 0, "shape");
-    for (int64_t d : shape)
-      if (d < 0 || d > kMaxElements) fail(node, "ConstantOfShape needs a static shape, got " + ir::shape_str(shape));
-    if (numel(shape) > (int64_t{1} << 24)) fail(node, "ConstantOfShape of " + ir::shape_str(shape) + " is too large");
-    Value fill;
-    if (const auto* a = attr(node, "value"); a && a->has_t()) fill = known_of(a->t(), "the value of " + node_label(node));
-    Value v;
-    v.shape = shape;
-    v.is_int = fill.is_int;
-    const size_t n = static_cast<size_t>(numel(shape));
-    if (fill.is_int) v.i.assign(n, fill.i.empty() ? 0 : fill.i[0]);
-    else v.f.assign(n, fill.f.empty() ? 0.0f : fill.f[0]);
-    set(node, 0, v);
-  }
-
-  void op_expand(const onnx::NodeProto& node) {
-    const Value& data = known(node, 0, "the data");
-    const std::vector<int64_t> shape = known_ints(node, 1, "shape");
-    if (numel(data.shape) != 1) fail(node, "Expand is supported for a single value");
-    for (int64_t d : shape)
-      if (d < 0) fail(node, "Expand needs a static shape");
-    if (numel(shape) > (int64_t{1} << 24)) fail(node, "Expand to " + ir::shape_str(shape) + " is too large");
-    Value v;
-    v.shape = shape;
-    v.is_int = data.is_int;
-    if (data.is_int) v.i.assign(static_cast<size_t>(numel(shape)), data.i[0]);
-    else v.f.assign(static_cast<size_t>(numel(shape)), data.f[0]);
-    set(node, 0, v);
   }
 
   void op_gru(const onnx::NodeProto& node) {
@@ -934,7 +906,7 @@ class Importer {
     Value y;
     y.kind = Kind::GruY;
     y.g = name;
-    y.shape = {-1, 1, 1, h};
+    y.shape = {x.time_major ? x.shape[0] : x.shape[1], 1, 1, h};
     Value yh;
     yh.kind = Kind::GruYh;
     yh.g = name;
@@ -943,6 +915,70 @@ class Importer {
     set(node, 1, yh);
   }
 
+  // The pad id of a static-length token input: glider.pad_id, else a vocabulary word
+  // that names padding (<pad>, [pad], pad, <PAD>, ...).
+  int32_t pad_id_for(const std::string& input, int64_t t) const {
+    if (pad_id_ >= 0) {
+      if (!g_.vocabulary.empty() && pad_id_ >= static_cast<int64_t>(g_.vocabulary.size()))
+        user_error(path_ + ": glider.pad_id " + std::to_string(pad_id_) + " is not a word id of the " +
+                   std::to_string(g_.vocabulary.size()) + "-word vocabulary");
+      return static_cast<int32_t>(pad_id_);
+    }
+    for (size_t k = 0; k < g_.vocabulary.size(); ++k) {
+      std::string w;
+      for (char ch : g_.vocabulary[k])
+        if (std::isalnum(static_cast<unsigned char>(ch))) w += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+      if (w == "pad" || w == "padding") return static_cast<int32_t>(k);
+    }
+    user_error(path_ + ": the token input " + quote(input) + " has a static length of " + std::to_string(t) +
+               ", so the model was exported for instructions padded to " + std::to_string(t) +
+               " tokens, but no pad id is given: add metadata_props key glider.pad_id (the word id padding "
+               "used in training, e.g. 0) or a vocabulary word \"<pad>\" (docs/onnx.md, \"Padded exports\")");
+  }
+
+  // After the nodes: what the metadata must give, with defaults for what glider can infer.
+  void finish_metadata() {
+    if (g_.actions.empty()) {
+      const Value* logits = nullptr;
+      for (const auto& vo : model_.graph().output())
+        if (vo.name() != "value" && values_.count(vo.name())) {
+          logits = &values_.at(vo.name());
+          break;
+        }
+      const int64_t n = logits ? numel(logits->shape) : 0;
+      for (int64_t k = 0; k < n; ++k) g_.actions.push_back("a" + std::to_string(k));
+      notes_.push_back("no glider.actions: the " + std::to_string(n) + " actions are named a0..a" + std::to_string(n - 1) +
+                       " in logit order");
+    }
+    if (g_.vocabulary.empty() || g_.instructions.empty()) {
+      nlohmann::ordered_json side;
+      std::vector<std::string> words;
+      for (int64_t k = 0; k < embedding_rows_; ++k) words.push_back(k == 0 ? "<unk>" : "word" + std::to_string(k));
+      side["vocabulary"] = words;
+      side["instructions"] = {"an instruction of vocabulary words", "one per deployed instruction"};
+      side["actions"] = g_.actions;
+      side["image_scale"] = image_scale_;
+      if (const ir::Input* t = g_.find_input_of_kind(ir::InputKind::Tokens); t && t->pad_id >= 0) side["pad_id"] = t->pad_id;
+      user_error(path_ + ": no " + std::string(g_.vocabulary.empty() ? "vocabulary" : "instructions") +
+                 " for the policy: add metadata_props keys glider.vocabulary and glider.instructions (JSON arrays of "
+                 "strings; tools/glider_export.py writes them) or a side file " + side_ + " (docs/onnx.md). "
+                 "Filled in with what glider could infer (the embedding has " + std::to_string(embedding_rows_) +
+                 " rows: one word per row, in id order):\n" + side.dump(2));
+    }
+    for (const auto& [name, rows] : embeddings_)
+      if (rows != static_cast<int64_t>(g_.vocabulary.size()))
+        user_error(path_ + ": node " + name + ": the embedding has " + std::to_string(rows) + " rows but the vocabulary " +
+                   std::to_string(g_.vocabulary.size()) + " words");
+    if (const ir::Input* t = g_.find_input_of_kind(ir::InputKind::Tokens); t && t->pad_id >= static_cast<int64_t>(g_.vocabulary.size()))
+      user_error(path_ + ": glider.pad_id " + std::to_string(t->pad_id) + " is not a word id of the " +
+                 std::to_string(g_.vocabulary.size()) + "-word vocabulary");
+  }
+
+ public:
+  std::vector<std::string> notes_;
+  std::string calibration_;
+
+ private:
   std::string path_;
   const onnx::ModelProto& model_;
   ir::Graph g_;
@@ -950,22 +986,45 @@ class Importer {
   std::map<std::string, int> counters_;
   int64_t opset_ = 0;
   float image_scale_ = 1.0f / 255.0f;
+  int64_t pad_id_ = -1, max_tokens_ = -1;
+  int64_t embedding_rows_ = 0;
+  std::vector<std::pair<std::string, int64_t>> embeddings_;  // node label, rows: checked once the vocabulary is final
+  std::string side_;
   int images_ = 0, tokens_ = 0;
   int index_ = 0;
 };
 
 }  // namespace
 
-ir::Graph read_onnx(const std::string& path) { return parse_onnx(read_file(path, kMaxFileBytes), path); }
+ir::Graph read_onnx(const std::string& path, ModelInfo* info) { return parse_onnx(read_file(path, kMaxFileBytes), path, info); }
 
-ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path) {
+ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path, ModelInfo* info) {
   if (bytes.size() > kMaxFileBytes) user_error(path + ": larger than the " + std::to_string(kMaxFileBytes >> 20) + " MiB an ONNX model may be");
   onnx::ModelProto model;
   google::protobuf::io::CodedInputStream stream(bytes.data(), static_cast<int>(bytes.size()));
   stream.SetTotalBytesLimit(static_cast<int>(std::min<uint64_t>(bytes.size() + 1, INT32_MAX)));
   if (!model.ParseFromCodedStream(&stream) || !model.has_graph())
     user_error(path + ": not a readable ONNX model (protobuf parse failed)");
-  return Importer(path, model).run();
+  Importer importer(path, model);
+  ir::Graph g = importer.run();
+  if (info) {
+    info->notes = importer.notes_;
+    info->calibration.clear();
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(path).parent_path();
+    const fs::path beside = fs::path(path).replace_extension(".calibration.npy");
+    if (!importer.calibration_.empty()) {
+      const std::string& c = importer.calibration_;
+      if (c.find("..") != std::string::npos || c[0] == '/')
+        user_error(path + ": glider.calibration " + quote(c) + " must be a file name relative to the model's folder, without '..'");
+      info->calibration = (dir / c).string();
+      if (!fs::exists(info->calibration))
+        user_error(path + ": glider.calibration names " + info->calibration + ", which does not exist");
+    } else if (fs::exists(beside)) {
+      info->calibration = beside.string();
+    }
+  }
+  return g;
 }
 
 }  // namespace glider::frontend

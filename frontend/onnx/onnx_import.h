@@ -20,15 +20,18 @@
 #include <string>
 #include <vector>
 
+#include "frontend/model_info.h"
 #include "ir/graph.h"
 
 namespace glider::frontend {
 
 // Throws UserError naming the file, the node and the fix on anything unsupported.
-ir::Graph read_onnx(const std::string& path);
+// `info` (optional) receives the notes of defaults applied and the calibration file:
+// metadata glider.calibration (relative to the model), else MODEL.calibration.npy beside it.
+ir::Graph read_onnx(const std::string& path, ModelInfo* info = nullptr);
 
 // The same from the file's bytes; `path` names it in errors and locates the side file
 // PATH.glider.json when the metadata is not in the model.
-ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path);
+ir::Graph parse_onnx(const std::vector<uint8_t>& bytes, const std::string& path, ModelInfo* info = nullptr);
 
 }  // namespace glider::frontend

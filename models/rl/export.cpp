@@ -122,6 +122,9 @@ void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir
       {"nodes", nodes},
       {"outputs", {{{"name", "logits"}, {"role", "action_logits"}}, {{"name", "value"}, {"role", "value"}}}},
   };
+  // Calibration frames recorded for this model (glider-rl export) stay named when a later
+  // checkpoint rewrites the model: the observations do not change with the weights.
+  if (std::ifstream(dir + "/calibration.npy").good()) model["calibration"] = "calibration.npy";
   write_file_atomic(dir + "/model.safetensors", safetensors_bytes(t));
   write_file_atomic(dir + "/model.json", model.dump(2) + "\n");
 }

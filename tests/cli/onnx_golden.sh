@@ -7,7 +7,9 @@ set -euo pipefail
 glider="$1"; work="$2"
 rm -rf "$work" && mkdir -p "$work"
 src="$(cd "$(dirname "$0")/../onnx" && pwd)"
-for f in pool_pad_op13 odd_channels_op14 paper_like_op17 matmul_fc_op13; do
+for f in pool_pad_op13 odd_channels_op14 paper_like_op17 matmul_fc_op13 \
+         static_pad_paper_op13 static_timemajor_nofold_op15 dynamic_ylast_matmul_op16 \
+         maxtokens_timemajor_ylast_op14 static_matmul_nofold_op17; do
   m="$src/$f.onnx"
   "$glider" inspect "$m" > "$work/$f.inspect.txt"
   grep -q "text-branch MACs per inference: [0-9]* as trained, 0 deployed" "$work/$f.inspect.txt" || {

@@ -105,17 +105,76 @@ FIXTURES = [
         instructions=["fly to the red sphere", "fly to the blue sphere",
                       "go to the green box"],
         reference=False),
+    # --- The export matrix (issue 27), exported through tools/python/glider_export.py as a
+    # user would. Together they cover batch_first true/false, static (padded) and dynamic
+    # token length, opsets 13..17, constant folding on/off, an explicit zero h0 or none,
+    # the text state taken as Y_h or Y[-1], FC1 as Gemm or MatMul + Add, 1 and 3 channels,
+    # odd image sizes. PyTorch runs the padded models on the padded tokens.
+    dict(
+        name="static_pad_paper_op13",
+        about="the plain user export: static token length 8 (no dynamic_axes), right-padded "
+              "with id 0 (<unk>, glider.pad_id), opset 13, the paper's encoder, text width 128",
+        seed=707, opset=13, chw=(3, 48, 64),
+        convs=[(32, 8, 4, 0, False), (64, 4, 2, 0, False), (64, 3, 1, 0, False)],
+        embed=32, text_hidden=128, hidden=64, actions=8, max_tokens=8,
+        instructions=["fly to the red sphere", "fly to the blue sphere",
+                      "aviate towards the red sphere", "go to the green box",
+                      "navigate to the blue cylinder"],
+        reference=True, helper=True),
+    dict(
+        name="static_timemajor_nofold_op15",
+        about="static length 6 padded with a <pad> word, batch_first=False, explicit zero h0, "
+              "constant folding off, opset 15, a 1-channel 23x37 image",
+        seed=808, opset=15, chw=(1, 23, 37),
+        convs=[(6, 3, 2, 1, False), (8, 3, 2, 0, False)],
+        embed=8, text_hidden=16, hidden=24, actions=4, max_tokens=6, pad_word=True,
+        batch_first=False, h0="zero", constant_folding=False,
+        instructions=["fly to the red sphere", "go to the blue box", "land"],
+        reference=True, helper=True),
+    dict(
+        name="dynamic_ylast_matmul_op16",
+        about="dynamic length, text = Y[:, -1] (batch first), FC1 as MatMul + Add, constant "
+              "folding off, opset 16, 3x20x28",
+        seed=909, opset=16, chw=(3, 20, 28),
+        convs=[(6, 3, 1, 1, True), (8, 3, 2, 0, False)],
+        embed=8, text_hidden=16, hidden=24, actions=5, state="Y", fc1_matmul=True,
+        constant_folding=False,
+        instructions=["fly to the red sphere", "go to the blue box", "hover"],
+        reference=True, helper=True),
+    dict(
+        name="maxtokens_timemajor_ylast_op14",
+        about="dynamic export of a model trained padded (glider.max_tokens 7, pad id 0), "
+              "batch_first=False with text = Y[-1], explicit zero h0, opset 14, 1x31x17",
+        seed=1010, opset=14, chw=(1, 31, 17),
+        convs=[(4, 5, 2, 0, False), (8, 3, 1, 1, True)],
+        embed=8, text_hidden=12, hidden=16, actions=6, max_tokens=7, dynamic_export=True,
+        batch_first=False, state="Y", h0="zero",
+        instructions=["fly to the red sphere", "fly to the green sphere now", "stop"],
+        reference=True, helper=True),
+    dict(
+        name="static_matmul_nofold_op17",
+        about="static length 5 with a <pad> word, FC1 as MatMul + Add, constant folding off, "
+              "opset 17, 3x19x27",
+        seed=1111, opset=17, chw=(3, 19, 27),
+        convs=[(5, 3, 2, 0, False), (7, 3, 1, 0, False)],
+        embed=8, text_hidden=16, hidden=20, actions=3, max_tokens=5, pad_word=True,
+        fc1_matmul=True, constant_folding=False,
+        instructions=["go to the red door", "open the blue door", "go"],
+        reference=True, helper=True),
 ]
 
 
-def vocabulary(instructions):
+def vocabulary(instructions, pad_word=False):
     words = sorted({w for text in instructions for w in text.lower().split(" ") if w})
-    return ["<unk>"] + words
+    return (["<pad>"] if pad_word else []) + ["<unk>"] + words
 
 
-def tokenize(vocab, text):
+def tokenize(vocab, text, max_tokens=None, pad_id=0):
     index = {w: i for i, w in enumerate(vocab)}
-    return [index.get(w, 0) for w in text.lower().split(" ") if w]
+    ids = [index.get(w, 0) for w in text.lower().split(" ") if w]
+    if max_tokens is not None:
+        ids += [pad_id] * (max_tokens - len(ids))
+    return ids
 
 
 def conv_out(n, k, s, p):
@@ -142,7 +201,11 @@ class Policy(nn.Module):
         self.image_features = ch * h * w
         th = spec["text_hidden"]
         self.embed = nn.Embedding(vocab_size, spec["embed"])
-        self.gru = nn.GRU(spec["embed"], th, num_layers=1, batch_first=True,
+        self.batch_first = spec.get("batch_first", True)
+        self.state = spec.get("state", "h_n")
+        self.h0 = spec.get("h0")
+        self.text_hidden = th
+        self.gru = nn.GRU(spec["embed"], th, num_layers=1, batch_first=self.batch_first,
                           bidirectional=spec.get("bidirectional", False))
         k_in = self.image_features + th   # h_n[-1] is one direction: width th
         self.fc1_matmul = spec.get("fc1_matmul", False)
@@ -165,8 +228,17 @@ class Policy(nn.Module):
 
     def forward(self, image, tokens):
         x = torch.flatten(self.cnn(image), 1)
-        _, h_n = self.gru(self.embed(tokens))
-        text = h_n[-1]
+        e = self.embed(tokens)
+        if not self.batch_first:
+            e = e.transpose(0, 1)
+        if self.h0 == "zero":
+            y, h_n = self.gru(e, torch.zeros(1, 1, self.text_hidden))
+        else:
+            y, h_n = self.gru(e)
+        if self.state == "Y":
+            text = y[:, -1] if self.batch_first else y[-1]
+        else:
+            text = h_n[-1]
         z = torch.cat([x, text], dim=1)
         if self.fc1_matmul:
             z = (torch.matmul(z.unsqueeze(0), self.w1.t()) + self.b1).squeeze(0)
@@ -350,6 +422,46 @@ def run_onnx(model, feeds):
             out = [np.matmul(ins[0], ins[1])]
         elif op == "Add":
             out = [ins[0] + ins[1]]
+        elif op in ("Sub", "Mul", "Div", "Equal", "Less", "Greater"):
+            f = {"Sub": np.subtract, "Mul": np.multiply, "Equal": np.equal, "Less": np.less,
+                 "Greater": np.greater,
+                 "Div": (lambda x, y: np.trunc(x / y).astype(x.dtype)
+                         if np.issubdtype(x.dtype, np.integer) else x / y)}[op]
+            out = [f(ins[0], ins[1])]
+        elif op == "Neg":
+            out = [-ins[0]]
+        elif op == "Not":
+            out = [np.logical_not(ins[0])]
+        elif op == "Identity":
+            out = [ins[0]]
+        elif op == "Expand":
+            shape = np.broadcast_shapes(ins[0].shape, tuple(int(d) for d in ins[1]))
+            out = [np.broadcast_to(ins[0], shape).copy()]
+        elif op == "Tile":
+            out = [np.tile(ins[0], tuple(int(d) for d in ins[1]))]
+        elif op == "Where":
+            out = [np.where(ins[0], ins[1], ins[2])]
+        elif op == "Range":
+            out = [np.arange(ins[0], ins[1], ins[2]).astype(np.asarray(ins[0]).dtype)]
+        elif op == "Cast":
+            to = a["to"]
+            dt = {onnx.TensorProto.FLOAT: np.float64, onnx.TensorProto.DOUBLE: np.float64,
+                  onnx.TensorProto.INT64: np.int64, onnx.TensorProto.INT32: np.int32,
+                  onnx.TensorProto.BOOL: np.bool_}[to]
+            out = [np.asarray(ins[0]).astype(dt)]
+        elif op == "Reshape":
+            shape = [int(d) for d in ins[1]]
+            shape = [ins[0].shape[k] if d == 0 else d for k, d in enumerate(shape)]
+            out = [ins[0].reshape(shape)]
+        elif op == "Slice":
+            x = ins[0]
+            starts, ends = [int(v) for v in ins[1]], [int(v) for v in ins[2]]
+            axes = [int(v) for v in ins[3]] if len(ins) > 3 and ins[3] is not None else list(range(len(starts)))
+            steps = [int(v) for v in ins[4]] if len(ins) > 4 and ins[4] is not None else [1] * len(starts)
+            index = [slice(None)] * x.ndim
+            for st, en, ax, sp in zip(starts, ends, axes, steps):
+                index[ax] = slice(st, en, sp)
+            out = [x[tuple(index)]]
         else:
             raise NotImplementedError("run_onnx: op %s" % op)
         for name, v in zip(node.output, out):
@@ -361,10 +473,11 @@ def run_onnx(model, feeds):
 def build(spec, out_dir, verbose):
     name = spec["name"]
     torch.manual_seed(spec["seed"])
-    vocab = vocabulary(spec["instructions"])
+    vocab = vocabulary(spec["instructions"], spec.get("pad_word", False))
+    max_tokens = spec.get("max_tokens")
+    pad_id = 0  # "<pad>" when the vocabulary has one (it is id 0), else "<unk>" (id 0)
     actions = ["action%d" % i for i in range(spec["actions"])]
     model = Policy(spec, len(vocab)).eval()
-    c, h, w = spec["chw"]
     images = make_images(spec)
 
     # Check the computed feature width against an actual forward pass.
@@ -373,6 +486,63 @@ def build(spec, out_dir, verbose):
     assert feat.shape[1] == model.image_features, (feat.shape, model.image_features)
 
     path = os.path.join(out_dir, name + ".onnx")
+    if spec.get("helper"):
+        export_with_helper(spec, model, path, vocab, actions)
+    else:
+        export_plain(spec, model, path, vocab, actions, images)
+    m = onnx.load(path)
+
+    ops, grus, ins, outs = describe(m)
+    print("%s (opset %d, %d bytes)" % (name, spec["opset"], os.path.getsize(path)))
+    print("  ops:     %s" % ", ".join(ops))
+    for g in grus:
+        print("  GRU:     %s" % g)
+        if g.get("linear_before_reset") != 1:
+            sys.exit("%s: GRU node lacks linear_before_reset=1" % name)
+    print("  inputs:  %s" % ", ".join(ins))
+    print("  outputs: %s" % ", ".join(outs))
+    if verbose:
+        print_nodes(m)
+
+    cases = []
+    with torch.no_grad():
+        for i in range(N_IMAGES):
+            x = image_input(images[i])
+            for text in spec["instructions"]:
+                ids = tokenize(vocab, text, max_tokens, pad_id)
+                logits, value = model(x, tokens_input(ids))
+                cases.append({"image": i, "instruction": text, "tokens": ids,
+                              "logits": [float(v) for v in logits.reshape(-1).tolist()],
+                              "value": float(value.reshape(-1)[0])})
+    finish(spec, m, images, vocab, actions, cases, out_dir)
+
+
+def export_with_helper(spec, model, path, vocab, actions):
+    """Through tools/python/glider_export.py, as docs/onnx.md tells users to export."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools", "python"))
+    import glider_export
+    max_tokens = spec.get("max_tokens")
+    folding = spec.get("constant_folding", True)
+    if spec.get("dynamic_export"):
+        # A dynamic-length export of a model trained on padded instructions: the helper
+        # exports dynamic T; the padding convention goes in as metadata.
+        glider_export.export_policy(model, path, spec["chw"], vocab, spec["instructions"], actions,
+                                    image_scale=IMAGE_SCALE, opset=spec["opset"],
+                                    constant_folding=folding, check=False)
+        m = onnx.load(path)
+        for key, value in [("glider.max_tokens", str(max_tokens)), ("glider.pad_id", "0")]:
+            entry = m.metadata_props.add()
+            entry.key, entry.value = key, value
+        onnx.save(m, path)
+        return
+    glider_export.export_policy(model, path, spec["chw"], vocab, spec["instructions"], actions,
+                                image_scale=IMAGE_SCALE, max_tokens=max_tokens,
+                                pad_id=0 if max_tokens else None, opset=spec["opset"],
+                                constant_folding=folding, check=False)
+
+
+def export_plain(spec, model, path, vocab, actions, images):
+    """The original fixtures: torch.onnx.export with dynamic T, metadata added after."""
     example = (image_input(images[0]), tokens_input(tokenize(vocab, spec["instructions"][0])))
     with warnings.catch_warnings():
         # The GRU-with-batch_first and dynamic-axes advisories are expected.
@@ -395,29 +565,11 @@ def build(spec, out_dir, verbose):
     onnx.save(m, path)
     onnx.checker.check_model(onnx.load(path), full_check=True)   # includes shape inference
 
-    ops, grus, ins, outs = describe(m)
-    print("%s (opset %d, %d bytes)" % (name, spec["opset"], os.path.getsize(path)))
-    print("  ops:     %s" % ", ".join(ops))
-    for g in grus:
-        print("  GRU:     %s" % g)
-        if g.get("linear_before_reset") != 1:
-            sys.exit("%s: GRU node lacks linear_before_reset=1" % name)
-    print("  inputs:  %s" % ", ".join(ins))
-    print("  outputs: %s" % ", ".join(outs))
-    if verbose:
-        print_nodes(m)
 
-    cases = []
-    with torch.no_grad():
-        for i in range(N_IMAGES):
-            x = image_input(images[i])
-            for text in spec["instructions"]:
-                ids = tokenize(vocab, text)
-                logits, value = model(x, tokens_input(ids))
-                cases.append({"image": i, "instruction": text, "tokens": ids,
-                              "logits": [float(v) for v in logits.reshape(-1).tolist()],
-                              "value": float(value.reshape(-1)[0])})
-
+def finish(spec, m, images, vocab, actions, cases, out_dir):
+    """Checks the graph with the NumPy evaluator and writes the images and references."""
+    name = spec["name"]
+    c, h, w = spec["chw"]
     # Cross-check: the ONNX graph, evaluated independently in float64, agrees with torch.
     worst = 0.0
     for case in cases:

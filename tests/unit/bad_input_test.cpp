@@ -642,8 +642,20 @@ TEST(BadInput, ModelImageDimensionAboveInt64IsTooLargeNotNegative) {
 
 TEST(BadInput, ModelTokensInputOfWrongShape) {
   json doc = base_doc();
-  doc["inputs"][1]["shape"] = json::array({5});
+  doc["inputs"][1]["shape"] = json::array({2, 3});
   expect_user_error([&] { parse_doc(doc); }, {"m.json", "input \"tokens\"", "a tokens input must be i32 [?]", "[-1]"});
+  doc["inputs"][1]["shape"] = json::array({0});
+  expect_user_error([&] { parse_doc(doc); }, {"input \"tokens\"", "i32 [T] with T in 1..4096"});
+  // A static length is a padded model: it needs the pad id, and a pad id needs a static length.
+  doc["inputs"][1]["shape"] = json::array({5});
+  expect_user_error([&] { parse_doc(doc); }, {"m.json", "input \"tokens\"", "static token length [5]", "pad_id"});
+  doc["inputs"][1]["pad_id"] = -3;
+  expect_user_error([&] { parse_doc(doc); }, {"inputs[1].pad_id", "must be a word id"});
+  doc["inputs"][1]["pad_id"] = 0;
+  doc["inputs"][1]["shape"] = json::array({-1});
+  expect_user_error([&] { parse_doc(doc); }, {"pad_id 0 is given but the token length is dynamic"});
+  doc["inputs"][1]["shape"] = json::array({2});
+  expect_user_error([&] { parse_doc(doc); }, {"has 5 words", "exactly 2 tokens"});
 }
 
 // ---------------------------------------------------------------------------------------

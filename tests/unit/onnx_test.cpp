@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "frontend/load.h"
@@ -58,7 +59,11 @@ TEST_P(OnnxFixture, FloatReferenceMatchesPyTorch) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, OnnxFixture,
-                         ::testing::Values("pool_pad_op13", "odd_channels_op14", "paper_like_op17", "matmul_fc_op13"));
+                         ::testing::Values("pool_pad_op13", "odd_channels_op14", "paper_like_op17", "matmul_fc_op13",
+                                           // the export matrix (tests/onnx/README.md)
+                                           "static_pad_paper_op13", "static_timemajor_nofold_op15",
+                                           "dynamic_ylast_matmul_op16", "maxtokens_timemajor_ylast_op14",
+                                           "static_matmul_nofold_op17"));
 
 TEST(OnnxErrors, UnsupportedOpNamesTheOpTheNodeAndTheSupportedSet) {
   expect_user_error([] { frontend::load_model(source_path("tests/onnx/unsupported_leakyrelu.onnx")); },
@@ -202,6 +207,238 @@ TEST(OnnxErrors, ExternalDataAndCorruptInitializers) {
   m = load_proto(source_path(kFixture));
   m.mutable_graph()->mutable_initializer(0)->set_data_location(onnx::TensorProto::EXTERNAL);
   expect_user_error([&] { frontend::load_model(save_proto(m, "external")); }, {"external file"});
+}
+
+}  // namespace
+}  // namespace glider
+
+// ---- issue 27: the constant evaluator, padded exports, defaults, calibration ----
+#include "frontend/native/model_io.h"
+#include "frontend/onnx/const_fold.h"
+#include "ir/parser.h"
+#include "ir/printer.h"
+#include "ir/verifier.h"
+
+namespace glider {
+namespace {
+
+using frontend::onnx_fold::Const;
+
+Const ints(std::vector<int64_t> shape, std::vector<int64_t> v) {
+  Const c;
+  c.shape = std::move(shape);
+  c.is_int = true;
+  c.i = std::move(v);
+  return c;
+}
+Const floats(std::vector<int64_t> shape, std::vector<float> v) {
+  Const c;
+  c.shape = std::move(shape);
+  c.f = std::move(v);
+  return c;
+}
+onnx::NodeProto node_of(const std::string& op, std::map<std::string, std::vector<int64_t>> attrs = {}) {
+  onnx::NodeProto n;
+  n.set_op_type(op);
+  n.set_name("/t/" + op);
+  for (const auto& [k, v] : attrs) {
+    auto* a = n.add_attribute();
+    a->set_name(k);
+    if (v.size() == 1 && k != "perm" && k != "axes") {
+      a->set_type(onnx::AttributeProto::INT);
+      a->set_i(v[0]);
+    } else {
+      a->set_type(onnx::AttributeProto::INTS);
+      for (int64_t x : v) a->add_ints(x);
+    }
+  }
+  return n;
+}
+std::vector<Const> run_fold(const onnx::NodeProto& n, std::vector<const Const*> in) {
+  return frontend::onnx_fold::fold(n, in, [](const std::string& what) { user_error("fold: " + what); });
+}
+
+TEST(OnnxConstFold, BroadcastingSlicingAndShapes) {
+  // Expand of a [1, 1, 3] zero state to [2, 1, 3] (what a static-length export builds as h0).
+  const Const h = floats({1, 1, 3}, {1, 2, 3});
+  const Const to = ints({3}, {2, 1, 3});
+  Const e = run_fold(node_of("Expand"), {&h, &to})[0];
+  EXPECT_EQ(e.shape, (std::vector<int64_t>{2, 1, 3}));
+  EXPECT_EQ(e.f, (std::vector<float>{1, 2, 3, 1, 2, 3}));
+  // Slice with a negative step and negative starts: x[::-1] of a 2x3, along axis 1.
+  const Const x = ints({2, 3}, {1, 2, 3, 4, 5, 6});
+  const Const st = ints({1}, {-1}), en = ints({1}, {INT64_MIN}), ax = ints({1}, {1}), sp = ints({1}, {-1});
+  Const s = run_fold(node_of("Slice"), {&x, &st, &en, &ax, &sp})[0];
+  EXPECT_EQ(s.shape, (std::vector<int64_t>{2, 3}));
+  EXPECT_EQ(s.i, (std::vector<int64_t>{3, 2, 1, 6, 5, 4}));
+  // Concat on axis 1, Transpose, Tile.
+  Const c = run_fold(node_of("Concat", {{"axis", {1}}}), {&x, &x})[0];
+  EXPECT_EQ(c.shape, (std::vector<int64_t>{2, 6}));
+  EXPECT_EQ(c.i, (std::vector<int64_t>{1, 2, 3, 1, 2, 3, 4, 5, 6, 4, 5, 6}));
+  Const t = run_fold(node_of("Transpose", {{"perm", {1, 0}}}), {&x})[0];
+  EXPECT_EQ(t.i, (std::vector<int64_t>{1, 4, 2, 5, 3, 6}));
+  const Const reps = ints({2}, {1, 2});
+  EXPECT_EQ(run_fold(node_of("Tile"), {&x, &reps})[0].i, (std::vector<int64_t>{1, 2, 3, 1, 2, 3, 4, 5, 6, 4, 5, 6}));
+  // Where(Equal(shape, -1), 1, shape): the exporter's way of resolving -1 in Expand shapes.
+  const Const shape = ints({3}, {-1, 4, 5}), minus1 = ints({}, {-1}), one = ints({}, {1});
+  const Const eq = run_fold(node_of("Equal"), {&shape, &minus1})[0];
+  EXPECT_EQ(eq.i, (std::vector<int64_t>{1, 0, 0}));
+  EXPECT_EQ(run_fold(node_of("Where"), {&eq, &one, &shape})[0].i, (std::vector<int64_t>{1, 4, 5}));
+  // Range, integer Div truncating toward zero, Mul broadcasting a scalar, Cast to float.
+  const Const r0 = ints({}, {0}), r1 = ints({}, {7}), r2 = ints({}, {3});
+  EXPECT_EQ(run_fold(node_of("Range"), {&r0, &r1, &r2})[0].i, (std::vector<int64_t>{0, 3, 6}));
+  const Const num = ints({2}, {-7, 7}), den = ints({}, {2});
+  EXPECT_EQ(run_fold(node_of("Div"), {&num, &den})[0].i, (std::vector<int64_t>{-3, 3}));
+  EXPECT_EQ(run_fold(node_of("Mul"), {&x, &den})[0].i, (std::vector<int64_t>{2, 4, 6, 8, 10, 12}));
+  Const f = run_fold(node_of("Cast", {{"to", {onnx::TensorProto::FLOAT}}}), {&x})[0];
+  EXPECT_FALSE(f.is_int);
+  EXPECT_EQ(f.f, (std::vector<float>{1, 2, 3, 4, 5, 6}));
+}
+
+TEST(OnnxConstFold, LimitsAndMalformedNodesAreClearErrors) {
+  const Const one = floats({1}, {0});
+  const Const huge = ints({2}, {1 << 16, 1 << 16});
+  expect_user_error([&] { run_fold(node_of("Expand"), {&one, &huge}); }, {"fold:", "too large to fold", "2^24"});
+  const Const a = ints({2}, {1, 2}), b = ints({3}, {1, 2, 3});
+  expect_user_error([&] { run_fold(node_of("Add"), {&a, &b}); }, {"do not broadcast"});
+  const Const zero = ints({}, {0});
+  expect_user_error([&] { run_fold(node_of("Div"), {&a, &zero}); }, {"integer division by zero"});
+  const Const bad = ints({2}, {3, -2});
+  expect_user_error([&] { run_fold(node_of("Reshape"), {&a, &bad}); }, {"negative entry -2"});
+  expect_user_error([&] { run_fold(node_of("Range"), {&zero, &a, &zero}); }, {"must be scalars"});
+}
+
+const char* kStatic = "tests/onnx/static_pad_paper_op13.onnx";
+
+void remove_meta(onnx::ModelProto& m, const std::set<std::string>& keys) {
+  auto* props = m.mutable_metadata_props();
+  for (int k = props->size() - 1; k >= 0; --k)
+    if (keys.count(props->Get(k).key())) props->DeleteSubrange(k, 1);
+}
+
+TEST(OnnxPadding, StaticLengthExportsArePaddedAsTrained) {
+  const ir::Graph g = frontend::load_model(source_path(kStatic));
+  const ir::Input* tokens = g.find_input_of_kind(ir::InputKind::Tokens);
+  ASSERT_NE(tokens, nullptr);
+  EXPECT_EQ(tokens->shape, (ir::Shape{8}));
+  EXPECT_EQ(tokens->pad_id, 0);
+  EXPECT_EQ(ir::tokenize(g, "fly to the red sphere").size(), 8u);
+  // The padding changes the answer: without it the GRU sees other inputs than in training
+  // (the error of the issue: up to 5e-2), so the fixture test could not pass by accident.
+  std::ifstream f(source_path("tests/onnx/static_pad_paper_op13.ref.json"));
+  const nlohmann::json ref = nlohmann::json::parse(f);
+  const auto images = frontend::images_of(frontend::read_npy_u8(source_path("tests/onnx/static_pad_paper_op13.images.npy")),
+                                          *g.find_input_of_kind(ir::InputKind::Image), "ref");
+  ir::Graph unpadded = g;
+  for (ir::Input& in : unpadded.inputs)
+    if (in.kind == ir::InputKind::Tokens) {
+      in.shape = {ir::kDynamic};
+      in.pad_id = -1;
+    }
+  ir::infer_types(unpadded);
+  double worst = 0;
+  int other_action = 0, cases = 0;
+  for (const auto& c : ref.at("cases")) {
+    const auto& img = images.at(c.at("image").get<size_t>());
+    const auto out = ir::evaluate(unpadded, ir::make_feeds_text(unpadded, img, c.at("instruction")), {g.outputs[0].name});
+    const auto expect = c.at("logits").get<std::vector<float>>();
+    const auto& got = out.at(g.outputs[0].name).f32;
+    for (size_t a = 0; a < expect.size(); ++a) worst = std::max(worst, std::fabs(double(got[a]) - expect[a]));
+    other_action += ir::argmax(got) != ir::argmax(expect);
+    ++cases;
+  }
+  std::printf("unpadded GRU: max |glider - PyTorch| = %.3g, another action in %d of %d cases\n", worst, other_action, cases);
+  EXPECT_GT(worst, 1e-3) << "padding made no difference: the fixture would not catch an unpadded GRU";
+  // Too long for the static length: named, with the fix.
+  expect_user_error([&] { ir::tokenize(g, "fly to the red sphere to the blue sphere"); },
+                    {"has 9 words", "exactly 8 tokens", "static token length"});
+}
+
+TEST(OnnxPadding, PadIdFromMetadataOrAPadWordOrAClearError) {
+  onnx::ModelProto m = load_proto(source_path(kStatic));
+  remove_meta(m, {"glider.pad_id", "glider.max_tokens"});
+  expect_user_error([&] { frontend::load_model(save_proto(m, "nopad")); },
+                    {"nopad.onnx", "static length of 8", "glider.pad_id", "<pad>"});
+  // A vocabulary word <pad> is taken as the pad id.
+  for (auto& p : *m.mutable_metadata_props())
+    if (p.key() == "glider.vocabulary") {
+      nlohmann::json v = nlohmann::json::parse(p.value());
+      ASSERT_EQ(v[4], "cylinder");
+      v[4] = "<pad>";
+      p.set_value(v.dump());
+    } else if (p.key() == "glider.instructions") {  // drop the one instruction that says "cylinder"
+      p.set_value(R"(["fly to the red sphere", "fly to the blue sphere", "go to the green box"])");
+    }
+  const ir::Graph g = frontend::load_model(save_proto(m, "padword"));
+  EXPECT_EQ(g.find_input_of_kind(ir::InputKind::Tokens)->pad_id, 4);
+  // glider.max_tokens disagreeing with the static length.
+  onnx::ModelProto m2 = load_proto(source_path(kStatic));
+  for (auto& p : *m2.mutable_metadata_props())
+    if (p.key() == "glider.max_tokens") p.set_value("6");
+  expect_user_error([&] { frontend::load_model(save_proto(m2, "maxtok")); },
+                    {"static length 8", "glider.max_tokens says 6"});
+  for (auto& p : *m2.mutable_metadata_props())
+    if (p.key() == "glider.max_tokens") p.set_value("8");
+  for (auto& p : *m2.mutable_metadata_props())
+    if (p.key() == "glider.pad_id") p.set_value("99");
+  expect_user_error([&] { frontend::load_model(save_proto(m2, "padrange")); }, {"glider.pad_id 99", "14-word vocabulary"});
+}
+
+TEST(OnnxDefaults, ActionsDefaultAndAMissingVocabularyShowsTheSideFile) {
+  onnx::ModelProto m = load_proto(source_path(kStatic));
+  remove_meta(m, {"glider.actions"});
+  frontend::ModelInfo info;
+  const ir::Graph g = frontend::load_model(save_proto(m, "noactions"), &info);
+  EXPECT_EQ(g.actions, (std::vector<std::string>{"a0", "a1", "a2", "a3", "a4", "a5", "a6", "a7"}));
+  bool noted = false;
+  for (const std::string& n : info.notes) noted = noted || n.find("a0..a7") != std::string::npos;
+  EXPECT_TRUE(noted);
+  remove_meta(m, {"glider.vocabulary", "glider.instructions"});
+  const std::string msg = expect_user_error([&] { frontend::load_model(save_proto(m, "novocab")); },
+                                            {"no vocabulary", "novocab.glider.json", "embedding has 14 rows",
+                                             "\"vocabulary\"", "\"actions\"", "\"a7\"", "\"pad_id\": 0"});
+  EXPECT_NE(msg.find("\"image_scale\""), std::string::npos);
+}
+
+TEST(NativePadding, PadIdRoundTripsThroughTheFormatAndTheIrText) {
+  ir::Graph g = frontend::load_model(source_path(kStatic));
+  const std::string dir = testing::scratch_dir("native_pad");
+  frontend::write_model(g, dir);
+  const ir::Graph back = frontend::load_model(dir + "/model.json");
+  EXPECT_EQ(back.find_input_of_kind(ir::InputKind::Tokens)->pad_id, 0);
+  EXPECT_EQ(back.find_input_of_kind(ir::InputKind::Tokens)->shape, (ir::Shape{8}));
+  const std::string text = ir::print_graph(back);
+  EXPECT_NE(text.find("tokens pad_id=0"), std::string::npos);
+  const ir::Graph parsed = ir::parse_graph(text, "pad.ir");
+  EXPECT_EQ(parsed.find_input_of_kind(ir::InputKind::Tokens)->pad_id, 0);
+  // A static length without a pad id, and a pad id on a dynamic length, are refused.
+  ir::Graph bad = back;
+  for (ir::Input& in : bad.inputs)
+    if (in.kind == ir::InputKind::Tokens) in.pad_id = -1;
+  expect_user_error([&] { ir::verify(bad); }, {"static token length", "pad_id"});
+  for (ir::Input& in : bad.inputs)
+    if (in.kind == ir::InputKind::Tokens) {
+      in.pad_id = 0;
+      in.shape = {ir::kDynamic};
+    }
+  expect_user_error([&] { ir::verify(bad); }, {"pad_id 0 is given but the token length is dynamic"});
+}
+
+TEST(NativeCalibration, TheModelNamesItsFramesAndAMissingFileIsAnError) {
+  const std::string dir = testing::scratch_dir("native_calib");
+  const ir::Graph g = frontend::load_model(source_path("models/zoo/gotodoor-7x7-t128/model.json"));
+  frontend::write_model(g, dir, "calibration.npy");
+  expect_user_error([&] {
+    frontend::ModelInfo info;
+    frontend::load_model(dir + "/model.json", &info);
+  }, {"field 'calibration'", "calibration.npy does not exist"});
+  write_file_atomic(dir + "/calibration.npy", std::string(read_text_file(source_path("models/zoo/gotodoor-7x7-t128/calibration.npy"), 1 << 24)));
+  frontend::ModelInfo info;
+  frontend::load_model(dir + "/model.json", &info);
+  EXPECT_EQ(info.calibration, dir + "/calibration.npy");
+  frontend::ModelInfo zoo;
+  frontend::load_model(source_path("models/zoo/gotodoor-7x7-t128/model.json"), &zoo);
+  EXPECT_FALSE(zoo.calibration.empty()) << "the default model ships its calibration frames";
 }
 
 }  // namespace

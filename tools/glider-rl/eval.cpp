@@ -12,6 +12,7 @@
 #include "backends/backend.h"
 #include "frontend/load.h"
 #include "ir/interpreter.h"
+#include <nlohmann/json.hpp>
 #include "ir/support.h"
 #include "models/envs/rng.h"
 #include "support/npy.h"
@@ -69,6 +70,7 @@ class CompiledPolicy {
 int record(const RecordOptions& o, std::ostream& log) {
   if (o.episodes < 1 || o.max_frames < 1 || o.max_frames > 65536)
     throw std::invalid_argument("record: --episodes must be >= 1 and --max-frames in 1..65536");
+  if (o.keep_every < 1 || o.keep_every > 1000) throw std::invalid_argument("record: keep_every must be in 1..1000");
   if (o.out_file.empty()) throw std::invalid_argument("record: -o FILE.npy is required");
   auto env = envs::make_env(o.env, o.env_options);
   const envs::EnvInfo& in = env->info();
@@ -76,11 +78,14 @@ int record(const RecordOptions& o, std::ostream& log) {
   std::vector<uint8_t> data;
   envs::Rng rng(o.seed ^ 0xCA11B);
   int frames = 0;
+  int64_t seen = 0;
   for (int ep = 0; ep < o.episodes && frames < o.max_frames; ++ep) {
     env->reset(envs::derive_seed(o.seed, 0, static_cast<uint64_t>(ep)));
     for (;;) {
-      data.insert(data.end(), env->observation().pixels.begin(), env->observation().pixels.end());
-      if (++frames >= o.max_frames) break;
+      if (seen++ % o.keep_every == 0) {
+        data.insert(data.end(), env->observation().pixels.begin(), env->observation().pixels.end());
+        if (++frames >= o.max_frames) break;
+      }
       const int a = rng.uniform01() < o.random_actions
                         ? rng.uniform_int(0, static_cast<int>(in.action_names.size()))
                         : env->oracle_action();
@@ -95,11 +100,34 @@ int record(const RecordOptions& o, std::ostream& log) {
   return frames;
 }
 
+void attach_calibration(const std::string& model_json, const std::string& env, int frames, uint64_t seed,
+                        std::ostream& log) {
+  if (frames < 1 || frames > 4096) throw std::invalid_argument("export: --frames must be in 1..4096");
+  const ir::Graph g = frontend::load_model(model_json);
+  RecordOptions r;
+  r.env = env;
+  r.env_options = options_for(g, env, model_json);
+  r.episodes = 4096;  // recording stops at `frames`; short episodes need many
+  r.keep_every = 8;
+  r.max_frames = frames;
+  r.seed = seed;
+  const fs::path dir = fs::path(model_json).parent_path();
+  r.out_file = (dir / "calibration.npy").string();
+  record(r, log);
+  nlohmann::ordered_json doc = nlohmann::ordered_json::parse(read_text_file(model_json, uint64_t{16} << 20));
+  doc["calibration"] = "calibration.npy";
+  write_file_atomic(model_json, doc.dump(2) + "\n");
+  frontend::ModelInfo info;
+  frontend::load_model(model_json, &info);  // the model still reads, and names the frames
+  log << "export: " << model_json << " now names its calibration frames (" << info.calibration << ")\n";
+}
+
 EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   if (o.policy != "float" && o.policy != "int8" && o.policy != "compiled")
     throw std::invalid_argument("--policy \"" + o.policy + "\": expected float, int8 or compiled");
   if (o.episodes < 1 || o.episodes > 1000000) throw std::invalid_argument("--episodes must be in 1..1000000");
-  const ir::Graph source = frontend::load_model(o.model);
+  frontend::ModelInfo model_info;
+  const ir::Graph source = frontend::load_model(o.model, &model_info);
   envs::EnvOptions eo = options_for(source, o.env, o.model);
   eo.split = o.split;
   eo.domain_randomization = o.domain_randomization;
@@ -116,7 +144,9 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   std::string scratch;
   if (o.policy != "float" && !prebuilt) {
     common.calib = o.calib;
-    if (common.calib.empty()) {
+    if (common.calib.empty() && !model_info.calibration.empty()) {
+      log << "eval: int8 calibrated on the model's own frames (" << model_info.calibration << ")\n";
+    } else if (common.calib.empty()) {
       scratch = tools::make_temp_dir("glider-rl-eval");
       RecordOptions r;
       r.env = o.env;

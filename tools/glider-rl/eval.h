@@ -17,6 +17,7 @@ struct RecordOptions {
   int episodes = 64;
   int max_frames = 2048;      // cap on the frames written
   float random_actions = 0.3f;  // share of random actions mixed into the oracle's (covers more states)
+  int keep_every = 1;         // keep every k-th frame (spreads a few frames over many episodes)
   uint64_t seed = 0;
   envs::EnvOptions env_options;
   std::string out_file;       // .npy, N x H x W x C uint8
@@ -24,6 +25,13 @@ struct RecordOptions {
 
 // Writes observations of `episodes` episodes; returns the number of frames written.
 int record(const RecordOptions& o, std::ostream& log);
+
+// Records `frames` calibration frames for the model at `model_json` (its image size, from
+// `env`, seed `seed`: every 8th frame of as many episodes as it takes) into calibration.npy beside it and
+// names the file in model.json ("calibration"), both atomically. compile, golden, tune and
+// sim then calibrate int8 on them when no --calib is given.
+void attach_calibration(const std::string& model_json, const std::string& env, int frames, uint64_t seed,
+                        std::ostream& log);
 
 struct EvalOptions {
   std::string model;           // model.json in glider's format

@@ -60,6 +60,15 @@ int main(int argc, char** argv) {
 
   rl_tools::EvalOptions ev;
   std::string ev_split = "train";
+  std::string ex_model, ex_env;
+  int ex_frames = 256;
+  uint64_t ex_seed = 7;
+  auto* x = app.add_subcommand("export", "Record calibration frames next to a model (calibration.npy, named in model.json)");
+  x->add_option("model", ex_model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
+  x->add_option("--env", ex_env, "The environment the model acts in: gotodoor, boxroom, drone or drone-obstacles")->required();
+  x->add_option("--frames", ex_frames, "Frames to record (default 256: every 8th frame, oracle with random actions mixed in)");
+  x->add_option("--seed", ex_seed, "Recording seed (default 7; keep it off the evaluation seeds)");
+
   auto* e = app.add_subcommand("eval", "Closed-loop success rate of a model in an environment");
   e->add_option("model", ev.model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
   e->add_option("--env", ev.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
@@ -117,6 +126,10 @@ int main(int argc, char** argv) {
       rl_tools::record(rec, std::cout);
       return 0;
     }
+    if (x->parsed()) {
+      rl_tools::attach_calibration(ex_model, ex_env, ex_frames, ex_seed, std::cout);
+      return 0;
+    }
     if (e->parsed()) {
       ev.split = ev_split == "heldout" ? envs::InstructionSplit::Heldout : envs::InstructionSplit::Train;
       return rl_tools::eval(ev, std::cout);
@@ -129,6 +142,8 @@ int main(int argc, char** argv) {
       if (ppo.env == "gotodoor" && ppo.symbolic && !train_size.empty() && (ppo.width != 7 || ppo.height != 7))
         ppo.symbolic = false;  // an explicit RGB size
       const rl::TrainResult res = rl::train(ppo);
+      // The exported model carries recorded frames for int8 calibration (glider-rl export).
+      if (ppo.rank == 0) rl_tools::attach_calibration(ppo.out_dir + "/model/model.json", ppo.env, 256, 7, std::cout);
       if (ppo.rank == 0)
         std::cout << "trained " << res.steps << " steps in " << res.seconds << " s; success rate (last 100 episodes) "
                   << res.success_rate << "; model in " << ppo.out_dir << "/model\n";

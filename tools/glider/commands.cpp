@@ -22,6 +22,7 @@
 #include "ir/ops.h"
 #include "ir/support.h"
 #include "support/gnuplot.h"
+#include "tools/glider/golden.h"
 #include "tools/glider/process.h"
 #include "tools/glider/session.h"
 #include "tools/glider/sim_report.h"
@@ -90,10 +91,22 @@ int cmd_inspect(CommonOptions c, std::ostream& out) {
   out << "model " << quote(g.name) << " (" << c.model << ")\n";
   for (const ir::Input& in : g.inputs) {
     out << "  input " << in.name << ": " << ir::input_kind_name(in.kind) << " " << ir::dtype_name(in.dtype)
-        << ir::shape_str(in.shape) << "\n";
+        << ir::shape_str(in.shape);
+    if (in.kind == ir::InputKind::Tokens) {
+      if (in.pad_id >= 0) {
+        out << " (padded: every instruction right-padded with id " << in.pad_id << " "
+            << quote(in.pad_id < static_cast<int32_t>(g.vocabulary.size()) ? g.vocabulary[static_cast<size_t>(in.pad_id)] : "?")
+            << " to " << in.shape[0] << " tokens, as in training)";
+      } else {
+        out << " (dynamic length: the instruction's words, unpadded)";
+      }
+    }
+    out << "\n";
   }
   out << "  " << g.instructions.size() << " declared instructions, vocabulary of " << g.vocabulary.size()
-      << " words, " << g.actions.size() << " actions\n\n";
+      << " words, " << g.actions.size() << " actions\n";
+  out << "  calibration: " << (s.info.calibration.empty() ? "none (int8 needs --calib FILE.npy)" : s.info.calibration)
+      << "\n\n";
   out << "== as trained (GRU layers counted for the longest declared instruction, " << before.seq_len << " words) ==\n"
       << ir::format_stats(before) << "\n";
   const ir::Graph& deployed = s.run(&out);
@@ -211,6 +224,23 @@ int cmd_compile(CommonOptions c, const std::string& target, const std::string& o
         << " backend runs whole layers and does not use them\n";
   }
   const ir::Graph& deployed = s.run(wants_ir_dumps(c) ? &out : nullptr);
+  if (s.synthetic_calibration) {
+    // Say what the synthetic calibration costs, measured on the only inputs there are.
+    passes::PipelineOptions float_only = s.options.pipeline;
+    float_only.quantize.enabled = false;
+    float_only.tile.target = nullptr;
+    float_only.tile.report = nullptr;
+    float_only.tile.plan = nullptr;
+    float_only.lowered = nullptr;
+    float_only.log = nullptr;
+    const AccuracyReport acc = compare_float_int8(passes::run_pipeline(g, float_only), deployed,
+                                                  s.options.pipeline.quantize.calibration);
+    out << "compile: int8 vs float action agreement on the " << s.options.pipeline.quantize.calibration.size()
+        << " synthetic calibration images x " << g.instructions.size() << " instructions: " << acc.agree << "/"
+        << acc.cases << " (" << (acc.cases ? 100.0 * acc.agree / acc.cases : 0.0)
+        << "%). Synthetic images say little about camera frames: calibrate on real frames (--calib FILE.npy) "
+           "before trusting this policy\n";
+  }
   if (s.target) emit.lowered = &s.lowered;
   emit.command_line = c.command_line;
   emit.model_hash = graph_hash(g);

@@ -37,10 +37,11 @@ void apply_fold(CommonOptions& c) {
 
 // Validates --quant and, for int8, loads the calibration images into the pipeline options
 // (or the documented synthetic fallback, saying so on `log`).
-void configure_quant(CommonOptions& c, const ir::Graph& g, std::ostream& log) {
+// Returns true when it fell back to synthetic images.
+bool configure_quant(CommonOptions& c, const ir::Graph& g, const frontend::ModelInfo& info, std::ostream& log) {
   if (c.quant == "float") {
     if (!c.calib.empty()) user_error("--calib is for --quant int8");
-    return;
+    return false;
   }
   if (c.quant != "int8") user_error("--quant " + quote(c.quant) + " is not a quantisation; use --quant float or int8");
   const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
@@ -50,15 +51,25 @@ void configure_quant(CommonOptions& c, const ir::Graph& g, std::ostream& log) {
   q.percentile = c.calib_percentile;
   if (!c.calib.empty()) {
     q.calibration = frontend::images_of(frontend::read_npy_u8(c.calib), *image, c.calib);
-    return;
+    return false;
+  }
+  if (!info.calibration.empty()) {
+    // The recorded frames that travel with the model (model.json "calibration").
+    q.calibration = frontend::images_of(frontend::read_npy_u8(info.calibration), *image, info.calibration);
+    log << "quantize: calibrating on the model's own " << q.calibration.size() << " recorded frames ("
+        << info.calibration << "); --calib FILE.npy overrides them\n";
+    return false;
   }
   if (c.calib_synthetic < 1 || c.calib_synthetic > 4096) user_error("--calib-synthetic must be in 1..4096");
-  log << "quantize: no --calib given; calibrating on " << c.calib_synthetic
-      << " synthetic uniform-random images (seed " << kSyntheticCalibSeed
-      << "). Recorded camera frames give ranges that fit real inputs: --calib FILE.npy\n";
+  log << "quantize: WARNING: no calibration frames: the model names none and no --calib was given, so glider "
+         "calibrates on " << c.calib_synthetic << " synthetic uniform-random images (seed " << kSyntheticCalibSeed
+      << "). Their activation ranges are not those of real camera frames, and the int8 policy can act quite "
+         "differently from the float one: record frames from the environment (glider-rl record) and pass "
+         "--calib FILE.npy, or export the model with its calibration (glider-rl export)\n";
   for (int i = 0; i < c.calib_synthetic; ++i) {
     q.calibration.push_back(frontend::random_image(*image, kSyntheticCalibSeed + static_cast<uint64_t>(i)));
   }
+  return true;
 }
 
 // --target-desc and --tiles: the target and the tiles to apply (tune applies its own).
@@ -89,8 +100,9 @@ Session::Session(CommonOptions c, std::ostream& log, const char* needs_target, b
   if (needs_target && options.target_desc.empty()) {
     user_error(std::string(needs_target) + " needs --target-desc FILE (e.g. targets/gap8.json)");
   }
-  model = frontend::load_model(options.model);
-  configure_quant(options, model, log);
+  model = frontend::load_model(options.model, &info);
+  for (const std::string& note : info.notes) log << "model: " << note << "\n";
+  synthetic_calibration = configure_quant(options, model, info, log);
   if (use_target) target = configure_tiles(options, model);
   options.pipeline.tile.report = &tuning;
   options.pipeline.tile.plan = &plan;

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "frontend/model_info.h"
 #include "ir/graph.h"
 #include "ir/target.h"
 #include "passes/lowered.h"
@@ -32,6 +33,8 @@ class Session {
 
   CommonOptions options;                    // as configured; options.pipeline points into this session
   ir::Graph model;                          // as loaded
+  frontend::ModelInfo info;                 // the loader's notes and the model's calibration file
+  bool synthetic_calibration = false;       // int8 calibrated on synthetic images (no frames anywhere)
   std::unique_ptr<ir::Target> target;       // --target-desc, or null
   ir::Graph deployed;                       // after run()
   std::vector<passes::PassRecord> records;  // after run()
