@@ -49,6 +49,9 @@ GraphStats analyze(const Graph& g) {
     }
     st.seq_len = std::max(st.seq_len, words);
   }
+  // A padded model's GRU runs over all T tokens, whatever the instruction.
+  if (const Input* t = g.find_input_of_kind(InputKind::Tokens); t && t->shape.size() == 1 && t->shape[0] != kDynamic)
+    st.seq_len = t->shape[0];
   const auto src = sources(g);
   for (const Node& n : g.nodes) {
     LayerStats l;

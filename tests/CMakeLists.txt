@@ -111,6 +111,10 @@ add_test(NAME cli.calibration_travels
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/calibration_travels.sh $<TARGET_FILE:glider> $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/calibration_travels)
 set_tests_properties(cli.calibration_travels PROPERTIES LABELS cli TIMEOUT 600)
 
+add_test(NAME cli.rl_language_probes
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_language_probes.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_language_probes)
+set_tests_properties(cli.rl_language_probes PROPERTIES LABELS cli TIMEOUT 300)
+
 add_test(NAME cli.rl_render
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_render.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_render)
 set_tests_properties(cli.rl_render PROPERTIES LABELS cli TIMEOUT 300)

@@ -29,8 +29,8 @@ std::vector<std::string> words_of(const std::string& text) {
 }  // namespace
 
 InstructionSet::InstructionSet(std::vector<std::string> colors, std::vector<std::string> train,
-                               std::vector<std::string> heldout)
-    : colors_(std::move(colors)), train_(std::move(train)), heldout_(std::move(heldout)) {
+                               std::vector<std::string> heldout, std::vector<std::string> novel)
+    : colors_(std::move(colors)), train_(std::move(train)), heldout_(std::move(heldout)), novel_(std::move(novel)) {
   std::vector<std::string> words;
   for (const auto* set : {&train_, &heldout_}) {
     for (const std::string& t : *set) {
@@ -45,7 +45,7 @@ InstructionSet::InstructionSet(std::vector<std::string> colors, std::vector<std:
   words.erase(std::unique(words.begin(), words.end()), words.end());
   vocabulary_.push_back("<pad>");
   vocabulary_.insert(vocabulary_.end(), words.begin(), words.end());
-  for (InstructionSplit split : {InstructionSplit::Train, InstructionSplit::Heldout}) {
+  for (InstructionSplit split : {InstructionSplit::Train, InstructionSplit::Heldout, InstructionSplit::Novel}) {
     const auto& ts = templates(split);
     for (size_t t = 0; t < ts.size(); ++t)
       for (size_t c = 0; c < colors_.size(); ++c) {
@@ -53,7 +53,7 @@ InstructionSet::InstructionSet(std::vector<std::string> colors, std::vector<std:
         ins.text = fill(ts[t], colors_[c]);
         ins.target = static_cast<int>(c);
         ins.index = static_cast<int>(t * colors_.size() + c);
-        ins.tokens = tokenize(ins.text);
+        ins.tokens = split == InstructionSplit::Novel ? tokenize_lenient(ins.text) : tokenize(ins.text);
         made_[static_cast<int>(split)].push_back(std::move(ins));
       }
   }
@@ -90,13 +90,35 @@ std::vector<int> InstructionSet::tokenize(const std::string& text) const {
   return out;
 }
 
+std::vector<int> InstructionSet::tokenize_lenient(const std::string& text) const {
+  std::vector<int> out;
+  for (const std::string& w : words_of(text)) {
+    const auto it = std::lower_bound(vocabulary_.begin() + 1, vocabulary_.end(), w);
+    out.push_back(it == vocabulary_.end() || *it != w ? 0 : static_cast<int>(it - vocabulary_.begin()));
+  }
+  return out;
+}
+
+const char* split_name(InstructionSplit split) {
+  switch (split) {
+    case InstructionSplit::Train: return "train";
+    case InstructionSplit::Heldout: return "heldout";
+    case InstructionSplit::Novel: return "novel";
+  }
+  return "?";
+}
+
 // Train sets are the seed paper's Table 1 wordings (DESIGN.md section 7), each over every
-// colour; held-out sets are paraphrases kept out of training. Minigrid spells "grey".
+// colour; held-out sets are paraphrases kept out of training; novel sets change verbs,
+// nouns and word order (most of their words are outside the vocabulary). Minigrid spells
+// "grey".
 const InstructionSet& gotodoor_instructions() {
   static const InstructionSet set(
       {"red", "green", "blue", "purple", "yellow", "grey"},
       {"go to the {color} door", "use the {color} door", "go through the {color} door", "open the {color} door"},
-      {"walk to the {color} door", "head for the {color} door", "go towards the {color} door"});
+      {"walk to the {color} door", "head for the {color} door", "go towards the {color} door"},
+      {"the {color} doorway: walk through it", "enter by the {color} entrance", "find a {color} gate and pass",
+       "{color} portal please"});
   return set;
 }
 
@@ -104,7 +126,9 @@ const InstructionSet& boxroom_instructions() {
   static const InstructionSet set(
       {"red", "blue"},
       {"pick up the {color} box", "go to the {color} box", "lift to the {color} box"},
-      {"walk to the {color} box", "move to the {color} box", "pick the {color} box"});
+      {"walk to the {color} box", "move to the {color} box", "pick the {color} box"},
+      {"grab the {color} crate", "the {color} container: fetch it", "collect that {color} parcel",
+       "{color} package please"});
   return set;
 }
 
@@ -112,7 +136,9 @@ const InstructionSet& drone_instructions() {
   static const InstructionSet set(
       {"red", "green", "blue", "yellow"},
       {"fly to the {color} sphere", "aviate towards the {color} sphere", "go to the {color} sphere"},
-      {"fly towards the {color} sphere", "aviate to the {color} sphere", "head to the {color} sphere"});
+      {"fly towards the {color} sphere", "aviate to the {color} sphere", "head to the {color} sphere"},
+      {"the {color} ball: head there", "navigate toward the {color} orb", "reach that {color} globe now",
+       "{color} balloon please"});
   return set;
 }
 

@@ -68,6 +68,32 @@ TEST(EnvInstructions, TokenizeAndSplitsAreDisjoint) {
   }
 }
 
+TEST(EnvInstructions, NovelInstructionsChangeMoreThanFillersAndMapUnknownWordsToZero) {
+  for (const InstructionSet* set : {&gotodoor_instructions(), &boxroom_instructions(), &drone_instructions()}) {
+    const auto train = set->enumerate(InstructionSplit::Train), held = set->enumerate(InstructionSplit::Heldout);
+    const auto novel = set->enumerate(InstructionSplit::Novel);
+    ASSERT_FALSE(novel.empty());
+    int unknown = 0, words = 0;
+    for (size_t k = 0; k < novel.size(); ++k) {
+      EXPECT_EQ(std::count(train.begin(), train.end(), novel[k]), 0) << novel[k];
+      EXPECT_EQ(std::count(held.begin(), held.end(), novel[k]), 0) << novel[k];
+      const Instruction& ins = set->make(InstructionSplit::Novel, static_cast<int>(k / set->colors().size()),
+                                         static_cast<int>(k % set->colors().size()));
+      EXPECT_EQ(ins.text, novel[k]);
+      // The colour word is always known (it names the target); most others are not.
+      const int color_id = set->tokenize(set->colors()[static_cast<size_t>(ins.target)])[0];
+      EXPECT_EQ(std::count(ins.tokens.begin(), ins.tokens.end(), color_id), 1) << ins.text;
+      unknown += static_cast<int>(std::count(ins.tokens.begin(), ins.tokens.end(), 0));
+      words += static_cast<int>(ins.tokens.size());
+    }
+    EXPECT_GT(unknown * 2, words - static_cast<int>(novel.size())) << "novel instructions should be mostly new words";
+  }
+  EXPECT_EQ(drone_instructions().tokenize_lenient("the red ball: head there"),
+            (std::vector<int>{drone_instructions().tokenize("the")[0], drone_instructions().tokenize("red")[0], 0,
+                              drone_instructions().tokenize("head")[0], 0}));
+  EXPECT_STREQ(split_name(InstructionSplit::Novel), "novel");
+}
+
 TEST(EnvRng, UniformIntCoversRangeAndIsSeeded) {
   Rng a(7), b(7), c(8);
   std::set<int> seen;

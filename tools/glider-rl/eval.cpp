@@ -2,6 +2,7 @@
 
 #include <dlfcn.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -136,6 +137,17 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
     throw std::invalid_argument(o.model + ": " + std::to_string(source.actions.size()) + " actions, but " + o.env +
                                 " has " + std::to_string(env->info().action_names.size()));
 
+  // Instructions outside the declared set (novel wordings, scrambled words) need the GRU:
+  // the float model as trained, with unknown words mapped to id 0 (the unknown token).
+  const bool run_gru = o.split == envs::InstructionSplit::Novel || !o.probe.empty();
+  if (run_gru && o.policy != "float")
+    throw std::invalid_argument(std::string(o.probe.empty() ? "--instructions novel" : "--probe " + o.probe) +
+                                " evaluates instructions outside the declared set, so it runs the float model with its GRU: "
+                                "use --policy float (the deployed code has only the declared instructions' table)");
+  const ir::Input* tokens_in = source.find_input_of_kind(ir::InputKind::Tokens);
+  if (run_gru && !tokens_in)
+    throw std::invalid_argument(o.model + ": no token input (a --no-language model or a deployed graph): novel instructions need the GRU");
+  const std::vector<std::string> colors = env->info().instructions->colors();
   const bool prebuilt = o.policy == "compiled" && !o.code_dir.empty();
   tools::CommonOptions common;
   common.model = o.model;
@@ -194,13 +206,42 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   envs::Rng sampler;
   for (int ep = 0; ep < o.episodes; ++ep) {
     env->reset(envs::derive_seed(o.seed, 0, static_cast<uint64_t>(ep)));
-    const int id = ir::instruction_index(source, env->instruction().text);
+    const int id = run_gru ? -1 : ir::instruction_index(source, env->instruction().text);
     sampler.reseed(envs::derive_seed(o.seed, 1, static_cast<uint64_t>(ep)));
+    std::vector<int32_t> ids;  // run_gru: the episode's instruction as the GRU sees it
+    if (run_gru) {
+      std::vector<std::string> words;
+      {
+        std::istringstream is(env->instruction().text);
+        for (std::string w; is >> w;) words.push_back(w);
+      }
+      envs::Rng scramble(envs::derive_seed(o.seed, 2, static_cast<uint64_t>(ep)));
+      std::vector<std::string> pool;  // scramble: vocabulary words that name no colour
+      for (size_t k = 1; k < source.vocabulary.size(); ++k)
+        if (std::find(colors.begin(), colors.end(), source.vocabulary[k]) == colors.end()) pool.push_back(source.vocabulary[k]);
+      for (std::string& w : words) {
+        for (char& ch : w) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+        const bool color = std::find(colors.begin(), colors.end(), w) != colors.end();
+        if (o.probe == "scramble" && !color && !pool.empty())
+          w = pool[static_cast<size_t>(scramble.uniform_int(0, static_cast<int>(pool.size())))];
+        if (o.probe == "rotate-colors" && color)  // the control: name the next colour instead
+          w = colors[static_cast<size_t>((std::find(colors.begin(), colors.end(), w) - colors.begin() + 1) % colors.size())];
+        const auto it = std::find(source.vocabulary.begin(), source.vocabulary.end(), w);
+        ids.push_back(it == source.vocabulary.end() ? 0 : static_cast<int32_t>(it - source.vocabulary.begin()));
+      }
+      if (tokens_in->shape.size() == 1 && tokens_in->shape[0] != ir::kDynamic) ids.resize(static_cast<size_t>(tokens_in->shape[0]), tokens_in->pad_id);
+    }
     float ret = 0;
     for (;;) {
       const std::vector<uint8_t>& img = env->observation().pixels;
       int action;
-      if (compiled) {
+      if (run_gru) {
+        ir::Values feeds = ir::make_feeds_text(source, img, source.instructions.at(0));
+        feeds[tokens_in->name] = ir::Tensor::from_i32({static_cast<int64_t>(ids.size())}, ids);
+        const std::string& logits_name = source.outputs.at(0).name;
+        logits = ir::evaluate(source, feeds, {logits_name}).at(logits_name).f32;
+        action = ir::argmax(logits);
+      } else if (compiled) {
         action = compiled->act(img.data(), id, ilogits);  // the emitted code's own argmax
         logits.assign(ilogits.begin(), ilogits.end());
         for (float& v : logits) v *= logit_scale;
@@ -261,7 +302,8 @@ int eval(const EvalOptions& o, std::ostream& out) {
   std::snprintf(line, sizeof line,
                 "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "
                 "failures: %d ended by the rules%s, %d timed out\n",
-                o.model.c_str(), o.env.c_str(), o.split == envs::InstructionSplit::Train ? "train" : "heldout",
+                o.model.c_str(), o.env.c_str(),
+                (std::string(envs::split_name(o.split)) + (o.probe.empty() ? "" : ", probe " + o.probe)).c_str(),
                 o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
                 r.mean_length, r.ended_early, why.c_str(), r.timed_out);
   out << line;

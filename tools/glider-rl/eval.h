@@ -45,6 +45,12 @@ struct EvalOptions {
   bool domain_randomization = false;
   bool sample = false;         // sample actions from softmax(logits) instead of taking the argmax
   std::string fc_density;      // passed to the compiler's sparsify pass (--fc-density)
+  // "scramble": replace every non-colour word of each episode's instruction by a random
+  // vocabulary word (seeded per episode), to see whether the policy reads more than the
+  // colour; "rotate-colors": name the next colour instead of the target's (success then
+  // shows how much the colour word decides). Like --instructions novel, both run the float
+  // model with its GRU.
+  std::string probe;
 };
 
 struct EvalResult {

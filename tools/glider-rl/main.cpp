@@ -21,13 +21,19 @@ void add_env_options(CLI::App* cmd, envs::EnvOptions& e, std::string& size, std:
   cmd->add_option("--grid-size", e.grid_size, "gotodoor: grid size 5..8 (default 8)");
   cmd->add_option("--max-steps", e.max_steps, "Episode step limit (default: the environment's)");
   cmd->add_flag("--domain-randomization", e.domain_randomization, "boxroom/drone: random colours, light, textures");
-  cmd->add_option("--instructions", split, "train (default) or heldout paraphrases")
-      ->check(CLI::IsMember({"train", "heldout"}));
+  cmd->add_option("--instructions", split, "train (default), heldout paraphrases or novel instructions")
+      ->check(CLI::IsMember({"train", "heldout", "novel"}));
+}
+
+envs::InstructionSplit parse_split(const std::string& split) {
+  return split == "heldout" ? envs::InstructionSplit::Heldout
+         : split == "novel" ? envs::InstructionSplit::Novel
+                            : envs::InstructionSplit::Train;
 }
 
 void apply_env_options(envs::EnvOptions& e, const std::string& size, const std::string& split) {
   if (!size.empty()) rl_tools::parse_size(size, "--size", e.width, e.height);
-  e.split = split == "heldout" ? envs::InstructionSplit::Heldout : envs::InstructionSplit::Train;
+  e.split = parse_split(split);
 }
 
 }  // namespace
@@ -77,7 +83,14 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"float", "int8", "compiled"}));
   e->add_option("--code", ev.code_dir, "compiled: directory of emitted x86 int8 code (default: compile now)");
   e->add_option("--calib", ev.calib, "int8/compiled: calibration .npy (default: 512 frames recorded from the environment)");
-  e->add_option("--instructions", ev_split, "train (default) or heldout paraphrases")->check(CLI::IsMember({"train", "heldout"}));
+  e->add_option("--instructions", ev_split,
+                 "train (default), heldout (paraphrases within the vocabulary) or novel (other verbs, nouns and word "
+                 "order; unknown words become the unknown token and the float model's GRU runs)")
+      ->check(CLI::IsMember({"train", "heldout", "novel"}));
+  e->add_option("--probe", ev.probe,
+                 "scramble: replace the non-colour words by random vocabulary words; rotate-colors: name the next "
+                 "colour instead of the target's (the control); both run the float model's GRU")
+      ->check(CLI::IsMember({"scramble", "rotate-colors"}));
   e->add_option("--seed", ev.seed, "Evaluation seed (default 1000)");
   e->add_option("--fc-density", ev.fc_density, "int8/compiled: compile with glider's --fc-density (a pruned model)");
   e->add_flag("--domain-randomization", ev.domain_randomization, "Evaluate under domain randomisation");
@@ -131,7 +144,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (e->parsed()) {
-      ev.split = ev_split == "heldout" ? envs::InstructionSplit::Heldout : envs::InstructionSplit::Train;
+      ev.split = parse_split(ev_split);
       return rl_tools::eval(ev, std::cout);
     }
 #ifdef GLIDER_HAVE_RL

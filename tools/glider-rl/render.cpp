@@ -86,8 +86,8 @@ int list_envs() {
     std::cout << name << ": observation " << in.obs_width << "x" << in.obs_height << "x" << in.obs_channels
               << ", max_steps " << in.max_steps << "\n  actions:";
     for (size_t a = 0; a < in.action_names.size(); ++a) std::cout << " " << a << "=" << in.action_names[a];
-    for (auto split : {envs::InstructionSplit::Train, envs::InstructionSplit::Heldout}) {
-      std::cout << "\n  " << (split == envs::InstructionSplit::Train ? "train" : "heldout") << " templates:";
+    for (auto split : {envs::InstructionSplit::Train, envs::InstructionSplit::Heldout, envs::InstructionSplit::Novel}) {
+      std::cout << "\n  " << envs::split_name(split) << " templates:";
       for (const std::string& t : in.instructions->templates(split)) std::cout << " \"" << t << "\"";
     }
     std::cout << "\n  colours:";

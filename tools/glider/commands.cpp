@@ -107,7 +107,10 @@ int cmd_inspect(CommonOptions c, std::ostream& out) {
       << " words, " << g.actions.size() << " actions\n";
   out << "  calibration: " << (s.info.calibration.empty() ? "none (int8 needs --calib FILE.npy)" : s.info.calibration)
       << "\n\n";
-  out << "== as trained (GRU layers counted for the longest declared instruction, " << before.seq_len << " words) ==\n"
+  const ir::Input* tok = g.find_input_of_kind(ir::InputKind::Tokens);
+  const bool padded = tok && tok->pad_id >= 0;
+  out << "== as trained (GRU layers counted for " << (padded ? "the padded length, " : "the longest declared instruction, ")
+      << before.seq_len << (padded ? " tokens" : " words") << ") ==\n"
       << ir::format_stats(before) << "\n";
   const ir::Graph& deployed = s.run(&out);
   out << "== passes ==\n";
