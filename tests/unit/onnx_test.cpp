@@ -443,3 +443,28 @@ TEST(NativeCalibration, TheModelNamesItsFramesAndAMissingFileIsAnError) {
 
 }  // namespace
 }  // namespace glider
+
+namespace glider {
+namespace {
+
+TEST(OnnxCalibration, BesideTheModelOrNamedInTheMetadata) {
+  onnx::ModelProto m = load_proto(source_path(kFixture));
+  const std::string path = save_proto(m, "calib_beside");
+  frontend::ModelInfo info;
+  frontend::load_model(path, &info);
+  EXPECT_TRUE(info.calibration.empty());
+  const std::string frames = path.substr(0, path.size() - 5) + ".calibration.npy";
+  write_file_atomic(frames, std::string(read_text_file(source_path("tests/onnx/pool_pad_op13.images.npy"), 1 << 24)));
+  frontend::load_model(path, &info);
+  EXPECT_EQ(info.calibration, frames);
+  auto* p = m.add_metadata_props();
+  p->set_key("glider.calibration");
+  p->set_value("missing.npy");
+  expect_user_error([&] {
+    frontend::ModelInfo i;
+    frontend::load_model(save_proto(m, "calib_named"), &i);
+  }, {"glider.calibration names", "missing.npy", "does not exist"});
+}
+
+}  // namespace
+}  // namespace glider
