@@ -65,10 +65,19 @@ json config_json(const PpoConfig& c) {
           {"fc_density", c.fc_density}};
 }
 
+// The run's identity: config_json, plus the keys added since runs began to be checkpointed
+// (written only when set, so a checkpoint of an earlier run still resumes).
+json identity_json(const PpoConfig& c) {
+  json j = config_json(c);
+  if (c.domain_randomization) j["domain_randomization"] = true;
+  return j;
+}
+
 void check_config(const PpoConfig& c) {
   auto bad = [](const std::string& what) { throw std::invalid_argument(what); };
   if (c.out_dir.empty()) bad("train: an output directory is required (-o DIR)");
   if (c.num_envs < 1 || c.num_envs > 1024) bad("--envs must be in 1..1024");
+  if (c.domain_randomization && c.env == "gotodoor") bad("--domain-randomization is for boxroom and the drone arenas");
   if (c.num_steps < 1 || c.num_steps > 4096) bad("--rollout must be in 1..4096");
   if (c.total_steps < 1 || c.total_steps > int64_t{1} << 40) bad("--steps must be in 1..2^40");
   if (c.num_minibatches < 1 || (c.num_envs * c.num_steps) % c.num_minibatches != 0)
@@ -235,6 +244,7 @@ envs::EnvOptions env_options(const PpoConfig& c) {
   envs::EnvOptions o;
   o.width = c.width;
   o.height = c.height;
+  o.domain_randomization = c.domain_randomization;
   if (c.env == "gotodoor") {
     o.symbolic = c.symbolic;
   } else if (!c.width && !c.height) {
@@ -339,7 +349,7 @@ TrainResult train(const PpoConfig& cfg) {
   ex.actions = info.action_names;
 
   // Resume from a checkpoint of the same configuration, if there is one.
-  const json cfg_json = config_json(cfg);
+  const json cfg_json = identity_json(cfg);
   const std::string ckpt = dir + "/checkpoint";
   if (lead && !exists(ckpt) && exists(ckpt + ".old")) std::rename((ckpt + ".old").c_str(), ckpt.c_str());
   int64_t update = 0, global_step = 0;

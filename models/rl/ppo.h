@@ -51,6 +51,7 @@ struct PpoConfig {
                                    // docs/training-speed.md)
   int width = 0, height = 0;       // observation size; 0 = the environment's training default
   bool symbolic = true;            // gotodoor: train on the 7x7x3 symbolic view
+  bool domain_randomization = false;  // boxroom/drone: train under random colours, light, textures
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline

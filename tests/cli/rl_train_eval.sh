@@ -45,5 +45,15 @@ expect_error "holds a checkpoint of a different configuration" -- \
   "$rl" train --env drone --image 32x24 --steps 512 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
   --threads 1 --checkpoint-every 2 --seed 5 -o "$work/run"
 expect_error "--minibatches must divide" -- "$rl" train --env drone --minibatches 3 -o "$work/x"
+# Training under domain randomisation is part of the run's identity; its model carries
+# calibration frames recorded under it.
+"$rl" train --env drone --image 32x24 --steps 256 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --seed 5 --domain-randomization -o "$work/dr" > "$work/dr.txt"
+grep -q '"domain_randomization": true' "$work/dr/config.json"
+grep -q '"calibration": "calibration.npy"' "$work/dr/model/model.json"
+expect_error "holds a checkpoint of a different configuration" -- \
+  "$rl" train --env drone --image 32x24 --steps 256 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
+  --threads 1 --seed 5 -o "$work/dr"
+expect_error "--domain-randomization is for boxroom and the drone arenas" -- "$rl" train --env gotodoor --domain-randomization -o "$work/y"
 expect_error "no such file" -- "$rl" eval "$work/nope.json" --env drone
 echo "PASS"

@@ -102,12 +102,13 @@ int record(const RecordOptions& o, std::ostream& log) {
 }
 
 void attach_calibration(const std::string& model_json, const std::string& env, int frames, uint64_t seed,
-                        std::ostream& log) {
+                        std::ostream& log, bool domain_randomization) {
   if (frames < 1 || frames > 4096) throw std::invalid_argument("export: --frames must be in 1..4096");
   const ir::Graph g = frontend::load_model(model_json);
   RecordOptions r;
   r.env = env;
   r.env_options = options_for(g, env, model_json);
+  r.env_options.domain_randomization = domain_randomization;
   r.episodes = 4096;  // recording stops at `frames`; short episodes need many
   r.keep_every = 8;
   r.max_frames = frames;

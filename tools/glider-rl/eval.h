@@ -30,8 +30,9 @@ int record(const RecordOptions& o, std::ostream& log);
 // `env`, seed `seed`: every 8th frame of as many episodes as it takes) into calibration.npy beside it and
 // names the file in model.json ("calibration"), both atomically. compile, golden, tune and
 // sim then calibrate int8 on them when no --calib is given.
+// `domain_randomization`: record under it (a policy trained that way sees such frames).
 void attach_calibration(const std::string& model_json, const std::string& env, int frames, uint64_t seed,
-                        std::ostream& log);
+                        std::ostream& log, bool domain_randomization = false);
 
 struct EvalOptions {
   std::string model;           // model.json in glider's format

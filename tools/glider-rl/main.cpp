@@ -74,6 +74,8 @@ int main(int argc, char** argv) {
   x->add_option("--env", ex_env, "The environment the model acts in: gotodoor, boxroom, drone or drone-obstacles")->required();
   x->add_option("--frames", ex_frames, "Frames to record (default 256: every 8th frame, oracle with random actions mixed in)");
   x->add_option("--seed", ex_seed, "Recording seed (default 7; keep it off the evaluation seeds)");
+  bool ex_dr = false;
+  x->add_flag("--domain-randomization", ex_dr, "Record under domain randomisation (for a policy trained under it)");
 
   auto* e = app.add_subcommand("eval", "Closed-loop success rate of a model in an environment");
   e->add_option("model", ev.model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
@@ -115,6 +117,8 @@ int main(int argc, char** argv) {
   t->add_option("--lr", ppo.learning_rate, "Initial learning rate (default 2.5e-4)");
   t->add_option("--ent-coef", ppo.ent_coef, "Entropy bonus (default 0.01)");
   t->add_option("--gamma", ppo.gamma, "Discount (default 0.99)");
+  t->add_flag("--domain-randomization", ppo.domain_randomization,
+              "boxroom/drone: train under domain randomisation (random colours within their class, light, textures)");
   t->add_option("--threads", ppo.threads, "libtorch threads (default 1; see docs/training-speed.md before raising it)");
   t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
@@ -140,7 +144,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (x->parsed()) {
-      rl_tools::attach_calibration(ex_model, ex_env, ex_frames, ex_seed, std::cout);
+      rl_tools::attach_calibration(ex_model, ex_env, ex_frames, ex_seed, std::cout, ex_dr);
       return 0;
     }
     if (e->parsed()) {
@@ -156,7 +160,8 @@ int main(int argc, char** argv) {
         ppo.symbolic = false;  // an explicit RGB size
       const rl::TrainResult res = rl::train(ppo);
       // The exported model carries recorded frames for int8 calibration (glider-rl export).
-      if (ppo.rank == 0) rl_tools::attach_calibration(ppo.out_dir + "/model/model.json", ppo.env, 256, 7, std::cout);
+      if (ppo.rank == 0)
+        rl_tools::attach_calibration(ppo.out_dir + "/model/model.json", ppo.env, 256, 7, std::cout, ppo.domain_randomization);
       if (ppo.rank == 0)
         std::cout << "trained " << res.steps << " steps in " << res.seconds << " s; success rate (last 100 episodes) "
                   << res.success_rate << "; model in " << ppo.out_dir << "/model\n";
