@@ -15,7 +15,7 @@ for mode in "--instructions train" "--instructions novel" "--probe scramble" "--
   echo "$mode: $(pct "$f")%"
 done
 grep -q "(novel instructions, float policy, greedy)" "$work/--instructionsnovel.txt"
-grep -q "(train, probe scramble instructions" "$work/--probescramble.txt"
+grep -q "(train instructions, probe scramble, float policy, greedy)" "$work/--probescramble.txt"
 train=$(pct "$work/--instructionstrain.txt"); rot=$(pct "$work/--proberotate-colors.txt")
 # Naming another colour must send the policy elsewhere: that is what makes the probes mean something.
 awk -v t="$train" -v r="$rot" 'BEGIN { exit !(t >= 80 && r <= 40) }' || {

@@ -301,10 +301,12 @@ int eval(const EvalOptions& o, std::ostream& out) {
   if (!why.empty()) why += ")";
   char line[512];
   std::snprintf(line, sizeof line,
-                "%s on %s (%s instructions, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "
+                "%s on %s (%s, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "
                 "failures: %d ended by the rules%s, %d timed out\n",
                 o.model.c_str(), o.env.c_str(),
-                (std::string(envs::split_name(o.split)) + (o.probe.empty() ? "" : ", probe " + o.probe)).c_str(),
+                (std::string(envs::split_name(o.split)) + " instructions" + (o.probe.empty() ? "" : ", probe " + o.probe) +
+                 (o.domain_randomization ? ", domain randomisation" : ""))
+                    .c_str(),
                 o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
                 r.mean_length, r.ended_early, why.c_str(), r.timed_out);
   out << line;
