@@ -126,37 +126,6 @@ uint64_t parameter_hash(const PolicyNet& net) {
   return h;
 }
 
-// Sums the gradients over the ranks, in place, in one all-reduce of a flat buffer. A
-// parameter's gradient is defined afterwards if it was on any rank (a rank with no samples
-// in a minibatch has none), as one process's would be.
-void all_reduce_gradients(ProcessGroup& group, const std::vector<torch::Tensor>& params, torch::Tensor& flat) {
-  torch::NoGradGuard no_grad;
-  int64_t total = 0;
-  for (const torch::Tensor& p : params) total += p.numel();
-  const int64_t K = static_cast<int64_t>(params.size());
-  if (!flat.defined() || flat.numel() != total + K) flat = torch::empty({total + K}, torch::kFloat32);
-  int64_t off = 0;
-  for (int64_t i = 0; i < K; ++i) {
-    const torch::Tensor& g = params[i].grad();
-    torch::Tensor slice = flat.narrow(0, off, params[i].numel());
-    if (g.defined()) slice.copy_(g.reshape({-1}));
-    else slice.zero_();
-    flat[total + i] = g.defined() ? 1.0f : 0.0f;
-    off += params[i].numel();
-  }
-  group.all_reduce_sum(flat);
-  const float* defined = flat.data_ptr<float>() + total;
-  off = 0;
-  for (int64_t i = 0; i < K; ++i) {
-    torch::Tensor p = params[i];
-    if (defined[i] > 0) {
-      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-      p.mutable_grad().copy_(flat.narrow(0, off, p.numel()).view_as(p));
-    }
-    off += p.numel();
-  }
-}
-
 void remove_tree(const std::string& dir) {
   for (const char* f : {"/net.pt", "/optim.pt", "/state.json"}) std::remove((dir + f).c_str());
   rmdir(dir.c_str());
@@ -286,7 +255,11 @@ TrainResult train(const PpoConfig& cfg) {
   // Data-parallel: this rank steps environments [e0, e0 + n) of the N; rank 0 (the lead)
   // alone writes the run directory.
   std::unique_ptr<ProcessGroup> group;
-  if (cfg.world_size > 1) group = ProcessGroup::connect(cfg.store, cfg.rank, cfg.world_size);
+  int pinned_cpu = -1;
+  if (cfg.world_size > 1) {
+    pinned_cpu = pin_rank_to_cpu(cfg.store, cfg.rank, cfg.world_size);  // before gloo starts its threads
+    group = ProcessGroup::connect(cfg.store, cfg.rank, cfg.world_size);
+  }
   const bool lead = cfg.rank == 0;
   const int n = N / cfg.world_size, e0 = cfg.rank * n;
   if (lead) make_dir(dir);
@@ -436,6 +409,7 @@ TrainResult train(const PpoConfig& cfg) {
   }
   if (!cfg.quiet && lead && group)
     std::cout << "data-parallel: " << cfg.world_size << " ranks of " << n << " environments each (store " << cfg.store
+              << (pinned_cpu >= 0 ? "; one CPU per rank, rank 0 on CPU " + std::to_string(pinned_cpu) : std::string())
               << ")\n";
   if (!cfg.quiet && lead && num_updates * B != cfg.total_steps)
     std::cout << "training " << num_updates * B << " steps: " << cfg.total_steps << " rounded up to " << num_updates
@@ -459,7 +433,9 @@ TrainResult train(const PpoConfig& cfg) {
   std::vector<float> rewards(Bl), values(Bl), dones(Bl), logprobs(Bl), next_done(n), next_value(n);
   std::vector<int64_t> actions(Bl);
   std::vector<int> step_actions(n);
-  torch::Tensor grad_buf;  // data-parallel: the flat gradient buffer, reused
+  // Data-parallel: the gradients are summed over the ranks while backward runs.
+  std::unique_ptr<GradientSum> grad_sum;
+  if (group) grad_sum = std::make_unique<GradientSum>(*group, net->parameters());
 
   auto load_obs = [&](uint8_t* obs, int64_t* ids) {
     std::memcpy(obs, vec->observations(), obs_bytes * n);
@@ -577,6 +553,18 @@ TrainResult train(const PpoConfig& cfg) {
     // ---- GAE ----
     std::vector<float> advantages, returns;
     compute_gae(rewards, values, dones, next_value, next_done, S, n, cfg.gamma, cfg.gae_lambda, advantages, returns);
+    // Data-parallel: every rank holds all B advantages (index t N + e, zeros from the other
+    // ranks: the sum is exact), so that it normalises a minibatch's with the mean and
+    // standard deviation one process computes, on the same values in the same order,
+    // without a collective per minibatch.
+    torch::Tensor all_adv;
+    if (group && cfg.norm_adv) {
+      all_adv = torch::zeros({B}, torch::kFloat32);
+      float* a = all_adv.data_ptr<float>();
+      for (int t = 0; t < S; ++t)
+        for (int e = 0; e < n; ++e) a[t * N + e0 + e] = advantages[t * n + e];
+      group->all_reduce_sum(all_adv);
+    }
 
     // ---- update ----
     // Minibatch indices are drawn over all B = S x N samples (index t N + e), the same on
@@ -609,7 +597,6 @@ TrainResult train(const PpoConfig& cfg) {
         const int m = static_cast<int>(mine.size());
         // This rank's loss terms; a rank may have no samples in a minibatch, and then only
         // takes part in the sums.
-        torch::Tensor adv_sums = torch::zeros({2}, torch::kFloat64);  // data-parallel: sum, sum of squares
         std::array<double, 5> stats{};  // value loss, policy loss, entropy, approx KL, clip fraction
         torch::Tensor loss;
         torch::Tensor idx, ratio, entropy, logratio, adv;
@@ -630,25 +617,18 @@ TrainResult train(const PpoConfig& cfg) {
           entropy = batch_mean(-(logp_all.exp() * logp_all).sum(1));
           logratio = new_logp - b_logp.index_select(0, idx);
           ratio = logratio.exp();
-          torch::NoGradGuard no_grad;
-          stats[3] = batch_mean((ratio - 1) - logratio).item<double>();  // the k3 estimator
-          stats[4] = batch_mean(((ratio - 1).abs() > cfg.clip_coef).to(torch::kFloat32)).item<double>();
-          adv = b_adv.index_select(0, idx);
-          if (group) {
-            const torch::Tensor a = adv.to(torch::kFloat64);
-            adv_sums[0] = a.sum();
-            adv_sums[1] = (a * a).sum();
+          {
+            torch::NoGradGuard no_grad;
+            stats[3] = batch_mean((ratio - 1) - logratio).item<double>();  // the k3 estimator
+            stats[4] = batch_mean(((ratio - 1).abs() > cfg.clip_coef).to(torch::kFloat32)).item<double>();
           }
-        }
-        if (cfg.norm_adv && group) {
-          // The whole minibatch's mean and (unbiased) standard deviation, from the ranks' sums.
-          group->all_reduce_sum(adv_sums);
-          const double mean = adv_sums[0].item<double>() / M;
-          const double var = (adv_sums[1].item<double>() - M * mean * mean) / (M - 1);
-          if (m > 0) adv = (adv - mean) / (std::sqrt(std::max(0.0, var)) + 1e-8);
-        }
-        if (m > 0) {
-          if (cfg.norm_adv && !group) adv = (adv - adv.mean()) / (adv.std() + 1e-8);
+          adv = b_adv.index_select(0, idx);
+          if (cfg.norm_adv) {
+            // Over the whole minibatch: in one process adv is it; data-parallel, all_adv holds it.
+            const torch::Tensor whole =
+                group ? all_adv.index_select(0, torch::from_blob(order.data() + mb, {M}, torch::kInt64)) : adv;
+            adv = (adv - whole.mean()) / (whole.std() + 1e-8);
+          }
           const torch::Tensor pg_loss =
               batch_mean(torch::max(-adv * ratio, -adv * torch::clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)));
           const torch::Tensor ret = b_ret.index_select(0, idx);
@@ -665,18 +645,17 @@ TrainResult train(const PpoConfig& cfg) {
           stats[1] = pg_loss.item<double>();
           stats[2] = entropy.item<double>();
         }
-        optimizer.zero_grad();
+        if (grad_sum) grad_sum->begin();  // also clears the gradients (its last sums)
+        else optimizer.zero_grad();
         if (m > 0) {
           RECORD_USER_SCOPE("ppo::backward");
           loss.backward();
         }
-        if (group) {
+        if (grad_sum) {
           RECORD_USER_SCOPE("ppo::all_reduce");
-          const auto t_reduce = std::chrono::steady_clock::now();
-          all_reduce_gradients(*group, net->parameters(), grad_buf);
-          reduce_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_reduce).count();
           torch::Tensor st = torch::from_blob(stats.data(), {5}, torch::kFloat64).clone();
-          group->all_reduce_sum(st);
+          grad_sum->finish(&st);  // the statistics are summed in the same round
+          reduce_seconds += grad_sum->take_wait_seconds();
           for (int j = 0; j < 5; ++j) stats[j] = st[j].item<double>();
         }
         {

@@ -16,6 +16,7 @@
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <thread>
 
 #include "frontend/load.h"
 #include "ir/interpreter.h"
@@ -480,6 +481,68 @@ TEST(DataParallel, TwoProcessesMatchOneWithTheSameGlobalBatch) {
   EXPECT_EQ(part(sa, "\"envs\"", "\"seconds\""), part(sb, "\"envs\"", "\"seconds\""))
       << "environment positions or sampler differ";
   EXPECT_EQ(part(sa, "\"window\"", "}"), part(sb, "\"window\"", "}")) << "the last-100-episodes windows differ";
+}
+
+// GradientSum on its own, two ranks as two threads of this process: buckets of a few
+// floats, so that some start during backward and some after it; a parameter rank 1's loss
+// does not use (flag 0 there: rank 0's gradient alone), one neither uses (stays undefined),
+// a pass in which rank 1 runs no backward at all, and statistics summed in the same round.
+TEST(DataParallel, GradientSumSumsDuringBackwardAndFillsMissingGradients) {
+  if (!distributed_available()) GTEST_SKIP() << "built without gloo (Debian libgloo-dev)";
+  const std::string store = "127.0.0.1:" + std::to_string(free_port());
+  struct Seen {
+    std::vector<torch::Tensor> grads[2];
+    double stats[2] = {0, 0};
+    std::string error;
+  } seen[2];
+  auto rank_main = [&](int r) {
+    try {
+      auto group = ProcessGroup::connect(store, r, 2, 60);
+      // Registration order a, b, c, d: buckets are filled from d backwards, 3 floats each.
+      std::vector<torch::Tensor> p = {torch::zeros({4}).requires_grad_(), torch::zeros({2, 3}).requires_grad_(),
+                                      torch::zeros({5}).requires_grad_(), torch::zeros({2}).requires_grad_()};
+      GradientSum sum(*group, p, 3);
+      const torch::Tensor wa = torch::arange(4, torch::kFloat32) + 10 * r;  // a's gradient on rank r
+      const torch::Tensor wb = torch::full({2, 3}, 0.5f);                   // b: rank 0 only
+      const torch::Tensor wd = torch::tensor({1.0f, -2.0f}) * (r + 1);      // d: both
+      for (int pass = 0; pass < 2; ++pass) {
+        sum.begin();
+        if (pass == 0 || r == 0) {  // pass 1: rank 1 has no samples, no backward
+          torch::Tensor loss = (p[0] * wa).sum() + (p[3] * wd).sum();
+          if (r == 0) loss = loss + (p[1] * wb).sum();
+          loss.backward();
+        }
+        torch::Tensor st = torch::tensor({1.5 * (r + 1)}, torch::kFloat64);
+        sum.finish(&st);
+        seen[r].stats[pass] = st.item<double>();
+        for (const torch::Tensor& t : p) seen[r].grads[pass].push_back(t.grad().defined() ? t.grad().clone() : t.grad());
+      }
+    } catch (const std::exception& e) {
+      seen[r].error = e.what();
+    }
+  };
+  std::thread t1(rank_main, 1);
+  rank_main(0);
+  t1.join();
+  ASSERT_EQ(seen[0].error, "");
+  ASSERT_EQ(seen[1].error, "");
+  const torch::Tensor a0 = torch::arange(4, torch::kFloat32), a1 = a0 + 10;
+  const torch::Tensor d = torch::tensor({1.0f, -2.0f});
+  for (int r = 0; r < 2; ++r) {
+    const auto& g = seen[r].grads;
+    ASSERT_EQ(g[0].size(), 4u);
+    EXPECT_TRUE(torch::equal(g[0][0], a0 + a1)) << "rank " << r;
+    EXPECT_TRUE(torch::equal(g[0][1], torch::full({2, 3}, 0.5f))) << "rank " << r << ": rank 0's gradient alone";
+    EXPECT_FALSE(g[0][2].defined()) << "rank " << r << ": a parameter no rank used has no gradient";
+    EXPECT_TRUE(torch::equal(g[0][3], d * 3)) << "rank " << r;
+    EXPECT_DOUBLE_EQ(seen[r].stats[0], 4.5);
+    // Rank 1 ran no backward: rank 0's gradients alone, on both ranks.
+    EXPECT_TRUE(torch::equal(g[1][0], a0)) << "rank " << r;
+    EXPECT_TRUE(torch::equal(g[1][1], torch::full({2, 3}, 0.5f))) << "rank " << r;
+    EXPECT_FALSE(g[1][2].defined()) << "rank " << r;
+    EXPECT_TRUE(torch::equal(g[1][3], d)) << "rank " << r << ": the first pass's sum is not carried over";
+    EXPECT_DOUBLE_EQ(seen[r].stats[1], 4.5);
+  }
 }
 
 TEST(DataParallel, TwoProcessesResumeFromTheirCheckpoint) {
