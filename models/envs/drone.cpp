@@ -43,6 +43,7 @@ Drone::Drone(const EnvOptions& options, bool obstacles) : with_obstacles_(obstac
 
 void Drone::reset(uint64_t seed) {
   rng_.reseed(seed);
+  episode_seed_ = seed;
   begin_episode();
   trail_.clear();
   plan_.clear();
@@ -74,6 +75,9 @@ void Drone::reset(uint64_t seed) {
     for (Rgb& c : sphere_rgb) c = jitter(rng_, c, 0.75f);
     pillar_rgb = jitter(rng_, {170, 160, 150}, 0.5f);
     box_rgb = jitter(rng_, {200, 160, 110}, 0.5f);
+    Rng cam(derive_seed(seed, 0x63616d, 0));  // the camera's own stream ("cam")
+    mount_pitch_ = cam.uniform(-3.0f, 3.0f) * kPi / 180;
+    pixel_noise_ = cam.uniform(0.0f, 8.0f);
   }
 
   // The drone's start.
@@ -219,7 +223,31 @@ void Drone::observe() {
   cam.y = s_.y;
   cam.z = s_.z;
   cam.yaw = s_.yaw;
+  if (!options_.domain_randomization) {
+    renderer_.render(scene_, cam, obs_);
+    return;
+  }
+  // One stream per frame, from the episode's seed and the step.
+  Rng rng(derive_seed(episode_seed_, 0x63616d, static_cast<uint64_t>(step_count()) + 1));
+  // Near-normal noise from one draw: the sum of four 16-bit uniforms (Irwin-Hall), scaled
+  // to mean 0 and standard deviation 1 (bounded at +-3.46); cheap enough for every pixel.
+  auto normal = [&rng] {
+    const uint64_t u = rng.next_u64();
+    const float sum = static_cast<float>((u & 0xffff) + ((u >> 16) & 0xffff) + ((u >> 32) & 0xffff) + (u >> 48));
+    return (sum * (1.0f / 65536.0f) - 2.0f) * 1.7320508f;  // (sum - 2) / sqrt(4 / 12)
+  };
+  constexpr float deg = kPi / 180;
+  cam.yaw += 1.5f * deg * normal();
+  cam.pitch = mount_pitch_ + 1.5f * deg * normal();
+  cam.x += 0.02f * normal();
+  cam.y += 0.02f * normal();
+  cam.z += 0.02f * normal();
   renderer_.render(scene_, cam, obs_);
+  const float gain = rng.uniform(0.9f, 1.1f);
+  for (uint8_t& p : obs_.pixels) {
+    const float v = static_cast<float>(p) * gain + pixel_noise_ * normal();
+    p = static_cast<uint8_t>(std::clamp(v + 0.5f, 0.0f, 255.0f));
+  }
 }
 
 Image Drone::render_map() const {

@@ -18,7 +18,13 @@
 // The camera looks straight ahead from the drone's centre, 60 degree vertical field of view,
 // 324x244 by default (the AI-deck camera); any size from 8x8 to 1024x1024 works.
 // Domain randomisation varies floor, wall and sky colours, the floor's checker size, the
-// light and the sphere colours (within their hue).
+// light and the sphere colours (within their hue), and the camera: its mount pitch per
+// episode (+-3 degrees), its pose per frame (yaw and pitch jitter of 1.5 degrees and
+// position jitter of 2 cm, standard deviations: a nano-drone's attitude wobbles), the
+// exposure per frame (gain 0.9..1.1) and sensor noise per pixel (Gaussian, standard
+// deviation per episode in 0..8 levels). The camera's noise is drawn from the episode's
+// seed and the step, not from the episode's stream: the dynamics and the oracle see the
+// same episode with and without rendering, and a replayed episode renders the same frames.
 #pragma once
 
 #include <vector>
@@ -70,6 +76,8 @@ class Drone final : public Env {
   void observe();
 
   bool with_obstacles_ = false;
+  uint64_t episode_seed_ = 0;
+  float mount_pitch_ = 0, pixel_noise_ = 0;  // domain randomisation, per episode
   Scene scene_;
   Renderer renderer_;
   State s_;

@@ -34,10 +34,11 @@ float lambert(const Scene& s, float nx, float ny, float nz) {
   return s.ambient + (1.0f - s.ambient) * std::max(0.0f, d);
 }
 
-// Rows whose ray slope lies in [lo, hi]: slope(r) = (H/2 - r - 0.5) / f decreases with r.
-void row_span(float lo, float hi, float half_h, float f, int h, int& first, int& last) {
-  const float a = std::clamp(half_h - 0.5f - hi * f, -1.0f, static_cast<float>(h));
-  const float b = std::clamp(half_h - 0.5f - lo * f, -1.0f, static_cast<float>(h));
+// Rows whose ray slope lies in [lo, hi]: slope(r) = (horizon - r - 0.5) / f decreases with
+// r (horizon = H/2 for a level camera).
+void row_span(float lo, float hi, float horizon, float f, int h, int& first, int& last) {
+  const float a = std::clamp(horizon - 0.5f - hi * f, -1.0f, static_cast<float>(h));
+  const float b = std::clamp(horizon - 0.5f - lo * f, -1.0f, static_cast<float>(h));
   first = std::max(0, static_cast<int>(std::ceil(a)));
   last = std::min(h - 1, static_cast<int>(std::floor(b)));
 }
@@ -97,7 +98,10 @@ void Renderer::render(const Scene& scene, const Camera& cam, Image& out) {
   const float f = half_h / std::tan(0.5f * cam.fov_y);
   depth_.assign(static_cast<size_t>(w) * h, kFar);
   row_slope_.resize(h);
-  for (int r = 0; r < h; ++r) row_slope_[r] = (half_h - r - 0.5f) / f;
+  // A pitched camera as a vertical shear: the horizon moves by f tan(pitch) rows and every
+  // ray's slope by tan(pitch); exact for pitch 0, first order in the pitch otherwise.
+  const float horizon = cam.pitch != 0 ? half_h + f * std::tan(cam.pitch) : half_h;
+  for (int r = 0; r < h; ++r) row_slope_[r] = (horizon - r - 0.5f) / f;
 
   const float fx = std::cos(cam.yaw), fy = std::sin(cam.yaw);  // forward
   const float rx = fy, ry = -fx;                                 // right
@@ -157,7 +161,7 @@ void Renderer::render(const Scene& scene, const Camera& cam, Image& out) {
       }
       const Rgb col = scale(stripe ? scene.wall_stripe : scene.wall, k);
       int r0, r1;
-      row_span(-cam.z / tw, (scene.wall_height - cam.z) / tw, half_h, f, h, r0, r1);
+      row_span(-cam.z / tw, (scene.wall_height - cam.z) / tw, horizon, f, h, r0, r1);
       for (int r = r0; r <= r1; ++r) put(r, col, tw);
     }
 
@@ -179,16 +183,16 @@ void Renderer::render(const Scene& scene, const Camera& cam, Image& out) {
       int r0, r1;
       if (cam.z > s.z1) {  // the top face, seen from above
         const Rgb top = scale(s.color, lambert(scene, 0, 0, 1));
-        row_span((s.z1 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t1, half_h, f, h, r0, r1);
+        row_span((s.z1 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t1, horizon, f, h, r0, r1);
         for (int r = r0; r <= r1; ++r) put(r, top, (s.z1 - cam.z) / row_slope_[r]);
       }
       if (cam.z < s.z0) {  // the bottom face, seen from below
         const Rgb bottom = scale(s.color, scene.ambient * 0.7f);
-        row_span((s.z0 - cam.z) / hit.t1, (s.z0 - cam.z) / hit.t0, half_h, f, h, r0, r1);
+        row_span((s.z0 - cam.z) / hit.t1, (s.z0 - cam.z) / hit.t0, horizon, f, h, r0, r1);
         for (int r = r0; r <= r1; ++r) put(r, bottom, (s.z0 - cam.z) / row_slope_[r]);
       }
       const Rgb side = scale(s.color, lambert(scene, hit.nx, hit.ny, 0));
-      row_span((s.z0 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t0, half_h, f, h, r0, r1);
+      row_span((s.z0 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t0, horizon, f, h, r0, r1);
       for (int r = r0; r <= r1; ++r) put(r, side, hit.t0);
     }
   }
@@ -218,7 +222,7 @@ void Renderer::render(const Scene& scene, const Camera& cam, Image& out) {
       if (a2 > 0) {
         const float sq = std::sqrt(rr2) * std::sqrt(std::max(0.0f, s * s + pu * pu - rr2));
         const float m0 = (s * pu - sq) / a2, m1 = (s * pu + sq) / a2;
-        row_span(m0 * norm, m1 * norm, half_h, f, h, r0, r1);
+        row_span(m0 * norm, m1 * norm, horizon, f, h, r0, r1);
       }
       const float dx = fx + rx * u, dy = fy + ry * u;
       const float ox = -px, oy = -py, oz = -pu;  // camera relative to the sphere's centre

@@ -33,6 +33,7 @@ struct Vec3 {
 struct Camera {
   float x = 0, y = 0, z = 0;  // metres; z up
   float yaw = 0;              // radians, counter-clockwise from +x
+  float pitch = 0;            // radians, up positive; small angles (rendered as a vertical shear)
   float fov_y = 1.0472f;      // vertical field of view, radians (60 degrees, Mini-World's default)
 };
 

@@ -605,7 +605,7 @@ TEST(EnvRenderers, GoldenChecksums) {
       {"boxroom", 80, 60, true, 0x54c8281d92a0810dull},
       {"drone", 64, 48, false, 0x7261b1f2dffd5c12ull},
       {"drone-obstacles", 324, 244, false, 0x3d2db583ad41f49cull},
-      {"drone-obstacles", 64, 48, true, 0x53a8c249750114a2ull},
+      {"drone-obstacles", 64, 48, true, 0xe11bc71a2c117d06ull},
   };
   bool all = true;
   for (const Case& c : cases) {
@@ -624,6 +624,81 @@ TEST(EnvRenderers, GoldenChecksums) {
     }
   }
   EXPECT_TRUE(all) << "renderer output changed; if intended, paste the printed lines into this test";
+}
+
+// Domain randomisation's camera: noise that is the same for the same episode and step
+// (a replay renders the same frames), that leaves the dynamics alone (the same states with
+// rendering off), and that is there (frames differ from the same scene rendered clean).
+TEST(EnvDomainRandomization, CameraNoiseIsReproducibleAndLeavesTheDynamicsAlone) {
+  for (const char* name : {"drone", "drone-obstacles"}) {
+    EnvOptions o;
+    o.width = 64;
+    o.height = 48;
+    o.domain_randomization = true;
+    auto a = make_env(name, o), b = make_env(name, o);
+    EnvOptions dark = o;
+    dark.render = false;
+    auto c = make_env(name, dark);
+    a->reset(11);
+    b->reset(11);
+    c->reset(11);
+    for (int i = 0; i < 6; ++i) {
+      const int act = a->oracle_action();
+      EXPECT_EQ(c->oracle_action(), act) << name;
+      a->step(act);
+      b->step(act);
+      c->step(act);
+      EXPECT_EQ(a->observation().pixels, b->observation().pixels) << name << " step " << i;
+    }
+    const auto& sa = static_cast<Drone&>(*a).state();
+    const auto& sc = static_cast<Drone&>(*c).state();
+    EXPECT_EQ(sa.x, sc.x) << name;
+    EXPECT_EQ(sa.yaw, sc.yaw) << name;
+    // Two frames of the same pose differ (the noise is per frame), by a few levels on average.
+    auto d = make_env(name, o);
+    d->reset(11);
+    const std::vector<uint8_t> f0 = d->observation().pixels;
+    d->step(Drone::Hover);
+    const std::vector<uint8_t>& f1 = d->observation().pixels;
+    double diff = 0;
+    for (size_t i = 0; i < f0.size(); ++i) diff += std::abs(int(f0[i]) - int(f1[i]));
+    diff /= static_cast<double>(f0.size());
+    EXPECT_GT(diff, 0.5) << name << ": consecutive hovering frames should differ by the camera's noise";
+    EXPECT_LT(diff, 40.0) << name;
+  }
+}
+
+// A pitched camera (the vertical shear) moves the horizon: pitched up, more rows of sky.
+TEST(EnvRenderers, PitchMovesTheHorizon) {
+  Scene sc;
+  sc.x0 = 0;
+  sc.y0 = 0;
+  sc.x1 = 100;
+  sc.y1 = 100;
+  sc.wall_height = 0.0f;  // no walls to speak of: floor and sky
+  sc.ceiling = false;
+  sc.floor_a = sc.floor_b = sc.wall = sc.wall_stripe = {70, 110, 60};  // green below the horizon, blue sky above
+  Renderer r;
+  Image img;
+  img.resize(32, 48, 3);
+  auto floor_rows = [&](float pitch) {
+    Camera cam;
+    cam.x = 50;
+    cam.y = 50;
+    cam.z = 1;
+    cam.pitch = pitch;
+    r.render(sc, cam, img);
+    int n = 0;  // rows of the middle column that are floor (floor_a/b are greenish: g > b)
+    for (int row = 0; row < img.height; ++row) n += img.at(16, row)[1] > img.at(16, row)[2];
+    return n;
+  };
+  const int level = floor_rows(0), up = floor_rows(0.1f), down = floor_rows(-0.1f);
+  EXPECT_EQ(level, 24);  // the horizon at mid-height
+  EXPECT_LT(up, level);
+  EXPECT_GT(down, level);
+  // f = 24 / tan(30 deg) = 41.6 rows per unit slope: tan(0.1) shifts the horizon by ~4.2 rows.
+  EXPECT_NEAR(level - up, 4, 1);
+  EXPECT_NEAR(down - level, 4, 1);
 }
 
 TEST(EnvRenderers, EveryPaperSizeRenders) {
