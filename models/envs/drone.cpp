@@ -28,12 +28,13 @@ const Rgb kSphereColors[4] = {{220, 40, 40}, {40, 190, 60}, {40, 70, 220}, {230,
 
 }  // namespace
 
-Drone::Drone(const EnvOptions& options, bool obstacles) : with_obstacles_(obstacles) {
+Drone::Drone(const EnvOptions& options, bool obstacles, bool relations)
+    : with_obstacles_(obstacles), relations_(relations) {
   options_ = options;
-  info_.name = obstacles ? "drone-obstacles" : "drone";
+  info_.name = obstacles ? "drone-obstacles" : relations ? "drone-relations" : "drone";
   info_.action_names = {"hover", "forward_0.5", "forward_1.0", "forward_2.0", "yaw_left", "yaw_right", "up", "down"};
   info_.max_steps = options.max_steps > 0 ? options.max_steps : 200;
-  info_.instructions = &drone_instructions();
+  info_.instructions = relations ? &drone_relations_instructions() : &drone_instructions();
   resolve_rgb_size(324, 244);
   scene_.x0 = scene_.y0 = 0;
   scene_.x1 = scene_.y1 = kArena;
@@ -112,6 +113,25 @@ void Drone::reset(uint64_t seed) {
   }
   target_ = rng_.uniform_int(0, 3);
   target_color_ = colors[target_];
+  referent_ = target_color_;
+  if (relations_ && rng_.uniform_int(0, 3) == 0) {  // a third of the episodes: named by height
+    const bool highest = rng_.uniform_int(0, 2) == 0;
+    for (;;) {  // heights redrawn until the named sphere stands out by 0.5 m
+      int pick = 0;
+      for (int i = 1; i < 3; ++i)
+        if (highest ? sc.spheres[i].z > sc.spheres[pick].z : sc.spheres[i].z < sc.spheres[pick].z) pick = i;
+      bool clear = true;
+      for (int i = 0; i < 3; ++i)
+        if (i != pick) clear = clear && std::fabs(sc.spheres[i].z - sc.spheres[pick].z) >= 0.5f;
+      if (clear) {
+        target_ = pick;
+        break;
+      }
+      for (Sphere& s : sc.spheres) s.z = rng_.uniform(0.6f, 2.2f);
+    }
+    target_color_ = colors[target_];
+    referent_ = highest ? 4 : 5;
+  }
 
   // Obstacles, redrawn until the oracle's planner finds a path to the target.
   sc.solids.clear();
@@ -148,7 +168,7 @@ void Drone::reset(uint64_t seed) {
       if (plan(s_.x, s_.y, path)) break;
     }
   }
-  instruction_ = &info_.instructions->sample(rng_, options_.split, target_color_);
+  instruction_ = &info_.instructions->sample(rng_, options_.split, referent_);
   trail_.push_back({s_.x, s_.y, s_.z});
   observe();
 }

@@ -15,6 +15,11 @@
 // within 0.7 m of a sphere other than the target; it succeeds when the drone's centre comes
 // within 0.7 m of the target's centre (0.3 sphere + 0.15 body + 0.25 m); it is truncated at
 // 200 steps.
+// `drone-relations` is the drone arena whose instructions name the target by height as well
+// as by colour: a third of the episodes ask for "the highest sphere" or "the lowest sphere"
+// (in every template of every split), with the heights redrawn until that sphere is at
+// least 0.5 m above (below) the others, so that a policy must read a word other than the
+// colour (issue 28, item 5). Its vocabulary is the drone's plus those two words.
 // The camera looks straight ahead from the drone's centre, 60 degree vertical field of view,
 // 324x244 by default (the AI-deck camera); any size from 8x8 to 1024x1024 works.
 // Domain randomisation varies floor, wall and sky colours, the floor's checker size, the
@@ -48,7 +53,7 @@ class Drone final : public Env {
   static constexpr float kTau = 0.25f;
   static constexpr int kSubsteps = 4;
 
-  Drone(const EnvOptions& options, bool obstacles);
+  Drone(const EnvOptions& options, bool obstacles, bool relations = false);
 
   void reset(uint64_t seed) override;
   StepResult step(int action) override;
@@ -75,13 +80,14 @@ class Drone final : public Env {
   bool plan(float from_x, float from_y, std::vector<Vec3>& path) const;
   void observe();
 
-  bool with_obstacles_ = false;
+  bool with_obstacles_ = false, relations_ = false;
   uint64_t episode_seed_ = 0;
   float mount_pitch_ = 0, pixel_noise_ = 0;  // domain randomisation, per episode
   Scene scene_;
   Renderer renderer_;
   State s_;
   int target_ = 0, target_color_ = 0;
+  int referent_ = 0;  // what the instruction names: a colour index, or 4 highest, 5 lowest (drone-relations)
   std::vector<Vec3> trail_;
   std::vector<Vec3> plan_;  // the oracle's waypoints
   size_t plan_next_ = 0;

@@ -53,7 +53,7 @@ void Env::resolve_rgb_size(int default_width, int default_height) {
   info_.obs_channels = 3;
 }
 
-std::vector<std::string> env_names() { return {"gotodoor", "boxroom", "drone", "drone-obstacles"}; }
+std::vector<std::string> env_names() { return {"gotodoor", "boxroom", "drone", "drone-obstacles", "drone-relations"}; }
 
 std::unique_ptr<Env> make_env(const std::string& name, const EnvOptions& options) {
   if (options.max_steps < 0) throw std::invalid_argument("max_steps must be >= 0 (0 = the environment's default)");
@@ -61,6 +61,7 @@ std::unique_ptr<Env> make_env(const std::string& name, const EnvOptions& options
   if (name == "boxroom") return std::make_unique<BoxRoom>(options);
   if (name == "drone") return std::make_unique<Drone>(options, false);
   if (name == "drone-obstacles") return std::make_unique<Drone>(options, true);
+  if (name == "drone-relations") return std::make_unique<Drone>(options, false, true);
   std::string known;
   for (const std::string& n : env_names()) known += (known.empty() ? "" : ", ") + n;
   throw std::invalid_argument("unknown environment \"" + name + "\" (known: " + known + ")");

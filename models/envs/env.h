@@ -95,7 +95,7 @@ class Env {
   bool done_ = true;
 };
 
-// Environment names: "gotodoor", "boxroom", "drone", "drone-obstacles".
+// Environment names: "gotodoor", "boxroom", "drone", "drone-obstacles", "drone-relations".
 std::vector<std::string> env_names();
 // Makes an environment; throws std::invalid_argument with a message naming the bad option.
 std::unique_ptr<Env> make_env(const std::string& name, const EnvOptions& options = {});

@@ -142,4 +142,13 @@ const InstructionSet& drone_instructions() {
   return set;
 }
 
+const InstructionSet& drone_relations_instructions() {
+  // The drone's templates; the "colour" slot also takes the two heights.
+  const InstructionSet& d = drone_instructions();
+  static const InstructionSet set({"red", "green", "blue", "yellow", "highest", "lowest"},
+                                  d.templates(InstructionSplit::Train), d.templates(InstructionSplit::Heldout),
+                                  d.templates(InstructionSplit::Novel));
+  return set;
+}
+
 }  // namespace glider::envs

@@ -61,6 +61,8 @@ class InstructionSet {
 const InstructionSet& gotodoor_instructions();
 const InstructionSet& boxroom_instructions();
 const InstructionSet& drone_instructions();
+// The drone's, with "highest" and "lowest" beside the colours (drone-relations).
+const InstructionSet& drone_relations_instructions();
 
 // "train", "heldout", "novel".
 const char* split_name(InstructionSplit split);

@@ -626,6 +626,43 @@ TEST(EnvRenderers, GoldenChecksums) {
   EXPECT_TRUE(all) << "renderer output changed; if intended, paste the printed lines into this test";
 }
 
+// drone-relations: a third of the instructions name the target by height, and then the
+// target is the highest (lowest) sphere by at least 0.5 m; the others name its colour.
+TEST(DroneRelations, HeightInstructionsNameTheHighestOrLowestSphere) {
+  EnvOptions o;
+  o.render = false;
+  Drone env(o, false, true);
+  const auto& colors = env.info().instructions->colors();
+  ASSERT_EQ(colors.size(), 6u);
+  int by_height = 0, by_color = 0;
+  for (uint64_t seed = 0; seed < 600; ++seed) {
+    env.reset(seed);
+    const std::string& text = env.instruction().text;
+    const auto& sp = env.spheres();
+    const int t = env.target_sphere();
+    if (text.find("highest") != std::string::npos || text.find("lowest") != std::string::npos) {
+      ++by_height;
+      const bool highest = text.find("highest") != std::string::npos;
+      for (int i = 0; i < 3; ++i)
+        if (i != t) {
+          EXPECT_GE(highest ? sp[t].z - sp[i].z : sp[i].z - sp[t].z, 0.5f) << "seed " << seed << ": " << text;
+        }
+      EXPECT_EQ(env.instruction().target, highest ? 4 : 5);
+    } else {
+      ++by_color;
+      EXPECT_NE(text.find(colors[env.target_color()]), std::string::npos) << "seed " << seed << ": " << text;
+    }
+  }
+  EXPECT_GT(by_height, 150);  // a third of 600
+  EXPECT_LT(by_height, 250);
+  // The plain drone arena is unchanged: never a height word.
+  Drone plain(o, false);
+  for (uint64_t seed = 0; seed < 100; ++seed) {
+    plain.reset(seed);
+    EXPECT_EQ(plain.instruction().text.find("est "), std::string::npos) << plain.instruction().text;
+  }
+}
+
 // Domain randomisation's camera: noise that is the same for the same episode and step
 // (a replay renders the same frames), that leaves the dynamics alone (the same states with
 // rendering off), and that is there (frames differ from the same scene rendered clean).
@@ -756,7 +793,7 @@ TEST(EnvRenderers, TargetIsVisibleSomewhereInTheEpisode) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(All, EveryEnv, ::testing::Values("gotodoor", "boxroom", "drone", "drone-obstacles"),
+INSTANTIATE_TEST_SUITE_P(All, EveryEnv, ::testing::Values("gotodoor", "boxroom", "drone", "drone-obstacles", "drone-relations"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n) c = c == '-' ? '_' : c;

@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   rl_tools::RenderOptions render;
   std::string size, split = "train";
   auto* r = app.add_subcommand("render", "Write PNG frames of an episode: the agent's view and a top-down map");
-  r->add_option("--env", render.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  r->add_option("--env", render.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
   r->add_option("--seed", render.seed, "Episode seed (default 0)");
   r->add_option("--steps", render.steps, "Steps to take (default 20)");
   r->add_option("--policy", render.policy, "oracle (the scripted expert, default) or random");
@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
   rl_tools::RecordOptions rec;
   std::string rec_size, rec_split = "train";
   auto* rc = app.add_subcommand("record", "Record observations (oracle with random actions mixed in) for int8 calibration");
-  rc->add_option("--env", rec.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  rc->add_option("--env", rec.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
   rc->add_option("--episodes", rec.episodes, "Episodes to record (default 64)");
   rc->add_option("--max-frames", rec.max_frames, "At most this many frames (default 2048)");
   rc->add_option("--seed", rec.seed, "Seed (default 0)");
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
   uint64_t ex_seed = 7;
   auto* x = app.add_subcommand("export", "Record calibration frames next to a model (calibration.npy, named in model.json)");
   x->add_option("model", ex_model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
-  x->add_option("--env", ex_env, "The environment the model acts in: gotodoor, boxroom, drone or drone-obstacles")->required();
+  x->add_option("--env", ex_env, "The environment the model acts in: gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
   x->add_option("--frames", ex_frames, "Frames to record (default 256: every 8th frame, oracle with random actions mixed in)");
   x->add_option("--seed", ex_seed, "Recording seed (default 7; keep it off the evaluation seeds)");
   bool ex_dr = false;
@@ -79,7 +79,7 @@ int main(int argc, char** argv) {
 
   auto* e = app.add_subcommand("eval", "Closed-loop success rate of a model in an environment");
   e->add_option("model", ev.model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
-  e->add_option("--env", ev.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  e->add_option("--env", ev.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
   e->add_option("--episodes", ev.episodes, "Episodes (default 500)");
   e->add_option("--policy", ev.policy, "float (reference interpreter), int8 (integer reference) or compiled (emitted x86 int8 code)")
       ->check(CLI::IsMember({"float", "int8", "compiled"}));
@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
   rl::PpoConfig ppo;
   std::string train_size;
   auto* t = app.add_subcommand("train", "Train a policy with PPO; resumes when DIR holds a checkpoint of the same run");
-  t->add_option("--env", ppo.env, "gotodoor, boxroom, drone or drone-obstacles")->required();
+  t->add_option("--env", ppo.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
   t->add_option("--steps", ppo.total_steps, "Environment steps (default 2000000)");
   t->add_option("--seed", ppo.seed, "Run seed (default 1)");
   t->add_option("--image", train_size, "Observation size WIDTHxHEIGHT (default: 7x7 symbolic for gotodoor, 64x48 otherwise)");
