@@ -129,4 +129,45 @@ void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir
   write_file_atomic(dir + "/model.json", model.dump(2) + "\n");
 }
 
+void import_weights(PolicyNet& net, const std::map<std::string, torch::Tensor>& tensors, const std::string& source) {
+  torch::NoGradGuard no_grad;
+  auto shape_text = [](c10::IntArrayRef s) {
+    std::string t = "[";
+    for (size_t i = 0; i < s.size(); ++i) t += (i ? ", " : "") + std::to_string(s[i]);
+    return t + "]";
+  };
+  // glider's name, the parameter, and whether glider's layout differs (convolutions).
+  auto set = [&](const std::string& name, torch::Tensor param, bool conv) {
+    const auto it = tensors.find(name);
+    if (it == tensors.end())
+      throw std::invalid_argument(source + ": no tensor \"" + name + "\" (not a model glider-rl exported?)");
+    torch::Tensor v = it->second.to(torch::kFloat32);
+    if (conv && v.dim() == 4) v = v.permute({0, 3, 1, 2});  // [Cout, Kh, Kw, Cin] -> [Cout, Cin, Kh, Kw]
+    if (v.sizes() != param.sizes())
+      throw std::invalid_argument(source + ": tensor \"" + name + "\" is " + shape_text(v.sizes()) + ", this network's is " +
+                                  shape_text(param.sizes()) + " (same --env, --image, --text-dim, --word-dim needed)");
+    param.copy_(v);
+  };
+  set("embed.weight", net->embed->weight, false);
+  auto gru = net->gru->named_parameters();
+  set("gru.w_ih", gru["weight_ih_l0"], false);
+  set("gru.w_hh", gru["weight_hh_l0"], false);
+  set("gru.b_ih", gru["bias_ih_l0"], false);
+  set("gru.b_hh", gru["bias_hh_l0"], false);
+  for (size_t i = 0; i < net->convs.size(); ++i) {
+    const std::string k = std::to_string(i + 1);
+    set("conv" + k + ".weight", net->convs[i]->weight, true);
+    set("conv" + k + ".bias", net->convs[i]->bias, false);
+  }
+  if (tensors.count("conv" + std::to_string(net->convs.size() + 1) + ".weight"))
+    throw std::invalid_argument(source + ": it has more convolutions than this network's " +
+                                std::to_string(net->convs.size()) + " (same --env and --image needed)");
+  set("fc1.weight", net->fc1->weight, false);
+  set("fc1.bias", net->fc1->bias, false);
+  set("logits.weight", net->actor->weight, false);
+  set("logits.bias", net->actor->bias, false);
+  set("value.weight", net->critic->weight, false);
+  set("value.bias", net->critic->bias, false);
+}
+
 }  // namespace glider::rl

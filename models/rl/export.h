@@ -3,6 +3,7 @@
 // the companion module's only link to the compiler (STYLE.md 13).
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,12 @@ struct ExportInfo {
 };
 
 void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir);
+
+// The inverse for the weights: sets net's parameters from the tensors export_model writes
+// (by their names in model.safetensors, in glider's layouts), e.g. to fine-tune a shipped
+// model. Throws std::invalid_argument naming `source`, the tensor and both shapes when one
+// is missing or of another shape (another --env, --image, --text-dim or --word-dim).
+void import_weights(PolicyNet& net, const std::map<std::string, torch::Tensor>& tensors, const std::string& source);
 
 // Writes `bytes` to `path` through a temporary file and a rename; throws naming the path.
 void write_file_atomic(const std::string& path, const std::string& bytes);

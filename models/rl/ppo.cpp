@@ -278,7 +278,22 @@ TrainResult train(const PpoConfig& cfg) {
   torch::manual_seed(cfg.seed);
   PolicyNet net(nc);
   orthogonal_init(net, cfg.seed);
-  if (!cfg.init_from.empty()) {
+  const bool init_from_model = cfg.init_from.size() > 5 && cfg.init_from.compare(cfg.init_from.size() - 5, 5, ".json") == 0;
+  if (init_from_model) {
+    if (cfg.init_weights.empty())
+      throw std::invalid_argument("--init-from " + cfg.init_from + ": a model.json's weights must be read by the caller "
+                                  "(glider-rl train does)");
+    std::map<std::string, torch::Tensor> t;
+    for (const auto& [name, w] : cfg.init_weights) {
+      int64_t n = 1;
+      for (int64_t d : w.shape) n *= d;
+      if (n != static_cast<int64_t>(w.values.size()))
+        throw std::invalid_argument("--init-from " + cfg.init_from + ": tensor \"" + name + "\" has " +
+                                    std::to_string(w.values.size()) + " values for its shape");
+      t[name] = torch::from_blob(const_cast<float*>(w.values.data()), w.shape, torch::kFloat32).clone();
+    }
+    import_weights(net, t, "--init-from " + cfg.init_from);
+  } else if (!cfg.init_from.empty()) {
     const std::string from = cfg.init_from + "/checkpoint/net.pt";
     if (!exists(from)) throw std::invalid_argument("--init-from " + cfg.init_from + ": no checkpoint/net.pt there");
     try {

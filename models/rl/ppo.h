@@ -20,6 +20,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -56,7 +57,14 @@ struct PpoConfig {
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline
   int checkpoint_every = 20;       // updates between checkpoints (does not change the run)
-  std::string init_from;           // a run directory whose checkpoint initialises the network (fine-tuning)
+  std::string init_from;           // a run directory whose checkpoint initialises the network (fine-tuning),
+                                   // or a model.json glider-rl exported, whose weights the caller has read
+                                   // into init_weights (the trainer does not read the model format)
+  struct Weight {
+    std::vector<int64_t> shape;
+    std::vector<float> values;
+  };
+  std::map<std::string, Weight> init_weights;  // by model.safetensors name; not part of the run's identity
   double fc_density = 1.0;         // keep this share of FC1's image weights (largest magnitudes), pruned
                                    // at the start and held at zero through training (glider --fc-density)
   std::string out_dir;             // the run directory

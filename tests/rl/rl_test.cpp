@@ -483,6 +483,42 @@ TEST(DataParallel, TwoProcessesMatchOneWithTheSameGlobalBatch) {
   EXPECT_EQ(part(sa, "\"window\"", "}"), part(sb, "\"window\"", "}")) << "the last-100-episodes windows differ";
 }
 
+// Fine-tuning from an exported model (e.g. a zoo model, which has no checkpoint) starts
+// from the same weights as fine-tuning from its run's checkpoint: the two runs log the same.
+TEST(Ppo, FineTuneFromAnExportedModelEqualsFromItsCheckpoint) {
+  const std::string base = scratch("ft_base"), from_dir = scratch("ft_dir"), from_model = scratch("ft_model");
+  PpoConfig c = small("boxroom", base);
+  train(c);
+  PpoConfig a = c, b = c;
+  a.out_dir = from_dir;
+  a.init_from = base;
+  a.seed = b.seed = 7;
+  b.out_dir = from_model;
+  b.init_from = base + "/model/model.json";
+  for (const auto& [name, t] : frontend::load_model(b.init_from).constants)
+    if (t.dtype == ir::DType::F32) b.init_weights[name] = {t.shape, t.f32};
+  train(a);
+  train(b);
+  const auto la = log_cells(from_dir + "/log.csv"), lb = log_cells(from_model + "/log.csv");
+  ASSERT_EQ(la.size(), 3u);
+  ASSERT_EQ(lb.size(), la.size());
+  for (size_t r = 0; r < la.size(); ++r)
+    for (size_t k = 0; k < la[r].size(); ++k)
+      if (k != 2 && k != 3) {  // not the seconds and steps/s
+        EXPECT_EQ(la[r][k], lb[r][k]) << "row " << r << " column " << k;
+      }
+  // A model of another shape is refused, naming the tensor.
+  PpoConfig bad = b;
+  bad.out_dir = scratch("ft_bad");
+  bad.text_dim = 8;
+  try {
+    train(bad);
+    ADD_FAILURE() << "a model of another --text-dim was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("gru.w_ih"), std::string::npos) << e.what();
+  }
+}
+
 // GradientSum on its own, two ranks as two threads of this process: buckets of a few
 // floats, so that some start during backward and some after it; a parameter rank 1's loss
 // does not use (flag 0 there: rank 0's gradient alone), one neither uses (stays undefined),

@@ -313,4 +313,12 @@ int eval(const EvalOptions& o, std::ostream& out) {
   return 0;
 }
 
+std::map<std::string, std::pair<std::vector<int64_t>, std::vector<float>>> read_weights(const std::string& model) {
+  const ir::Graph g = frontend::load_model(model);
+  std::map<std::string, std::pair<std::vector<int64_t>, std::vector<float>>> out;
+  for (const auto& [name, t] : g.constants)
+    if (t.dtype == ir::DType::F32) out[name] = {t.shape, t.f32};
+  return out;
+}
+
 }  // namespace glider::rl_tools

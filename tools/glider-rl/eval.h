@@ -7,6 +7,8 @@
 #include <iosfwd>
 #include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "models/envs/env.h"
 
@@ -64,5 +66,9 @@ struct EvalResult {
 
 EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log);
 int eval(const EvalOptions& o, std::ostream& out);
+
+// The float constants of a model (any format glider reads), by name: what
+// `glider-rl train --init-from MODEL.json` starts from.
+std::map<std::string, std::pair<std::vector<int64_t>, std::vector<float>>> read_weights(const std::string& model);
 
 }  // namespace glider::rl_tools

@@ -122,7 +122,7 @@ int main(int argc, char** argv) {
   t->add_option("--threads", ppo.threads, "libtorch threads (default 1; see docs/training-speed.md before raising it)");
   t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
-  t->add_option("--init-from", ppo.init_from, "Start from this run directory's checkpoint (fine-tuning)");
+  t->add_option("--init-from", ppo.init_from, "Start from this run directory's checkpoint, or from a model glider-rl exported (MODEL.json, e.g. a zoo model's): fine-tuning");
   t->add_option("--fc-density", ppo.fc_density, "Prune FC1's image weights to this density and train with them held at zero");
   t->add_option("--stop-after", ppo.stop_after, "Stop (and checkpoint) after this many updates (resume later with the same command)");
   t->add_option("--world-size", ppo.world_size,
@@ -158,6 +158,9 @@ int main(int argc, char** argv) {
       if (t->count("--no-language")) ppo.language = false;
       if (ppo.env == "gotodoor" && ppo.symbolic && !train_size.empty() && (ppo.width != 7 || ppo.height != 7))
         ppo.symbolic = false;  // an explicit RGB size
+      if (ppo.init_from.size() > 5 && ppo.init_from.compare(ppo.init_from.size() - 5, 5, ".json") == 0)
+        for (auto& [name, w] : rl_tools::read_weights(ppo.init_from))
+          ppo.init_weights[name] = {std::move(w.first), std::move(w.second)};
       const rl::TrainResult res = rl::train(ppo);
       // The exported model carries recorded frames for int8 calibration (glider-rl export).
       if (ppo.rank == 0)
