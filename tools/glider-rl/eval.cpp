@@ -202,6 +202,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   }
 
   EvalResult res;
+  for (const std::string& c : colors) res.by_target.push_back({c, {0, 0}});
   std::vector<int32_t> ilogits(source.actions.size());
   std::vector<float> logits;
   envs::Rng sampler;
@@ -271,6 +272,11 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       ret += r.reward;
       if (r.terminated || r.truncated) {
         res.successes += r.success;
+        const int named = env->instruction().target;
+        if (named >= 0 && named < static_cast<int>(res.by_target.size())) {
+          ++res.by_target[static_cast<size_t>(named)].second.first;
+          res.by_target[static_cast<size_t>(named)].second.second += r.success;
+        }
         if (!r.success && r.terminated) {
           ++res.ended_early;
           ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
@@ -299,6 +305,16 @@ int eval(const EvalOptions& o, std::ostream& out) {
   std::string why;
   for (const auto& [what, n] : r.ended_by) why += (why.empty() ? " (" : ", ") + std::to_string(n) + " " + what;
   if (!why.empty()) why += ")";
+  // Per named target, before the summary (which stays the last line).
+  std::string targets;
+  for (const auto& [word, n] : r.by_target) {
+    if (n.first == 0) continue;
+    char t[96];
+    std::snprintf(t, sizeof t, "%s%s %.1f%% (%d/%d)", targets.empty() ? "" : ", ", word.c_str(),
+                  100.0 * n.second / n.first, n.second, n.first);
+    targets += t;
+  }
+  if (!targets.empty()) out << "by the instruction's target: " << targets << "\n";
   char line[512];
   std::snprintf(line, sizeof line,
                 "%s on %s (%s, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "

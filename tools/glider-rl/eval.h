@@ -61,6 +61,9 @@ struct EvalResult {
   int ended_early = 0;  // failures the task's rules ended (wrong object, toggle, collision)
   int timed_out = 0;    // failures that reached the step limit
   std::map<std::string, int> ended_by;  // ended_early by what ended them (StepResult::ended_by)
+  // Per target word the instruction named (a colour, or drone-relations' "highest"/"lowest"):
+  // episodes and successes, in the instruction set's order.
+  std::vector<std::pair<std::string, std::pair<int, int>>> by_target;
   double mean_reward = 0, mean_length = 0;
 };
 
