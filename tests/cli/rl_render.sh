@@ -4,7 +4,7 @@
 set -euo pipefail
 rl="$1"; work="$2"
 rm -rf "$work" && mkdir -p "$work"
-for env in gotodoor boxroom drone drone-obstacles; do
+for env in gotodoor boxroom drone drone-obstacles drone-relations; do
   "$rl" render --env "$env" --seed 1 --steps 5 -o "$work/$env"
   for f in view_000.png map_000.png view_005.png map_005.png episode.txt; do
     [ -s "$work/$env/$f" ] || { echo "FAIL: $env: missing $f"; exit 1; }
@@ -22,7 +22,7 @@ od -An -tx1 -j16 -N8 "$work/frames/view_000.png" | grep -q "00 00 01 44 00 00 00
 grep -q "^drone-obstacles: observation 324x244x3" "$work/list.txt"
 
 source "$(dirname "$0")/lib.sh"
-expect_error 'unknown environment "minigrid" (known: gotodoor, boxroom, drone, drone-obstacles)' -- \
+expect_error 'unknown environment "minigrid" (known: gotodoor, boxroom, drone, drone-obstacles, drone-relations)' -- \
   "$rl" render --env minigrid -o "$work/x"
 expect_error '--size "80by60": expected WIDTHxHEIGHT' -- "$rl" render --env boxroom --size 80by60 -o "$work/x"
 expect_error 'multiple of 7' -- "$rl" render --env gotodoor --size 64x48 -o "$work/x"
