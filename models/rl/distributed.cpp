@@ -25,12 +25,16 @@ void parse_store_address(const std::string& address, std::string& host, int& por
   port = static_cast<int>(p);
 }
 
+namespace {
+bool is_loopback(const std::string& host) { return host == "localhost" || host.rfind("127.", 0) == 0; }
+}  // namespace
+
 int pin_rank_to_cpu(const std::string& store, int rank, int world_size) {
   if (const char* e = std::getenv("GLIDER_RL_PIN"); e && std::string(e) == "0") return -1;
   std::string host;
   int port = 0;
   parse_store_address(store, host, port);
-  if (host != "localhost" && host.rfind("127.", 0) != 0) return -1;  // ranks on several machines
+  if (!is_loopback(host)) return -1;  // ranks on several machines
   cpu_set_t mask;
   CPU_ZERO(&mask);
   if (sched_getaffinity(0, sizeof mask, &mask) != 0 || CPU_COUNT(&mask) < world_size) return -1;
@@ -237,7 +241,7 @@ std::unique_ptr<ProcessGroup> ProcessGroup::connect(const std::string& address, 
     // interface; otherwise loopback for a loopback store, else what this host's name resolves to.
     if (const char* iface = std::getenv("GLIDER_GLOO_IFACE"); iface && *iface)
       opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(iface));
-    else if (host == "localhost" || host.rfind("127.", 0) == 0)
+    else if (is_loopback(host))
       opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1"));
     else
       opts->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());

@@ -278,8 +278,7 @@ TrainResult train(const PpoConfig& cfg) {
   torch::manual_seed(cfg.seed);
   PolicyNet net(nc);
   orthogonal_init(net, cfg.seed);
-  const bool init_from_model = cfg.init_from.size() > 5 && cfg.init_from.compare(cfg.init_from.size() - 5, 5, ".json") == 0;
-  if (init_from_model) {
+  if (init_from_model(cfg)) {
     if (cfg.init_weights.empty())
       throw std::invalid_argument("--init-from " + cfg.init_from + ": a model.json's weights must be read by the caller "
                                   "(glider-rl train does)");

@@ -84,6 +84,11 @@ struct TrainResult {
   int updates = 0;
 };
 
+// True when --init-from names an exported model (MODEL.json) rather than a run directory.
+inline bool init_from_model(const PpoConfig& c) {
+  return c.init_from.size() > 5 && c.init_from.compare(c.init_from.size() - 5, 5, ".json") == 0;
+}
+
 // Trains (or resumes, when out_dir holds a checkpoint of the same config) and exports the
 // policy to out_dir/model. Throws std::invalid_argument on a bad config.
 TrainResult train(const PpoConfig& config);

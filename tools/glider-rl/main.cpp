@@ -158,7 +158,7 @@ int main(int argc, char** argv) {
       if (t->count("--no-language")) ppo.language = false;
       if (ppo.env == "gotodoor" && ppo.symbolic && !train_size.empty() && (ppo.width != 7 || ppo.height != 7))
         ppo.symbolic = false;  // an explicit RGB size
-      if (ppo.init_from.size() > 5 && ppo.init_from.compare(ppo.init_from.size() - 5, 5, ".json") == 0)
+      if (rl::init_from_model(ppo))
         for (auto& [name, w] : rl_tools::read_weights(ppo.init_from))
           ppo.init_weights[name] = {std::move(w.first), std::move(w.second)};
       const rl::TrainResult res = rl::train(ppo);
