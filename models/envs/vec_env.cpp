@@ -1,18 +1,35 @@
 #include "models/envs/vec_env.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "models/envs/rng.h"
 
 namespace glider::envs {
 
-VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed, int first_index)
+namespace {
+
+bool randomized_in_batch(int64_t g, double fraction) {
+  return std::floor(static_cast<double>(g + 1) * fraction) > std::floor(static_cast<double>(g) * fraction);
+}
+
+}  // namespace
+
+VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed, int first_index,
+               double randomized_fraction)
     : run_seed_(run_seed), first_index_(first_index) {
   if (first_index < 0) throw std::invalid_argument("first environment index must be >= 0");
   if (num_envs < 1 || num_envs > 4096)
     throw std::invalid_argument("number of environments " + std::to_string(num_envs) + " out of range 1..4096");
-  for (int i = 0; i < num_envs; ++i) envs_.push_back(make_env(name, options));
+  if (!(randomized_fraction >= 0 && randomized_fraction <= 1))
+    throw std::invalid_argument("randomised fraction " + std::to_string(randomized_fraction) + " out of range 0..1");
+  for (int i = 0; i < num_envs; ++i) {
+    EnvOptions o = options;
+    o.domain_randomization = options.domain_randomization && randomized_in_batch(first_index + i, randomized_fraction);
+    randomized_.push_back(o.domain_randomization);
+    envs_.push_back(make_env(name, o));
+  }
   max_tokens_ = info().instructions->max_tokens();
   const size_t n = envs_.size();
   episode_.assign(n, 0);

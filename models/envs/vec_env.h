@@ -39,7 +39,12 @@ struct VecEnvPosition {
 
 class VecEnv {
  public:
-  VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed, int first_index = 0);
+  // Environment i is the batch's environment first_index + i (a data-parallel rank steps a
+  // slice of a larger batch). With options.domain_randomization, randomized_fraction < 1
+  // randomises only that share of the batch, spread evenly by batch index (environment g
+  // is randomised when floor((g + 1) f) > floor(g f)), the others render the plain arena.
+  VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed, int first_index = 0,
+         double randomized_fraction = 1.0);
 
   int size() const { return static_cast<int>(envs_.size()); }
   const EnvInfo& info() const { return envs_[0]->info(); }
@@ -61,6 +66,7 @@ class VecEnv {
   const uint8_t* truncated() const { return truncated_.data(); }
   const uint8_t* success() const { return success_.data(); }
   Env& env(int i) { return *envs_[i]; }
+  bool randomized(int i) const { return randomized_[i] != 0; }  // environment i renders under randomisation
 
   // The batch's position, and its restoration on a VecEnv made with the same name, options
   // and run seed: each environment is reset to its episode and the actions replayed, so
@@ -80,6 +86,7 @@ class VecEnv {
   void copy_out(int i);
 
   std::vector<std::unique_ptr<Env>> envs_;
+  std::vector<uint8_t> randomized_;  // per environment: made with domain randomisation
   uint64_t run_seed_;
   int first_index_ = 0;
   int max_tokens_ = 0;

@@ -70,6 +70,7 @@ json config_json(const PpoConfig& c) {
 json identity_json(const PpoConfig& c) {
   json j = config_json(c);
   if (c.domain_randomization) j["domain_randomization"] = true;
+  if (c.randomized_fraction != 1.0) j["randomized_fraction"] = c.randomized_fraction;
   return j;
 }
 
@@ -78,6 +79,10 @@ void check_config(const PpoConfig& c) {
   if (c.out_dir.empty()) bad("train: an output directory is required (-o DIR)");
   if (c.num_envs < 1 || c.num_envs > 1024) bad("--envs must be in 1..1024");
   if (c.domain_randomization && c.env == "gotodoor") bad("--domain-randomization is for boxroom and the drone arenas");
+  if (!(c.randomized_fraction > 0 && c.randomized_fraction <= 1))
+    bad("--randomized-fraction must be in (0, 1]");
+  if (c.randomized_fraction != 1.0 && !c.domain_randomization)
+    bad("--randomized-fraction needs --domain-randomization (it is the share of the environments randomised)");
   if (c.num_steps < 1 || c.num_steps > 4096) bad("--rollout must be in 1..4096");
   if (c.total_steps < 1 || c.total_steps > int64_t{1} << 40) bad("--steps must be in 1..2^40");
   if (c.num_minibatches < 1 || (c.num_envs * c.num_steps) % c.num_minibatches != 0)
@@ -350,7 +355,8 @@ TrainResult train(const PpoConfig& cfg) {
   std::unique_ptr<envs::VecEnv> vec;
   envs::Rng sampler;
   auto fresh_envs = [&](int64_t at_update) {  // at_update > 0 only for checkpoints older than positions
-    vec = std::make_unique<envs::VecEnv>(cfg.env, n, eo, envs::derive_seed(cfg.seed, 0xE5, at_update), e0);
+    vec = std::make_unique<envs::VecEnv>(cfg.env, n, eo, envs::derive_seed(cfg.seed, 0xE5, at_update), e0,
+                                           cfg.randomized_fraction);
     sampler.reseed(envs::derive_seed(cfg.seed, 0x5A, at_update));
   };
   if (group) {  // every rank must run the same configuration, or the collectives would not match

@@ -53,6 +53,9 @@ struct PpoConfig {
   int width = 0, height = 0;       // observation size; 0 = the environment's training default
   bool symbolic = true;            // gotodoor: train on the 7x7x3 symbolic view
   bool domain_randomization = false;  // boxroom/drone: train under random colours, light, textures
+  double randomized_fraction = 1.0;   // with domain_randomization: the share of the environments randomised
+                                      // (spread evenly over the batch; the others are plain), e.g. 0.5 to
+                                      // keep the plain arena in training while learning the randomised one
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline

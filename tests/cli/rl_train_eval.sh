@@ -55,5 +55,7 @@ expect_error "holds a checkpoint of a different configuration" -- \
   "$rl" train --env drone --image 32x24 --steps 256 --envs 4 --rollout 32 --minibatches 2 --epochs 1 --text-dim 16 \
   --threads 1 --seed 5 -o "$work/dr"
 expect_error "--domain-randomization is for boxroom and the drone arenas" -- "$rl" train --env gotodoor --domain-randomization -o "$work/y"
+expect_error "--randomized-fraction needs --domain-randomization" -- "$rl" train --env drone --randomized-fraction 0.5 -o "$work/y"
+expect_error "--randomized-fraction must be in (0, 1]" -- "$rl" train --env drone --domain-randomization --randomized-fraction 0 -o "$work/y"
 expect_error "no such file" -- "$rl" eval "$work/nope.json" --env drone
 echo "PASS"

@@ -705,6 +705,48 @@ TEST(EnvDomainRandomization, CameraNoiseIsReproducibleAndLeavesTheDynamicsAlone)
   }
 }
 
+// A share of the batch randomised (--randomized-fraction): spread evenly by batch index,
+// the same environments whichever slice a data-parallel rank steps, and each renders what a
+// lone environment made with or without randomisation renders for the same seed.
+TEST(EnvDomainRandomization, AFractionOfTheBatchIsRandomised) {
+  EnvOptions o;
+  o.width = 32;
+  o.height = 24;
+  o.domain_randomization = true;
+  VecEnv half("drone", 8, o, 5, 0, 0.5), upper("drone", 4, o, 5, 4, 0.5), quarter("drone", 8, o, 5, 0, 0.25);
+  int n_half = 0, n_quarter = 0;
+  for (int i = 0; i < 8; ++i) {
+    EXPECT_EQ(half.randomized(i), i % 2 == 1) << i;
+    EXPECT_EQ(quarter.randomized(i), i % 4 == 3) << i;
+    n_half += half.randomized(i);
+    n_quarter += quarter.randomized(i);
+  }
+  EXPECT_EQ(n_half, 4);
+  EXPECT_EQ(n_quarter, 2);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(upper.randomized(i), half.randomized(4 + i)) << i;
+    EXPECT_EQ(std::vector<uint8_t>(upper.observations() + i * upper.obs_size(),
+                                   upper.observations() + (i + 1) * upper.obs_size()),
+              std::vector<uint8_t>(half.observations() + (4 + i) * half.obs_size(),
+                                   half.observations() + (5 + i) * half.obs_size()))
+        << "batch environment " << 4 + i;
+  }
+  EnvOptions plain = o;
+  plain.domain_randomization = false;
+  auto dr = make_env("drone", o), clean = make_env("drone", plain);
+  for (int i = 0; i < 2; ++i) {
+    Env& ref = i == 1 ? *dr : *clean;
+    ref.reset(derive_seed(5, i, 0));
+    EXPECT_EQ(ref.observation().pixels,
+              std::vector<uint8_t>(half.observations() + i * half.obs_size(),
+                                   half.observations() + (i + 1) * half.obs_size()))
+        << "environment " << i << " should render " << (i == 1 ? "randomised" : "plain");
+  }
+  VecEnv all("drone", 4, o, 5);
+  for (int i = 0; i < 4; ++i) EXPECT_TRUE(all.randomized(i));  // the default: every environment
+  EXPECT_THROW(VecEnv("drone", 4, o, 5, 0, 1.5), std::invalid_argument);
+}
+
 // A pitched camera (the vertical shear) moves the horizon: pitched up, more rows of sky.
 TEST(EnvRenderers, PitchMovesTheHorizon) {
   Scene sc;

@@ -119,6 +119,9 @@ int main(int argc, char** argv) {
   t->add_option("--gamma", ppo.gamma, "Discount (default 0.99)");
   t->add_flag("--domain-randomization", ppo.domain_randomization,
               "boxroom/drone: train under domain randomisation (random colours within their class, light, textures)");
+  t->add_option("--randomized-fraction", ppo.randomized_fraction,
+                "With --domain-randomization: randomise only this share of the environments (e.g. 0.5; the others "
+                "are plain; default 1)");
   t->add_option("--threads", ppo.threads, "libtorch threads (default 1; see docs/training-speed.md before raising it)");
   t->add_option("--checkpoint-every", ppo.checkpoint_every, "Updates between checkpoints (default 20)");
   t->add_flag("--quiet", ppo.quiet, "No progress lines");
