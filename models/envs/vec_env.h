@@ -67,6 +67,7 @@ class VecEnv {
   const uint8_t* success() const { return success_.data(); }
   Env& env(int i) { return *envs_[i]; }
   bool randomized(int i) const { return randomized_[i] != 0; }  // environment i renders under randomisation
+  uint64_t episode(int i) const { return episode_[i]; }         // environment i's episode number, from 0
 
   // The batch's position, and its restoration on a VecEnv made with the same name, options
   // and run seed: each environment is reset to its episode and the actions replayed, so

@@ -71,6 +71,7 @@ json identity_json(const PpoConfig& c) {
   json j = config_json(c);
   if (c.domain_randomization) j["domain_randomization"] = true;
   if (c.randomized_fraction != 1.0) j["randomized_fraction"] = c.randomized_fraction;
+  if (c.instruction_noise > 0) j["instruction_noise"] = c.instruction_noise;
   return j;
 }
 
@@ -81,6 +82,8 @@ void check_config(const PpoConfig& c) {
   if (c.domain_randomization && c.env == "gotodoor") bad("--domain-randomization is for boxroom and the drone arenas");
   if (!(c.randomized_fraction > 0 && c.randomized_fraction <= 1))
     bad("--randomized-fraction must be in (0, 1]");
+  if (!(c.instruction_noise >= 0 && c.instruction_noise <= 1)) bad("--instruction-noise must be in [0, 1]");
+  if (c.instruction_noise > 0 && !c.language) bad("--instruction-noise needs the instruction (not --no-language)");
   if (c.randomized_fraction != 1.0 && !c.domain_randomization)
     bad("--randomized-fraction needs --domain-randomization (it is the share of the environments randomised)");
   if (c.num_steps < 1 || c.num_steps > 4096) bad("--rollout must be in 1..4096");
@@ -213,6 +216,32 @@ std::string format_duration(double seconds) {
 }
 
 }  // namespace
+
+std::vector<std::vector<std::vector<int>>> instruction_variants(const envs::InstructionSet& ins, uint64_t seed,
+                                                                int per_instruction) {
+  const auto text = ins.enumerate(envs::InstructionSplit::Train);
+  const int colors = static_cast<int>(ins.colors().size());
+  envs::Rng rng(envs::derive_seed(seed, 0x7E47, 0));
+  std::vector<std::vector<std::vector<int>>> out(text.size());
+  for (size_t i = 0; i < text.size(); ++i) {
+    const std::vector<int> tokens = ins.tokenize(text[i]);
+    const int target_word = ins.tokenize(ins.colors()[i % colors]).at(0);
+    for (int k = 0; k < per_instruction; ++k) {
+      std::vector<int> v = tokens;
+      bool kept = false;  // one occurrence of the target word is kept
+      for (int& w : v) {
+        if (w == target_word && !kept) {
+          kept = true;
+          continue;
+        }
+        if (rng.uniform_int(0, 2) == 0) w = 0;
+      }
+      for (int j = static_cast<int>(v.size()) - 1; j > 0; --j) std::swap(v[j], v[rng.uniform_int(0, j + 1)]);
+      out[i].push_back(std::move(v));
+    }
+  }
+  return out;
+}
 
 envs::EnvOptions env_options(const PpoConfig& c) {
   envs::EnvOptions o;
@@ -444,6 +473,34 @@ TrainResult train(const PpoConfig& cfg) {
     for (size_t k = 0; k < tk.size(); ++k) all_tokens[i][k] = tk[k];
     all_lengths[i] = static_cast<int64_t>(tk.size());
   }
+  // --instruction-noise: the table also holds kVariants corrupted copies of each instruction
+  // (id i + I * (1 + k)); an episode reads one of them with probability instruction_noise,
+  // drawn from the run seed, the environment's batch index and its episode number, so the
+  // same on a resume and whatever the data-parallel split.
+  constexpr int kVariants = 16;
+  const uint64_t noise_seed = envs::derive_seed(cfg.seed, 0x7E47, 1);
+  if (cfg.instruction_noise > 0) {
+    const auto variants = instruction_variants(ins, cfg.seed, kVariants);
+    torch::Tensor t = torch::zeros({I * (1 + kVariants), T}, torch::kInt64);
+    torch::Tensor l = torch::empty({I * (1 + kVariants)}, torch::kInt64);
+    t.slice(0, 0, I).copy_(all_tokens);
+    l.slice(0, 0, I).copy_(all_lengths);
+    for (int i = 0; i < I; ++i)
+      for (int k = 0; k < kVariants; ++k) {
+        const std::vector<int>& v = variants[i][k];
+        for (size_t j = 0; j < v.size(); ++j) t[I * (1 + k) + i][j] = v[j];
+        l[I * (1 + k) + i] = static_cast<int64_t>(v.size());
+      }
+    all_tokens = t;
+    all_lengths = l;
+  }
+  auto read_instruction = [&](int e) -> int64_t {
+    const int64_t id = vec->instruction_index()[e];
+    if (cfg.instruction_noise <= 0) return id;
+    envs::Rng r(envs::derive_seed(noise_seed, static_cast<uint64_t>(e0 + e), vec->episode(e)));
+    if (r.uniform(0.0f, 1.0f) >= cfg.instruction_noise) return id;
+    return id + I * (1 + r.uniform_int(0, kVariants));
+  };
 
   if (!vec) fresh_envs(0);
   // This rank's share of the rollout: S steps x n environments (all N in one process).
@@ -459,7 +516,7 @@ TrainResult train(const PpoConfig& cfg) {
 
   auto load_obs = [&](uint8_t* obs, int64_t* ids) {
     std::memcpy(obs, vec->observations(), obs_bytes * n);
-    for (int e = 0; e < n; ++e) ids[e] = vec->instruction_index()[e];
+    for (int e = 0; e < n; ++e) ids[e] = read_instruction(e);
   };
   // An episode that ended in this rollout: at step t, in environment env (of all N).
   struct Ended {

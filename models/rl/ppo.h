@@ -56,6 +56,9 @@ struct PpoConfig {
   double randomized_fraction = 1.0;   // with domain_randomization: the share of the environments randomised
                                       // (spread evenly over the batch; the others are plain), e.g. 0.5 to
                                       // keep the plain arena in training while learning the randomised one
+  double instruction_noise = 0;    // the share of the episodes whose instruction the policy reads corrupted
+                                   // (instruction_variants): unknown words and another word order, so that
+                                   // it learns to find the target word among words it does not know
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline
@@ -98,6 +101,13 @@ TrainResult train(const PpoConfig& config);
 
 // The observation size a config trains on (its defaults resolved), and the environment
 // options that produce it.
+// Corrupted copies of every training instruction (--instruction-noise): for instruction i
+// of ins.enumerate(Train) (target colour i % colors), variants[i][k] has the same length,
+// keeps the target word, replaces each other word by the unknown token (0) with probability
+// 1/2 and puts the words in a random order. Drawn from `seed` alone.
+std::vector<std::vector<std::vector<int>>> instruction_variants(const envs::InstructionSet& ins, uint64_t seed,
+                                                                int per_instruction);
+
 envs::EnvOptions env_options(const PpoConfig& config);
 
 // GAE(lambda) over a rollout of T steps x N environments, time-major. dones[t] says the

@@ -428,7 +428,8 @@ std::vector<std::vector<std::string>> log_cells(const std::string& path) {
 const std::vector<std::string> kTinyRun = {"train", "--env", "gotodoor", "--envs", "4", "--rollout", "32",
                                            "--minibatches", "2", "--epochs", "2", "--text-dim", "16",
                                            "--lr", "1e-3", "--threads", "1", "--checkpoint-every", "2",
-                                           "--seed", "7", "--quiet", "--steps", "768"};  // 6 updates
+                                           "--seed", "7", "--quiet", "--steps", "768",  // 6 updates
+                                           "--instruction-noise", "0.5"};  // the ranks must draw the same variants
 
 PpoConfig tiny_config(const std::string& dir) {  // kTinyRun in one process
   PpoConfig c;
@@ -444,8 +445,56 @@ PpoConfig tiny_config(const std::string& dir) {  // kTinyRun in one process
   c.seed = 7;
   c.quiet = true;
   c.total_steps = 768;
+  c.instruction_noise = 0.5;
   c.out_dir = dir;
   return c;
+}
+
+// --instruction-noise's corrupted instructions: the same length, the target word kept, the
+// other words unknown about half the time, the order shuffled; and they reach training
+// (the run differs from one without them).
+TEST(Ppo, InstructionNoiseCorruptsAllButTheTargetWordAndReachesTraining) {
+  const envs::InstructionSet& ins = *envs::make_env("drone", {})->info().instructions;
+  const auto text = ins.enumerate(envs::InstructionSplit::Train);
+  const auto v = instruction_variants(ins, 3, 16);
+  ASSERT_EQ(v.size(), text.size());
+  EXPECT_EQ(v, instruction_variants(ins, 3, 16));
+  EXPECT_NE(v, instruction_variants(ins, 4, 16));
+  const int colors = static_cast<int>(ins.colors().size());
+  int words = 0, unknown = 0, reordered = 0;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const std::vector<int> tokens = ins.tokenize(text[i]);
+    const int target = ins.tokenize(ins.colors()[i % colors])[0];
+    ASSERT_EQ(v[i].size(), 16u);
+    for (const std::vector<int>& w : v[i]) {
+      ASSERT_EQ(w.size(), tokens.size()) << text[i];
+      EXPECT_EQ(std::count(w.begin(), w.end(), target), std::count(tokens.begin(), tokens.end(), target)) << text[i];
+      std::vector<int> known;
+      for (int t : w)
+        if (t != 0) known.push_back(t);
+      for (int t : known) EXPECT_NE(std::find(tokens.begin(), tokens.end(), t), tokens.end()) << text[i];
+      words += static_cast<int>(w.size()) - 1;
+      unknown += static_cast<int>(w.size() - known.size());
+      std::vector<int> in_order;
+      for (int t : tokens)
+        if (std::find(known.begin(), known.end(), t) != known.end()) in_order.push_back(t);
+      reordered += known != in_order;
+    }
+  }
+  EXPECT_GT(unknown, words * 0.4);
+  EXPECT_LT(unknown, words * 0.6);
+  EXPECT_GT(reordered, static_cast<int>(text.size()) * 16 / 2);
+  // In training: the same run with and without the noise learns differently.
+  const std::string a = scratch("noise_off"), b = scratch("noise_on");
+  PpoConfig ca = small("drone", a), cb = small("drone", b);
+  cb.instruction_noise = 1.0;
+  train(ca);
+  train(cb);
+  EXPECT_NE(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
+  EXPECT_NE(slurp(b + "/config.json").find("\"instruction_noise\": 1"), std::string::npos);
+  PpoConfig bad = cb;
+  bad.instruction_noise = 1.5;
+  EXPECT_THROW(train(bad), std::invalid_argument);
 }
 
 TEST(DataParallel, TwoProcessesMatchOneWithTheSameGlobalBatch) {

@@ -119,6 +119,9 @@ int main(int argc, char** argv) {
   t->add_option("--gamma", ppo.gamma, "Discount (default 0.99)");
   t->add_flag("--domain-randomization", ppo.domain_randomization,
               "boxroom/drone: train under domain randomisation (random colours within their class, light, textures)");
+  t->add_option("--instruction-noise", ppo.instruction_noise,
+                "Share of the episodes (0..1) whose instruction the policy reads corrupted: words other than the "
+                "target's replaced by the unknown token at random and the word order shuffled (default 0)");
   t->add_option("--randomized-fraction", ppo.randomized_fraction,
                 "With --domain-randomization: randomise only this share of the environments (e.g. 0.5; the others "
                 "are plain; default 1)");
