@@ -32,7 +32,15 @@ m="$work/run/model/model.json"
 for p in float int8 compiled; do
   "$rl" eval "$m" --env drone --episodes 5 --policy "$p" --calib "$work/calib.npy" | tee "$work/eval_$p.txt"
   grep -qE "success [0-9.]+% \([0-9]+/5\)" "$work/eval_$p.txt"
+  # Timed-out episodes are described by their last actions, and the counts agree.
+  n=$(grep -oE "[0-9]+ timed out$" "$work/eval_$p.txt" | grep -oE "^[0-9]+")
+  if [ "$n" -gt 0 ]; then
+    grep -qE "^timed out: $n episodes, [0-9]+ of them repeating one action for their last 50 steps; their last 50 actions: " \
+      "$work/eval_$p.txt" || { echo "FAIL: no account of the $n timed-out episodes"; exit 1; }
+    timeouts_seen=1
+  fi
 done
+[ "${timeouts_seen:-0}" = 1 ] || { echo "FAIL: the tiny policy no longer times out: the timeout account went untested"; exit 1; }
 # The int8 reference and the emitted code take the same actions: identical results.
 [ "$(grep -o 'success.*' "$work/eval_int8.txt")" = "$(grep -o 'success.*' "$work/eval_compiled.txt")" ] || {
   echo "FAIL: compiled and int8 reference disagree"; exit 1; }

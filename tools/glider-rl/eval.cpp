@@ -203,6 +203,9 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
 
   EvalResult res;
   for (const std::string& c : colors) res.by_target.push_back({c, {0, 0}});
+  res.action_names = env->info().action_names;
+  res.timeout_tail_actions.assign(res.action_names.size(), 0);
+  std::vector<int> taken;  // the episode's actions
   std::vector<int32_t> ilogits(source.actions.size());
   std::vector<float> logits;
   envs::Rng sampler;
@@ -234,6 +237,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       if (tokens_in->shape.size() == 1 && tokens_in->shape[0] != ir::kDynamic) ids.resize(static_cast<size_t>(tokens_in->shape[0]), tokens_in->pad_id);
     }
     float ret = 0;
+    taken.clear();
     for (;;) {
       const std::vector<uint8_t>& img = env->observation().pixels;
       int action;
@@ -269,6 +273,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
         }
       }
       const envs::StepResult r = env->step(action);
+      taken.push_back(action);
       ret += r.reward;
       if (r.terminated || r.truncated) {
         res.successes += r.success;
@@ -282,6 +287,14 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
           ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
         } else if (!r.success) {
           ++res.timed_out;
+          const size_t from = taken.size() > EvalResult::kTailActions ? taken.size() - EvalResult::kTailActions : 0;
+          bool one = true;
+          for (size_t k = from; k < taken.size(); ++k) {
+            if (taken[k] >= 0 && taken[k] < static_cast<int>(res.timeout_tail_actions.size()))
+              ++res.timeout_tail_actions[static_cast<size_t>(taken[k])];
+            one = one && taken[k] == taken[from];
+          }
+          res.timeouts_stuck += one && from < taken.size();
         }
         res.mean_length += env->step_count();
         break;
@@ -315,6 +328,21 @@ int eval(const EvalOptions& o, std::ostream& out) {
     targets += t;
   }
   if (!targets.empty()) out << "by the instruction's target: " << targets << "\n";
+  // How the timed-out episodes ended: their last actions.
+  int64_t tail = 0;
+  for (int64_t n : r.timeout_tail_actions) tail += n;
+  if (r.timed_out > 0 && tail > 0) {
+    std::string acts;
+    for (size_t a = 0; a < r.timeout_tail_actions.size(); ++a) {
+      if (r.timeout_tail_actions[a] == 0) continue;
+      char t[96];
+      std::snprintf(t, sizeof t, "%s%s %.1f%%", acts.empty() ? "" : ", ",
+                    a < r.action_names.size() ? r.action_names[a].c_str() : "?", 100.0 * r.timeout_tail_actions[a] / tail);
+      acts += t;
+    }
+    out << "timed out: " << r.timed_out << " episodes, " << r.timeouts_stuck << " of them repeating one action for their last "
+        << EvalResult::kTailActions << " steps; their last " << EvalResult::kTailActions << " actions: " << acts << "\n";
+  }
   char line[512];
   std::snprintf(line, sizeof line,
                 "%s on %s (%s, %s policy, %s): success %.1f%% (%d/%d), mean reward %.4f, mean length %.1f; "

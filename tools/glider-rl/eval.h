@@ -65,6 +65,12 @@ struct EvalResult {
   // episodes and successes, in the instruction set's order.
   std::vector<std::pair<std::string, std::pair<int, int>>> by_target;
   double mean_reward = 0, mean_length = 0;
+  // Timed-out episodes: how often each action was taken in their last kTailActions steps
+  // (a greedy policy that loops shows it here: hovering, or turning back and forth).
+  static constexpr int kTailActions = 50;
+  std::vector<std::string> action_names;
+  std::vector<int64_t> timeout_tail_actions;  // per action
+  int timeouts_stuck = 0;  // timed-out episodes whose last kTailActions steps were one action
 };
 
 EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log);
