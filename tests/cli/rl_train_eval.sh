@@ -46,6 +46,12 @@ done
   echo "FAIL: compiled and int8 reference disagree"; exit 1; }
 "$rl" eval "$m" --env drone --episodes 3 --instructions heldout --sample > "$work/heldout.txt"
 grep -q "heldout instructions, float policy, sampled actions" "$work/heldout.txt"
+# A temperature near 0 samples the argmax: the greedy run's result; T=1 is plain --sample.
+"$rl" eval "$m" --env drone --episodes 3 --sample --temperature 0.01 > "$work/cold.txt"
+"$rl" eval "$m" --env drone --episodes 3 > "$work/greedy3.txt"
+grep -q "sampled actions, temperature 0.01" "$work/cold.txt"
+[ "$(grep -o 'success.*' "$work/cold.txt")" = "$(grep -o 'success.*' "$work/greedy3.txt")" ] || {
+  echo "FAIL: sampling at temperature 0.01 is not the argmax"; exit 1; }
 
 source "$(dirname "$0")/lib.sh"
 expect_error "8 actions, but boxroom has 3" -- "$rl" eval "$m" --env boxroom --episodes 1
@@ -66,4 +72,5 @@ expect_error "--domain-randomization is for boxroom and the drone arenas" -- "$r
 expect_error "--randomized-fraction needs --domain-randomization" -- "$rl" train --env drone --randomized-fraction 0.5 -o "$work/y"
 expect_error "--randomized-fraction must be in (0, 1]" -- "$rl" train --env drone --domain-randomization --randomized-fraction 0 -o "$work/y"
 expect_error "no such file" -- "$rl" eval "$work/nope.json" --env drone
+expect_error "--temperature needs --sample" -- "$rl" eval "$m" --env drone --episodes 1 --temperature 0.5
 echo "PASS"

@@ -128,6 +128,8 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   if (o.policy != "float" && o.policy != "int8" && o.policy != "compiled")
     throw std::invalid_argument("--policy \"" + o.policy + "\": expected float, int8 or compiled");
   if (o.episodes < 1 || o.episodes > 1000000) throw std::invalid_argument("--episodes must be in 1..1000000");
+  if (!(o.temperature >= 0.01 && o.temperature <= 100)) throw std::invalid_argument("--temperature must be in 0.01..100");
+  if (o.temperature != 1.0 && !o.sample) throw std::invalid_argument("--temperature needs --sample (greedy takes the argmax)");
   frontend::ModelInfo model_info;
   const ir::Graph source = frontend::load_model(o.model, &model_info);
   envs::EnvOptions eo = options_for(source, o.env, o.model);
@@ -261,11 +263,12 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       if (o.sample) {
         const float top = logits[static_cast<size_t>(ir::argmax(logits))];
         double total = 0;
-        for (float v : logits) total += std::exp(static_cast<double>(v - top));
+        const double inv_t = 1.0 / o.temperature;
+        for (float v : logits) total += std::exp(static_cast<double>(v - top) * inv_t);
         double u = sampler.uniform01() * total;
         action = static_cast<int>(logits.size()) - 1;
         for (size_t a = 0; a < logits.size(); ++a) {
-          u -= std::exp(static_cast<double>(logits[a] - top));
+          u -= std::exp(static_cast<double>(logits[a] - top) * inv_t);
           if (u < 0) {
             action = static_cast<int>(a);
             break;
@@ -312,6 +315,14 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   return res;
 }
 
+namespace {
+std::string fmt_t(double t) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", t);
+  return b;
+}
+}  // namespace
+
 int eval(const EvalOptions& o, std::ostream& out) {
   const EvalResult r = evaluate_policy(o, out);
   // "ended by the rules" with what ended them: "(12 obstacle, 30 distractor)"
@@ -351,7 +362,7 @@ int eval(const EvalOptions& o, std::ostream& out) {
                 (std::string(envs::split_name(o.split)) + " instructions" + (o.probe.empty() ? "" : ", probe " + o.probe) +
                  (o.domain_randomization ? ", domain randomisation" : ""))
                     .c_str(),
-                o.policy.c_str(), o.sample ? "sampled actions" : "greedy", 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
+                o.policy.c_str(), (o.sample ? (o.temperature != 1.0 ? "sampled actions, temperature " + fmt_t(o.temperature) : std::string("sampled actions")) : std::string("greedy")).c_str(), 100.0 * r.successes / r.episodes, r.successes, r.episodes, r.mean_reward,
                 r.mean_length, r.ended_early, why.c_str(), r.timed_out);
   out << line;
   return 0;

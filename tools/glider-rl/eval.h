@@ -47,6 +47,7 @@ struct EvalOptions {
   uint64_t seed = 1000;        // episode k is seeded with derive_seed(seed, 0, k)
   bool domain_randomization = false;
   bool sample = false;         // sample actions from softmax(logits) instead of taking the argmax
+  double temperature = 1.0;    // with sample: softmax(logits / temperature); below 1 nearer the argmax
   std::string fc_density;      // passed to the compiler's sparsify pass (--fc-density)
   // "scramble": replace every non-colour word of each episode's instruction by a random
   // vocabulary word (seeded per episode), to see whether the policy reads more than the

@@ -97,6 +97,7 @@ int main(int argc, char** argv) {
   e->add_option("--fc-density", ev.fc_density, "int8/compiled: compile with glider's --fc-density (a pruned model)");
   e->add_flag("--domain-randomization", ev.domain_randomization, "Evaluate under domain randomisation");
   e->add_flag("--sample", ev.sample, "Sample actions from the policy's softmax (default: argmax, as the emitted code does)");
+  e->add_option("--temperature", ev.temperature, "With --sample: sample from softmax(logits / T) (default 1; below 1 nearer the argmax)");
 
 #ifdef GLIDER_HAVE_RL
   rl::PpoConfig ppo;
