@@ -100,7 +100,11 @@ std::string api_header(const ir::Graph& g, const EmitOptions& opt, const std::st
     << "#define " << PU << "_IMAGE_CHANNELS " << image->shape[2] << "\n"
     << "#define " << PU << "_IMAGE_BYTES " << ir::num_elements(image->shape) << " /* HWC, uint8 */\n"
     << "#define " << PU << "_NUM_INSTRUCTIONS " << g.instructions.size() << "\n"
-    << "#define " << PU << "_NUM_ACTIONS " << actions << "\n";
+    << "#define " << PU << "_NUM_ACTIONS " << actions << "\n"
+    << "#define " << PU << "_PREVIOUS_ACTION "
+    << (g.find_input_of_kind(ir::InputKind::PreviousAction) ? "1 /* the policy reads the action it took at the previous step */"
+                                                             : "0 /* the policy reads no previous action */")
+    << "\n";
   if (const ir::QuantInfo* q = ir::value_quant(g, g.outputs[0].name)) {
     h << "#define " << PU << "_QUANTIZED 1 /* integer-only: logits are int32, real = logit * "
       << ir::format_float(q->scale) << " */\n";
@@ -108,8 +112,14 @@ std::string api_header(const ir::Graph& g, const EmitOptions& opt, const std::st
   h << extra_macros << "\n#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n" << init_doc << "int " << P << "_init(void);\n\n"
     << "/* Runs the policy on one HWC uint8 image for declared instruction `instruction_id`\n"
     << " * (0 <= id < " << PU << "_NUM_INSTRUCTIONS). Writes " << PU << "_NUM_ACTIONS logits if `logits` is not NULL.\n"
-    << " * Returns the action (argmax of the logits), or -1 for a bad argument" << run_errors << ". Not reentrant. */\n"
+    << " * Returns the action (argmax of the logits), or -1 for a bad argument" << run_errors << ". Not reentrant.\n"
+    << " * It remembers the action it returns: with " << PU << "_PREVIOUS_ACTION the next call reads it. */\n"
     << "int " << P << "_run(const uint8_t *image, int instruction_id, " << logit_type << " *logits);\n\n"
+    << "/* Starts an episode: the next " << P << "_run reads previous action 0 (" << PU << "_PREVIOUS_ACTION;\n"
+    << " * call it at take-off and whenever the instruction changes). */\n"
+    << "void " << P << "_reset(void);\n"
+    << "/* Sets the previous action the next " << P << "_run reads. Returns 0, or -1 for a bad action. */\n"
+    << "int " << P << "_set_previous_action(int action);\n\n"
     << "/* The declared instruction with this id, or NULL. */\n"
     << "const char *" << P << "_instruction(int instruction_id);\n"
     << "/* The name of an action, or NULL. */\n"
@@ -137,8 +147,20 @@ std::string api_tables(const ir::Graph& g, const std::string& P) {
     << "  return instruction_id >= 0 && instruction_id < " << PU << "_NUM_INSTRUCTIONS ? " << P
     << "_instructions[instruction_id] : NULL;\n}\n\n"
     << "const char *" << P << "_action_name(int action) {\n"
-    << "  return action >= 0 && action < " << PU << "_NUM_ACTIONS ? " << P << "_actions[action] : NULL;\n}\n\n";
+    << "  return action >= 0 && action < " << PU << "_NUM_ACTIONS ? " << P << "_actions[action] : NULL;\n}\n\n"
+    << "/* The action the last " << P << "_run returned (0 at an episode's start). */\n"
+    << "static int " << P << "_previous_action;\n\n"
+    << "void " << P << "_reset(void) { " << P << "_previous_action = 0; }\n\n"
+    << "int " << P << "_set_previous_action(int action) {\n"
+    << "  if (action < 0 || action >= " << PU << "_NUM_ACTIONS) return -1;\n"
+    << "  " << P << "_previous_action = action;\n  return 0;\n}\n\n";
   return s.str();
+}
+
+std::string table_index(const ir::Graph& g, const ir::Node& vector_map, const std::string& instruction,
+                        const std::string& previous) {
+  const ir::Input* id = g.find_input(vector_map.inputs[0]);
+  return id && id->kind == ir::InputKind::PreviousAction ? previous : instruction;
 }
 
 std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t,

@@ -31,8 +31,15 @@ std::string file_header(const ir::Graph& g, const EmitOptions& opt, const std::s
 std::string api_header(const ir::Graph& g, const EmitOptions& opt, const std::string& target, const char* logit_type,
                        const std::string& extra_macros, const std::string& init_doc, const std::string& run_errors);
 
-// The instruction and action name tables and their lookup functions.
+// The instruction and action name tables and their lookup functions; the previous-action
+// state (PREFIX_previous_action, which PREFIX_run must set to the action it returns) with
+// PREFIX_reset and PREFIX_set_previous_action.
 std::string api_tables(const ir::Graph& g, const std::string& prefix);
+
+// The C expression a vector_map's row index is: `instruction` (the run's instruction id)
+// when it reads the instruction id, `previous` when it reads the previous action.
+std::string table_index(const ir::Graph& g, const ir::Node& vector_map, const std::string& instruction,
+                        const std::string& previous);
 
 // "const TYPE NAME[N] = {...};" (with `qualifier`, e.g. "PI_L2 "), 8 or 16 values a line.
 std::string const_array(const std::string& qualifier, const std::string& name, const ir::Tensor& t,

@@ -110,6 +110,7 @@ const char* input_kind_name(InputKind kind) {
     case InputKind::Image: return "image";
     case InputKind::Tokens: return "tokens";
     case InputKind::InstructionId: return "instruction_id";
+    case InputKind::PreviousAction: return "previous_action";
   }
   return "?";
 }
@@ -118,6 +119,7 @@ std::optional<InputKind> parse_input_kind(std::string_view name) {
   if (name == "image") return InputKind::Image;
   if (name == "tokens") return InputKind::Tokens;
   if (name == "instruction_id") return InputKind::InstructionId;
+  if (name == "previous_action") return InputKind::PreviousAction;
   return std::nullopt;
 }
 

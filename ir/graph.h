@@ -75,6 +75,8 @@ enum class InputKind : uint8_t {
   Image,          // u8 [H, W, C]; the network sees pixel * scale
   Tokens,         // i32 [?]; word ids of the instruction
   InstructionId,  // i32 [1]; index into Graph::instructions
+  PreviousAction, // i32 [1]; the action the policy took at the previous step (0 at an episode's
+                  // start), an index into Graph::actions: one step of memory
 };
 const char* input_kind_name(InputKind kind);
 std::optional<InputKind> parse_input_kind(std::string_view name);

@@ -22,9 +22,17 @@ Tensor image_tensor(const Input& in, const std::vector<uint8_t>& image) {
   return t;
 }
 
+Tensor previous_action_tensor(const Graph& graph, int previous_action) {
+  if (previous_action < 0 || previous_action >= static_cast<int>(graph.actions.size())) {
+    user_error("previous action " + std::to_string(previous_action) + " is not one of the model's " +
+               std::to_string(graph.actions.size()) + " actions");
+  }
+  return Tensor::from_i32({1}, {previous_action});
+}
+
 }  // namespace
 
-Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int instruction_id) {
+Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int instruction_id, int previous_action) {
   if (instruction_id < 0 || instruction_id >= static_cast<int>(graph.instructions.size())) {
     user_error("instruction id " + std::to_string(instruction_id) + " is not declared (the model declares " +
                std::to_string(graph.instructions.size()) + " instructions)");
@@ -40,12 +48,14 @@ Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int ins
         break;
       }
       case InputKind::InstructionId: feeds[in.name] = Tensor::from_i32({1}, {instruction_id}); break;
+      case InputKind::PreviousAction: feeds[in.name] = previous_action_tensor(graph, previous_action); break;
     }
   }
   return feeds;
 }
 
-Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, const std::string& text) {
+Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, const std::string& text,
+                       int previous_action) {
   Values feeds;
   for (const Input& in : graph.inputs) {
     switch (in.kind) {
@@ -59,6 +69,7 @@ Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, co
       case InputKind::InstructionId:
         user_error("this graph takes an instruction id (its GRU was replaced by a vector map), so free text "
                    "cannot be evaluated; pass one of the declared instructions instead");
+      case InputKind::PreviousAction: feeds[in.name] = previous_action_tensor(graph, previous_action); break;
     }
   }
   return feeds;

@@ -17,11 +17,14 @@ using Values = std::map<std::string, Tensor>;
 
 // Inputs for one inference: the image (HWC u8, exactly the image input's size) and the
 // declared instruction `instruction_id`, given as tokens or as an id, whichever form the
-// graph takes. UserError on a wrong image size or an undeclared id.
-Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int instruction_id);
+// graph takes; and, when the graph reads the previous action (InputKind::PreviousAction),
+// `previous_action` (0 at an episode's start). UserError on a wrong image size or an
+// undeclared id or action.
+Values make_feeds(const Graph& graph, const std::vector<uint8_t>& image, int instruction_id, int previous_action = 0);
 // As make_feeds, for free text: needs a graph that still has its tokens input (before
 // gru_to_vector_map); every word must be in the vocabulary.
-Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, const std::string& text);
+Values make_feeds_text(const Graph& graph, const std::vector<uint8_t>& image, const std::string& text,
+                       int previous_action = 0);
 
 // Evaluates the graph on `feeds` and returns the values named in `wanted` (the graph's
 // outputs when empty). In a float graph image inputs become pixel * scale before any node

@@ -345,7 +345,7 @@ Graph parse_graph(std::string_view text, const std::string& source) {
       in.name = p.take(Tok::Name, "an input name");
       p.punct(':');
       std::tie(in.dtype, in.shape) = p.type();
-      const std::string kind = p.take(Tok::Name, "an input kind (image, tokens, instruction_id)");
+      const std::string kind = p.take(Tok::Name, "an input kind (image, tokens, instruction_id, previous_action)");
       const auto k = parse_input_kind(kind);
       if (!k) user_error(p.where() + ": unknown input kind " + quote(kind));
       in.kind = *k;

@@ -71,6 +71,12 @@ void check_input(const Input& in) {
                    shape_str(in.shape));
       }
       break;
+    case InputKind::PreviousAction:
+      if (in.dtype != DType::I32 || in.shape != Shape{1}) {
+        user_error(what + ": a previous_action input must be i32 [1], got " + dtype_name(in.dtype) +
+                   shape_str(in.shape));
+      }
+      break;
   }
 }
 
@@ -162,6 +168,10 @@ void walk(Graph& graph, bool update) {
     defined.insert(name);
   }
   for (const Node& node : graph.nodes) claim(node.name, "node");
+  if (const Input* prev = graph.find_input_of_kind(InputKind::PreviousAction); prev && graph.actions.empty()) {
+    user_error("input " + quote(prev->name) + " is the previous action, but the model declares no actions; list them in "
+               "the model's \"actions\"");
+  }
 
   std::set<std::string> seen_words;
   for (const std::string& w : graph.vocabulary) {
@@ -220,7 +230,20 @@ void walk(Graph& graph, bool update) {
                    " words; the weights do not belong to this vocabulary (re-export the model)");
       }
     }
-    if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
+    const Input* id_in = node.op == OpKind::VectorMap        ? graph.find_input(node.inputs[0])
+                         : node.op == OpKind::DenseBiasTable ? graph.find_input(node.inputs[3])
+                                                             : nullptr;
+    if (node.op == OpKind::DenseBiasTable && id_in && id_in->kind == InputKind::PreviousAction) {
+      user_error("node " + quote(node.name) + " (dense_bias_table): its row index must be the instruction id, not " +
+                 quote(id_in->name) + " (the previous action)");
+    }
+    if (node.op == OpKind::VectorMap && id_in && id_in->kind == InputKind::PreviousAction) {
+      const int64_t rows = types[1].shape[0];
+      if (rows != static_cast<int64_t>(graph.actions.size())) {
+        user_error("node " + quote(node.name) + ": it reads the previous action, so its table needs one row per action (" +
+                   std::to_string(graph.actions.size()) + "), but it has " + std::to_string(rows));
+      }
+    } else if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
       const Shape& table = types[node.op == OpKind::VectorMap ? 1 : 2].shape;
       if (table[0] != static_cast<int64_t>(graph.instructions.size())) {
         user_error("node " + quote(node.name) + ": its table has " + std::to_string(table[0]) +

@@ -12,9 +12,17 @@ namespace {
 struct Match {
   const ir::Node* concat = nullptr;
   const ir::Node* dense = nullptr;
-  size_t image_input = 0;        // index in concat.inputs of the one non-table input
-  std::vector<size_t> tables;    // indices in concat.inputs that are vector maps
+  std::vector<size_t> others;    // indices in concat.inputs of the other inputs (the image features, and
+                                 // the previous action's map if the model reads it), in order
+  std::vector<size_t> tables;    // indices in concat.inputs that are vector maps of the instruction id
 };
+
+// A vector_map of the instruction id: a function of the instruction alone.
+bool instruction_map(const ir::Graph& g, const ir::Node* n) {
+  if (!n || n->op != ir::OpKind::VectorMap) return false;
+  const ir::Input* id = g.find_input(n->inputs[0]);
+  return id && id->kind == ir::InputKind::InstructionId;
+}
 
 // concat(x, vector_map...) read only by a dense node as its input x.
 std::optional<Match> find_match(const ir::Graph& g, std::string* reason) {
@@ -22,18 +30,13 @@ std::optional<Match> find_match(const ir::Graph& g, std::string* reason) {
     if (concat.op != ir::OpKind::Concat) continue;
     Match m;
     m.concat = &concat;
-    std::vector<size_t> others;
-    for (size_t i = 0; i < concat.inputs.size(); ++i) {
-      const ir::Node* src = g.find_node(concat.inputs[i]);
-      (src && src->op == ir::OpKind::VectorMap ? m.tables : others).push_back(i);
-    }
+    for (size_t i = 0; i < concat.inputs.size(); ++i)
+      (instruction_map(g, g.find_node(concat.inputs[i])) ? m.tables : m.others).push_back(i);
     if (m.tables.empty()) continue;
-    if (others.size() != 1) {
-      *reason = "concat " + quote(concat.name) + " has " + std::to_string(others.size()) +
-                " non-table inputs; the fold needs exactly one";
+    if (m.others.empty()) {
+      *reason = "concat " + quote(concat.name) + " has only instruction tables; the fold needs an image input";
       continue;
     }
-    m.image_input = others[0];
     const std::vector<const ir::Node*> users = g.users(concat.name);
     if (users.size() != 1 || users[0]->op != ir::OpKind::Dense || users[0]->inputs[0] != concat.name) {
       *reason = "concat " + quote(concat.name) + " is not read by exactly one dense layer";
@@ -111,18 +114,37 @@ ir::Graph fold_vector_map_into_fc(const ir::Graph& g, const FoldVectorMapOptions
       bias_table[static_cast<size_t>(r * n + o)] = static_cast<float>(acc);
     }
   }
-  // W_img = the columns of the one image input.
-  const int64_t lo = offset[m->image_input], kimg = offset[m->image_input + 1] - lo;
+  // W_img = the columns of the other inputs, in their order.
+  int64_t kimg = 0;
+  for (size_t i : m->others) kimg += offset[i + 1] - offset[i];
   std::vector<float> w_img(static_cast<size_t>(n * kimg));
   for (int64_t o = 0; o < n; ++o) {
-    for (int64_t j = 0; j < kimg; ++j) {
-      w_img[static_cast<size_t>(o * kimg + j)] = w.f32[static_cast<size_t>(o * k + lo + j)];
+    int64_t col = 0;
+    for (size_t i : m->others) {
+      for (int64_t j = offset[i]; j < offset[i + 1]; ++j) {
+        w_img[static_cast<size_t>(o * kimg + col++)] = w.f32[static_cast<size_t>(o * k + j)];
+      }
     }
   }
 
   ir::Graph out = g;
   const std::string dense = m->dense->name;
-  const std::string image_value = m->concat->inputs[m->image_input];
+  std::string image_value = m->concat->inputs[m->others[0]];
+  if (m->others.size() > 1) {
+    // The image features and the previous action's map stay a concat (the action's
+    // one-hot is an activation, not a per-instruction constant).
+    std::vector<std::string> rest;
+    for (size_t i : m->others) rest.push_back(m->concat->inputs[i]);
+    image_value = fresh_name(out, m->concat->name + ".rest");
+    for (size_t i = 0; i < out.nodes.size(); ++i) {
+      if (out.nodes[i].name != m->concat->name) continue;
+      out.nodes.insert(out.nodes.begin() + static_cast<std::ptrdiff_t>(i),
+                       ir::make_node(image_value, ir::OpKind::Concat, rest));
+      out.nodes[i].dtype = ir::DType::F32;
+      out.nodes[i].shape = {kimg};
+      break;
+    }
+  }
   const std::string w_name = fresh_name(out, dense + ".weight_image");
   out.constants[w_name] = ir::Tensor::from_f32({n, kimg}, std::move(w_img));
   const std::string t_name = fresh_name(out, dense + ".bias_table");

@@ -2,7 +2,10 @@
 // W·[x; e_k] + b = W_img·x + (W_txt·e_k + b). When e_k comes from a vector map, the
 // bracket is a constant per instruction, so the pass replaces concat + dense by one
 // `dense_bias_table` node (W_img, a [I, N] bias table, the instruction id): the text
-// branch then costs no MACs at inference.
+// branch then costs no MACs at inference. Other inputs of the concat (a model that reads
+// its previous action concatenates a vector map of the previous_action input) stay
+// activations: W_img then holds their columns too, after the image's, and the dense node
+// reads a concat of them.
 #pragma once
 
 #include <string>

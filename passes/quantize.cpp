@@ -35,9 +35,14 @@ std::map<std::string, Range> calibrate(const ir::Graph& g, const QuantizeOptions
   std::map<std::string, Range> ranges;
   const bool keep = opt.percentile < 100.0;
   const int instructions = std::max<int>(1, static_cast<int>(g.instructions.size()));
+  // A graph that reads the previous action sees each of them in turn over the calibration
+  // runs (frame f, instruction k: action (f I + k) mod A), every row of its table at the
+  // cost of no extra run.
+  const int actions = g.find_input_of_kind(ir::InputKind::PreviousAction) ? static_cast<int>(g.actions.size()) : 1;
+  int run = 0;
   for (const std::vector<uint8_t>& image : opt.calibration) {
-    for (int k = 0; k < instructions; ++k) {
-      const ir::Values values = ir::evaluate(g, ir::make_feeds(g, image, k), names);
+    for (int k = 0; k < instructions; ++k, ++run) {
+      const ir::Values values = ir::evaluate(g, ir::make_feeds(g, image, k, run % actions), names);
       for (const auto& [name, t] : values) {
         Range& r = ranges[name];
         for (float v : t.f32) {

@@ -1239,7 +1239,7 @@ EmitResult Emitter::run() {
   }
   s << "static int32_t " << P << "_fault; /* a failed read in the cluster task: returned by " << P << "_run */\n";
   s << "static struct pi_device " << P << "_cluster;\nstatic int " << P << "_ready;\nstatic int32_t " << P
-    << "_current_instruction;\n\n/* Weights in L2 (" << P << "_weights.c) */\n";
+    << "_current_instruction, " << P << "_current_previous_action;\n\n/* Weights in L2 (" << P << "_weights.c) */\n";
   for (const auto& [name, t] : consts_) {
     if (name == "" ) continue;
     bool in_l3 = false;
@@ -1301,8 +1301,9 @@ EmitResult Emitter::run() {
     if (ir::op_traits(n.op).role == ir::OpRole::View) continue;
     if (n.op == ir::OpKind::VectorMap) {
       const int64_t h = g_.find_constant(n.inputs[1])->shape[1];
-      s << "  memcpy(" << l2(n.name) << ", " << weight_ref(n.inputs[1]) << " + " << P << "_current_instruction * " << h
-        << ", " << h << "); /* " << n.name << ": vector map row */\n";
+      s << "  memcpy(" << l2(n.name) << ", " << weight_ref(n.inputs[1]) << " + "
+        << table_index(g_, n, P + "_current_instruction", P + "_current_previous_action") << " * " << h << ", " << h
+        << "); /* " << n.name << ": vector map row */\n";
     } else if (n.op == ir::OpKind::Concat) {
       int64_t offset = 0;
       for (const std::string& in : n.inputs) {
@@ -1354,13 +1355,15 @@ EmitResult Emitter::run() {
     << "  if (!" << P << "_ready) return -2;\n"
     << "  if (image != " << l2(image->name) << ") memcpy(" << l2(image->name) << ", image, " << PU
     << "_IMAGE_BYTES); /* or the camera's DMA into " << P << "_image_buffer() */\n"
-    << "  " << P << "_current_instruction = instruction_id;\n  " << P << "_fault = 0;\n"
+    << "  " << P << "_current_instruction = instruction_id;\n  " << P << "_current_previous_action = " << P
+    << "_previous_action;\n  " << P << "_fault = 0;\n"
     << "  pi_cluster_task(&task, " << P << "_cluster_entry, NULL);\n"
     << "  task.stack_size = " << P << "_MASTER_STACK;\n  task.slave_stack_size = " << P << "_WORKER_STACK;\n"
     << "  if (pi_cluster_send_task_to_cl(&" << P << "_cluster, &task) != 0) return -3;\n"
     << "  if (" << P << "_fault != 0) return (int)" << P << "_fault;\n"
     << "  for (a = 1; a < " << actions << "; ++a) {\n    if (out[a] > out[best]) best = a;\n  }\n"
-    << "  if (logits != NULL) memcpy(logits, out, " << actions << " * sizeof(int32_t));\n  return (int)best;\n}\n";
+    << "  if (logits != NULL) memcpy(logits, out, " << actions << " * sizeof(int32_t));\n  " << P
+    << "_previous_action = (int)best;\n  return (int)best;\n}\n";
   files.push_back({P + ".c", s.str()});
 
   std::ostringstream w;

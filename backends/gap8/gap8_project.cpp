@@ -24,7 +24,10 @@ std::vector<Expected> reference_answers(const ir::Graph& g, const std::vector<ui
   std::vector<Expected> answers;
   for (size_t k = 0; k < g.instructions.size(); ++k) {
     Expected e;
-    e.logits = ir::evaluate(g, ir::make_feeds(g, image, static_cast<int>(k)), {out}).at(out).i32;
+    // Instruction k reads previous action k mod A (main.c sets it): every row of a
+    // previous-action model's table is checked.
+    const int prev = static_cast<int>(k % std::max<size_t>(1, g.actions.size()));
+    e.logits = ir::evaluate(g, ir::make_feeds(g, image, static_cast<int>(k), prev), {out}).at(out).i32;
     // The first of equal maxima, as the emitted PREFIX_run's argmax takes.
     e.action = static_cast<int>(std::max_element(e.logits.begin(), e.logits.end()) - e.logits.begin());
     answers.push_back(std::move(e));
@@ -198,6 +201,7 @@ static int glider_project(void) {
     pi_perf_start();
 #endif
     PREFIX_test_image(PREFIX_image_buffer()); /* later layers reuse the buffer: every run */
+    PREFIX_set_previous_action(k % PU_NUM_ACTIONS);
     action = PREFIX_run(PREFIX_image_buffer(), k, logits);
 #ifdef GLIDER_LAYER_CYCLES
     pi_perf_stop();

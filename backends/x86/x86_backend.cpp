@@ -93,8 +93,8 @@ void emit_dense(Ctx& c, const Node& n) {
 
 void emit_vector_map(Ctx& c, const Node& n) {
   const int64_t h = c.g.find_constant(n.inputs[1])->shape[1];
-  c.body << "  memcpy(" << c.buf(n.name) << ", " << c.w(n.inputs[1]) << " + (long)instruction_id * " << h << ", " << h
-         << " * sizeof(float));\n";
+  c.body << "  memcpy(" << c.buf(n.name) << ", " << c.w(n.inputs[1]) << " + (long)"
+         << table_index(c.g, n, "instruction_id", c.opt.prefix + "_previous_action") << " * " << h << ", " << h << " * sizeof(float));\n";
 }
 
 void emit_dense_bias_table(Ctx& c, const Node& n) {
@@ -205,8 +205,8 @@ void emit_q_dense(Ctx& c, const Node& n) { emit_q_dense_common(c, n, ""); }
 // inputs share its quantisation: both are byte copies.
 void emit_q_vector_map(Ctx& c, const Node& n) {
   const int64_t h = c.g.find_constant(n.inputs[1])->shape[1];
-  c.body << "  memcpy(" << c.buf(n.name) << ", " << c.w(n.inputs[1]) << " + (long)instruction_id * " << h << ", " << h
-         << ");\n";
+  c.body << "  memcpy(" << c.buf(n.name) << ", " << c.w(n.inputs[1]) << " + (long)"
+         << table_index(c.g, n, "instruction_id", c.opt.prefix + "_previous_action") << " * " << h << ", " << h << ");\n";
 }
 
 void emit_q_concat(Ctx& c, const Node& n) {
@@ -533,8 +533,8 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
     if (external) s << "  if (!" << P << "_loaded) return -2;\n";
     s << c.body.str() << "  if (logits != NULL) memcpy(logits, " << c.buf(logits) << ", " << num_actions << " * sizeof("
       << logit_type << "));\n"
-      << "  return (int)" << (q8 ? "glider_i32_argmax(" : "glider_f32_argmax(") << c.buf(logits) << ", " << num_actions
-      << ");\n}\n";
+      << "  " << P << "_previous_action = (int)" << (q8 ? "glider_i32_argmax(" : "glider_f32_argmax(") << c.buf(logits)
+      << ", " << num_actions << ");\n  return " << P << "_previous_action;\n}\n";
     files.push_back({P + ".c", s.str()});
   }
 

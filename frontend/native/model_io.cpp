@@ -128,7 +128,7 @@ ir::Graph parse_model_json(const std::string& json_text, const std::string& sour
     in.name = r.string(inputs[i], path, "name");
     const std::string kind = r.string(inputs[i], path, "kind");
     const auto k = ir::parse_input_kind(kind);
-    if (!k) r.fail(path + ".kind", quote(kind) + " is not an input kind (image, tokens, instruction_id)");
+    if (!k) r.fail(path + ".kind", quote(kind) + " is not an input kind (image, tokens, instruction_id, previous_action)");
     in.kind = *k;
     const std::string dtype = r.string(inputs[i], path, "dtype");
     const auto d = ir::parse_dtype(dtype);

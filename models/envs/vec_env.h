@@ -68,6 +68,9 @@ class VecEnv {
   Env& env(int i) { return *envs_[i]; }
   bool randomized(int i) const { return randomized_[i] != 0; }  // environment i renders under randomisation
   uint64_t episode(int i) const { return episode_[i]; }         // environment i's episode number, from 0
+  // The action environment i took at its episode's last step; 0 at the episode's start
+  // (what a previous-action policy reads: the drone hovers at take-off).
+  int previous_action(int i) const { return actions_[i].empty() ? 0 : actions_[i].back(); }
 
   // The batch's position, and its restoration on a VecEnv made with the same name, options
   // and run seed: each environment is reset to its episode and the actions replayed, so

@@ -91,7 +91,15 @@ void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir
     }
   }
   node("flatten", "flatten", {x});
-  node("concat", "concat", {"flatten", "gru"});
+  if (c.previous_action) {
+    // One step of memory: the one-hot of the previous action, as a vector_map over an
+    // identity table (glider folds it into FC1's bias table with the instruction's).
+    t["previous_action.table"] = blob_of(torch::eye(c.actions));
+    node("previous_action_map", "vector_map", {"previous_action", "previous_action.table"});
+    node("concat", "concat", {"flatten", "gru", "previous_action_map"});
+  } else {
+    node("concat", "concat", {"flatten", "gru"});
+  }
   torch::Tensor fc1_w = net->fc1->weight.detach().clone();
   if (!c.language) fc1_w.narrow(1, net->image_features(), c.text_dim).zero_();
   t["fc1.weight"] = blob_of(fc1_w);
@@ -107,15 +115,17 @@ void export_model(PolicyNet& net, const ExportInfo& info, const std::string& dir
 
   std::vector<std::string> vocab = info.vocabulary;
   if (!vocab.empty()) vocab[0] = "<unk>";
+  json inputs = {{{"name", "image"}, {"kind", "image"}, {"dtype", "u8"}, {"shape", {c.height, c.width, c.channels}},
+                  {"scale", c.input_scale}},
+                 {{"name", "tokens"}, {"kind", "tokens"}, {"dtype", "i32"}, {"shape", {-1}}}};
+  if (c.previous_action)
+    inputs.push_back({{"name", "previous_action"}, {"kind", "previous_action"}, {"dtype", "i32"}, {"shape", {1}}});
   json model = {
       {"format", "glider-model"},
       {"version", 1},
       {"name", info.name},
       {"weights", "model.safetensors"},
-      {"inputs",
-       {{{"name", "image"}, {"kind", "image"}, {"dtype", "u8"}, {"shape", {c.height, c.width, c.channels}},
-         {"scale", c.input_scale}},
-        {{"name", "tokens"}, {"kind", "tokens"}, {"dtype", "i32"}, {"shape", {-1}}}}},
+      {"inputs", inputs},
       {"vocabulary", vocab},
       {"instructions", info.instructions},
       {"actions", info.actions},
@@ -162,7 +172,16 @@ void import_weights(PolicyNet& net, const std::map<std::string, torch::Tensor>& 
   if (tensors.count("conv" + std::to_string(net->convs.size() + 1) + ".weight"))
     throw std::invalid_argument(source + ": it has more convolutions than this network's " +
                                 std::to_string(net->convs.size()) + " (same --env and --image needed)");
-  set("fc1.weight", net->fc1->weight, false);
+  // A previous-action network from one without: FC1's last `actions` columns start at zero.
+  const auto fc1_it = tensors.find("fc1.weight");
+  const int64_t memory = net->config().previous_action ? net->config().actions : 0;
+  if (memory > 0 && fc1_it != tensors.end() && fc1_it->second.dim() == 2 &&
+      fc1_it->second.size(0) == net->fc1->weight.size(0) && fc1_it->second.size(1) + memory == net->fc1->weight.size(1)) {
+    net->fc1->weight.zero_();
+    net->fc1->weight.narrow(1, 0, fc1_it->second.size(1)).copy_(fc1_it->second.to(torch::kFloat32));
+  } else {
+    set("fc1.weight", net->fc1->weight, false);
+  }
   set("fc1.bias", net->fc1->bias, false);
   set("logits.weight", net->actor->weight, false);
   set("logits.bias", net->actor->bias, false);

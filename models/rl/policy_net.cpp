@@ -48,7 +48,7 @@ PolicyNetImpl::PolicyNetImpl(const NetConfig& config) : config_(config) {
     cin = s.out;
   }
   image_features_ = h * w * cin;
-  fc1 = register_module("fc1", torch::nn::Linear(image_features_ + config.text_dim, config.hidden));
+  fc1 = register_module("fc1", torch::nn::Linear(image_features_ + config.text_dim + (config.previous_action ? config.actions : 0), config.hidden));
   actor = register_module("actor", torch::nn::Linear(config.hidden, config.actions));
   critic = register_module("critic", torch::nn::Linear(config.hidden, 1));
 }
@@ -64,11 +64,12 @@ torch::Tensor PolicyNetImpl::encode_text(const torch::Tensor& tokens, const torc
 }
 
 PolicyNetImpl::Output PolicyNetImpl::forward(const torch::Tensor& images, const torch::Tensor& tokens,
-                                             const torch::Tensor& lengths) {
-  return forward_encoded(images, encode_text(tokens, lengths));
+                                             const torch::Tensor& lengths, const torch::Tensor& previous) {
+  return forward_encoded(images, encode_text(tokens, lengths), previous);
 }
 
-PolicyNetImpl::Output PolicyNetImpl::forward_encoded(const torch::Tensor& images, const torch::Tensor& text) {
+PolicyNetImpl::Output PolicyNetImpl::forward_encoded(const torch::Tensor& images, const torch::Tensor& text,
+                                                     const torch::Tensor& previous) {
   // A copy in float (copy = true: never the caller's tensor), scaled in place: one 4-byte
   // image buffer per batch instead of two.
   torch::Tensor x = images.to(torch::kFloat32, /*non_blocking=*/false, /*copy=*/true)
@@ -79,7 +80,13 @@ PolicyNetImpl::Output PolicyNetImpl::forward_encoded(const torch::Tensor& images
     if (config_.convs[i].pool) x = torch::max_pool2d(x, 2, 2);
   }
   x = x.permute({0, 2, 3, 1}).flatten(1);  // HWC order, as glider's flatten
-  const torch::Tensor h = torch::relu(fc1->forward(torch::cat({x, text}, 1)));
+  torch::Tensor in = torch::cat({x, text}, 1);
+  if (config_.previous_action) {
+    if (!previous.defined() || previous.dim() != 1 || previous.size(0) != in.size(0))
+      throw std::invalid_argument("PolicyNet: a previous-action network needs one previous action per image");
+    in = torch::cat({in, torch::one_hot(previous.to(torch::kInt64), config_.actions).to(torch::kFloat32)}, 1);
+  }
+  const torch::Tensor h = torch::relu(fc1->forward(in));
   return {actor->forward(h), critic->forward(h).squeeze(1)};
 }
 

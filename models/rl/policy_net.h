@@ -1,7 +1,9 @@
 // The policy network, exactly the compiler's architecture (DESIGN.md, docs/model-format.md):
 // Embedding + GRU over the instruction's tokens; convolutions (+ ReLU, optional 2x2 max
 // pool) over the HWC image; flatten in HWC order; concat(image features, GRU state);
-// FC + ReLU; an action head and a value head.
+// FC + ReLU; an action head and a value head. With previous_action, FC1's input ends with
+// a one-hot of the previous step's action (the exported graph reads it as a vector_map of
+// the `previous_action` input over an identity table).
 //
 // The image is uint8 [B, H, W, C] and the network sees pixel * input_scale, as the compiled
 // policy does. Convolutions run in NCHW (libtorch's layout) and their output is permuted
@@ -33,6 +35,8 @@ struct NetConfig {
   int hidden = 64;                           // FC1 width
   int actions = 7;
   bool language = true;                      // false: the GRU's output is replaced by zeros (the paper's baseline)
+  bool previous_action = false;              // FC1 also reads a one-hot of the action taken at the previous step
+                                             // (action 0 at an episode's first step): one step of memory
 };
 
 // The image encoder the companion module uses for an environment and observation size:
@@ -50,11 +54,13 @@ class PolicyNetImpl : public torch::nn::Module {
     torch::Tensor logits;  // [B, actions]
     torch::Tensor value;   // [B]
   };
-  // images: uint8 [B, H, W, C]; tokens: int64 [B, T] (0-padded); lengths: int64 [B] (>= 1).
-  Output forward(const torch::Tensor& images, const torch::Tensor& tokens, const torch::Tensor& lengths);
+  // images: uint8 [B, H, W, C]; tokens: int64 [B, T] (0-padded); lengths: int64 [B] (>= 1);
+  // previous: int64 [B], the previous step's actions (required with previous_action, else unused).
+  Output forward(const torch::Tensor& images, const torch::Tensor& tokens, const torch::Tensor& lengths,
+                 const torch::Tensor& previous = {});
   // The same, with the instruction already encoded: text [B, text_dim]. Training encodes each
   // distinct instruction once per batch and gathers (the GRU dominates the cost otherwise).
-  Output forward_encoded(const torch::Tensor& images, const torch::Tensor& text);
+  Output forward_encoded(const torch::Tensor& images, const torch::Tensor& text, const torch::Tensor& previous = {});
   // The GRU's last hidden state for each instruction: [B, text_dim] (zeros without language).
   torch::Tensor encode_text(const torch::Tensor& tokens, const torch::Tensor& lengths);
 

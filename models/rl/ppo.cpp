@@ -72,6 +72,7 @@ json identity_json(const PpoConfig& c) {
   if (c.domain_randomization) j["domain_randomization"] = true;
   if (c.randomized_fraction != 1.0) j["randomized_fraction"] = c.randomized_fraction;
   if (c.instruction_noise > 0) j["instruction_noise"] = c.instruction_noise;
+  if (c.previous_action) j["previous_action"] = true;
   return j;
 }
 
@@ -103,6 +104,22 @@ void check_config(const PpoConfig& c) {
         std::to_string(c.world_size) + "): each rank steps an equal share");
   if (!(c.learning_rate > 0) || !(c.gamma > 0 && c.gamma <= 1) || !(c.gae_lambda >= 0 && c.gae_lambda <= 1))
     bad("learning rate must be > 0, gamma in (0, 1], lambda in [0, 1]");
+}
+
+// net = src, whose FC1 lacks net's previous-action columns (the last ones): they start at
+// zero, so net acts exactly as src did until training moves them.
+void copy_widening_fc1(PolicyNet& net, PolicyNet& src) {
+  torch::NoGradGuard g;
+  auto to = net->named_parameters();
+  for (const auto& p : src->named_parameters()) {
+    torch::Tensor d = to[p.key()];
+    if (p.key() == "fc1.weight") {
+      d.zero_();
+      d.narrow(1, 0, p.value().size(1)).copy_(p.value());
+    } else {
+      d.copy_(p.value());
+    }
+  }
 }
 
 void make_dir(const std::string& dir) {
@@ -309,6 +326,7 @@ TrainResult train(const PpoConfig& cfg) {
                              cfg.text_dim);
   nc.word_dim = cfg.word_dim;
   nc.language = cfg.language;
+  nc.previous_action = cfg.previous_action;
   torch::manual_seed(cfg.seed);
   PolicyNet net(nc);
   orthogonal_init(net, cfg.seed);
@@ -329,12 +347,38 @@ TrainResult train(const PpoConfig& cfg) {
   } else if (!cfg.init_from.empty()) {
     const std::string from = cfg.init_from + "/checkpoint/net.pt";
     if (!exists(from)) throw std::invalid_argument("--init-from " + cfg.init_from + ": no checkpoint/net.pt there");
-    try {
-      torch::load(net, from);
-    } catch (const c10::Error& e) {
-      throw std::invalid_argument("--init-from " + from + ": not a network of this shape (same --env, --image, "
-                                  "--text-dim, --word-dim needed)");
+    // torch::load replaces the parameters whatever their shapes: compare them after.
+    auto shapes = [](PolicyNet& m) {
+      std::map<std::string, std::vector<int64_t>> out;
+      for (const auto& p : m->named_parameters()) out[p.key()] = p.value().sizes().vec();
+      return out;
+    };
+    const auto want = shapes(net);
+    auto load_into = [&](PolicyNet& m) {
+      try {
+        torch::load(m, from);
+        return true;
+      } catch (const c10::Error&) {
+        return false;
+      }
+    };
+    bool ok = load_into(net) && shapes(net) == want;
+    if (!ok && nc.previous_action) {
+      // A previous-action network may start from one without: load that, widen FC1.
+      NetConfig plain = nc;
+      plain.previous_action = false;
+      PolicyNet src(plain);
+      const auto want_plain = shapes(src);
+      if (load_into(src) && shapes(src) == want_plain) {
+        PolicyNet fresh(nc);  // net's parameters may have been replaced by the failed load
+        net = fresh;
+        copy_widening_fc1(net, src);
+        ok = true;
+      }
     }
+    if (!ok)
+      throw std::invalid_argument("--init-from " + from + ": not a network of this shape (same --env, --image, "
+                                  "--text-dim, --word-dim, --previous-action needed)");
   }
   // Pruning FC1's image columns (the part glider's sparsify prunes after folding the text
   // branch): the mask keeps the largest magnitudes and is re-applied after every step.
@@ -507,6 +551,7 @@ TrainResult train(const PpoConfig& cfg) {
   const int Bl = S * n;
   torch::Tensor obs_buf = torch::empty({S, n, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
   torch::Tensor id_buf = torch::empty({S, n}, torch::kInt64);  // instruction ids into the table
+  torch::Tensor prev_buf = torch::zeros({S, n}, torch::kInt64);  // --previous-action: the action before each step's
   std::vector<float> rewards(Bl), values(Bl), dones(Bl), logprobs(Bl), next_done(n), next_value(n);
   std::vector<int64_t> actions(Bl);
   std::vector<int> step_actions(n);
@@ -514,10 +559,13 @@ TrainResult train(const PpoConfig& cfg) {
   std::unique_ptr<GradientSum> grad_sum;
   if (group) grad_sum = std::make_unique<GradientSum>(*group, net->parameters());
 
-  auto load_obs = [&](uint8_t* obs, int64_t* ids) {
+  auto load_obs = [&](uint8_t* obs, int64_t* ids, int64_t* prev) {
     std::memcpy(obs, vec->observations(), obs_bytes * n);
     for (int e = 0; e < n; ++e) ids[e] = read_instruction(e);
+    for (int e = 0; e < n; ++e) prev[e] = vec->previous_action(e);
   };
+  // The network's previous-action input (an undefined tensor when it has none).
+  auto previous = [&](const torch::Tensor& p) { return cfg.previous_action ? p : torch::Tensor(); };
   // An episode that ended in this rollout: at step t, in environment env (of all N).
   struct Ended {
     int t, env;
@@ -546,10 +594,10 @@ TrainResult train(const PpoConfig& cfg) {
       torch::NoGradGuard no_grad;
       const torch::Tensor table = net->encode_text(all_tokens, all_lengths);  // fixed during the rollout
       for (int t = 0; t < S; ++t) {
-        torch::Tensor o = obs_buf[t], k = id_buf[t];
-        load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>());
+        torch::Tensor o = obs_buf[t], k = id_buf[t], p = prev_buf[t];
+        load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
         for (int e = 0; e < n; ++e) dones[t * n + e] = next_done[e];
-        const auto out = net->forward_encoded(o, table.index_select(0, k));
+        const auto out = net->forward_encoded(o, table.index_select(0, k), previous(p));
         const torch::Tensor logp = torch::log_softmax(out.logits, 1).contiguous();
         const float* lp = logp.data_ptr<float>();
         const torch::Tensor v = out.value.contiguous();
@@ -584,9 +632,9 @@ TrainResult train(const PpoConfig& cfg) {
         vec->clear_finished();
       }
       torch::Tensor o = torch::empty({n, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
-      torch::Tensor k = torch::empty({n}, torch::kInt64);
-      load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>());
-      const torch::Tensor v = net->forward_encoded(o, table.index_select(0, k)).value.contiguous();
+      torch::Tensor k = torch::empty({n}, torch::kInt64), p = torch::empty({n}, torch::kInt64);
+      load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
+      const torch::Tensor v = net->forward_encoded(o, table.index_select(0, k), previous(p)).value.contiguous();
       for (int e = 0; e < n; ++e) next_value[e] = v.data_ptr<float>()[e];
     }
     if (group) {
@@ -648,6 +696,7 @@ TrainResult train(const PpoConfig& cfg) {
     // every rank; a rank trains on those of its environments (local index t n + e - e0).
     const uint8_t* b_obs = obs_buf.data_ptr<uint8_t>();  // Bl observations of obs_bytes each
     const torch::Tensor b_ids = id_buf.view({Bl});
+    const torch::Tensor b_prev = prev_buf.view({Bl});
     const torch::Tensor b_act = torch::from_blob(actions.data(), {Bl}, torch::kInt64);
     const torch::Tensor b_logp = torch::from_blob(logprobs.data(), {Bl}, torch::kFloat32);
     const torch::Tensor b_adv = torch::from_blob(advantages.data(), {Bl}, torch::kFloat32);
@@ -687,7 +736,7 @@ TrainResult train(const PpoConfig& cfg) {
           torch::Tensor mb_obs = torch::empty({m, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
           for (int i = 0; i < m; ++i)
             std::memcpy(mb_obs.data_ptr<uint8_t>() + i * obs_bytes, b_obs + mine[i] * obs_bytes, obs_bytes);
-          out = net->forward_encoded(mb_obs, text);
+          out = net->forward_encoded(mb_obs, text, previous(b_prev.index_select(0, idx)));
           const torch::Tensor logp_all = torch::log_softmax(out.logits, 1);
           const torch::Tensor act = b_act.index_select(0, idx);
           const torch::Tensor new_logp = logp_all.gather(1, act.unsqueeze(1)).squeeze(1);

@@ -59,6 +59,8 @@ struct PpoConfig {
   double instruction_noise = 0;    // the share of the episodes whose instruction the policy reads corrupted
                                    // (instruction_variants): unknown words and another word order, so that
                                    // it learns to find the target word among words it does not know
+  bool previous_action = false;    // the network also reads the previous step's action (NetConfig::previous_action);
+                                   // --init-from a network without it starts those FC1 columns at zero
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline

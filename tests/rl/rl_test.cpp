@@ -72,8 +72,9 @@ TEST(Gae, MatchesHandComputedValues) {
 
 // Exported models reproduce libtorch's logits in glider's float reference interpreter, for
 // every declared instruction: through the GRU (the graph as trained) and through the
-// vector map (the deployed graph).
-void check_export(const std::string& env_name, int width, int height, bool language) {
+// vector map (the deployed graph). A previous-action network is checked for every
+// previous action, and its logits must depend on it.
+void check_export(const std::string& env_name, int width, int height, bool language, bool previous_action = false) {
   auto env = envs::make_env(env_name, [&] {
     envs::EnvOptions o;
     o.width = width;
@@ -86,6 +87,7 @@ void check_export(const std::string& env_name, int width, int height, bool langu
   NetConfig nc = default_net(env_name, info.obs_width, info.obs_height, 3, static_cast<int>(ins.vocabulary().size()),
                              static_cast<int>(info.action_names.size()), 32);
   nc.language = language;
+  nc.previous_action = previous_action;
   torch::manual_seed(3);
   PolicyNet net(nc);
   orthogonal_init(net, 3);
@@ -103,30 +105,45 @@ void check_export(const std::string& env_name, int width, int height, bool langu
 
   const ir::Graph g = frontend::load_model(dir + "/model.json");
   const ir::Graph deployed = passes::run_pipeline(g, passes::PipelineOptions{});
-  float worst = 0;
+  float worst = 0, spread = 0;  // spread: how much the logits move with the previous action
+  const int prevs = previous_action ? static_cast<int>(info.action_names.size()) : 1;
   for (uint64_t seed = 0; seed < 3; ++seed) {
     env->reset(seed);
     const std::vector<uint8_t>& img = env->observation().pixels;
-    for (size_t i = 0; i < ex.instructions.size(); ++i) {
+    for (size_t i = 0; i < ex.instructions.size(); ++i)
+    for (int p = 0; p < prevs; ++p) {
       const std::vector<int> tk = ins.tokenize(ex.instructions[i]);
       torch::Tensor tokens = torch::zeros({1, static_cast<int64_t>(tk.size())}, torch::kInt64);
       for (size_t k = 0; k < tk.size(); ++k) tokens[0][static_cast<int64_t>(k)] = tk[k];
       torch::Tensor image = torch::from_blob(const_cast<uint8_t*>(img.data()), {1, info.obs_height, info.obs_width, 3},
                                              torch::kUInt8);
       torch::NoGradGuard guard;
+      const torch::Tensor prev = torch::tensor({static_cast<int64_t>(p)});
       const torch::Tensor expect =
-          net->forward(image, tokens, torch::tensor({static_cast<int64_t>(tk.size())})).logits[0].contiguous();
+          net->forward(image, tokens, torch::tensor({static_cast<int64_t>(tk.size())}), previous_action ? prev : torch::Tensor())
+              .logits[0]
+              .contiguous();
+      const torch::Tensor first =
+          previous_action ? net->forward(image, tokens, torch::tensor({static_cast<int64_t>(tk.size())}), torch::tensor({int64_t{0}}))
+                                .logits[0]
+                          : expect;
+      spread = std::max(spread, (expect - first).abs().max().item<float>());
       const std::vector<float> through_gru =
-          ir::evaluate(g, ir::make_feeds_text(g, img, ex.instructions[i]), {"logits"}).at("logits").f32;
+          ir::evaluate(g, ir::make_feeds_text(g, img, ex.instructions[i], p), {"logits"}).at("logits").f32;
       const std::string out = deployed.outputs[0].name;
       const std::vector<float> through_map =
-          ir::evaluate(deployed, ir::make_feeds(deployed, img, static_cast<int>(i)), {out}).at(out).f32;
+          ir::evaluate(deployed, ir::make_feeds(deployed, img, static_cast<int>(i), p), {out}).at(out).f32;
       ASSERT_EQ(through_gru.size(), static_cast<size_t>(expect.numel()));
       for (int64_t a = 0; a < expect.numel(); ++a) {
         worst = std::max(worst, std::fabs(through_gru[a] - expect[a].item<float>()));
         worst = std::max(worst, std::fabs(through_map[a] - expect[a].item<float>()));
       }
     }
+  }
+  if (previous_action) {
+    EXPECT_GT(spread, 1e-3f) << "the logits do not depend on the previous action";
+    EXPECT_NE(deployed.find_input_of_kind(ir::InputKind::PreviousAction), nullptr);
+    EXPECT_NE(deployed.find_input_of_kind(ir::InputKind::InstructionId), nullptr);  // the GRU's table folded
   }
   std::printf("%s %dx%d%s: max abs logit difference %.3g\n", env_name.c_str(), width, height, language ? "" : " no-language", worst);
   EXPECT_LT(worst, 1e-5f) << env_name << " " << width << "x" << height;
@@ -142,6 +159,10 @@ TEST(Export, GliderReproducesLibtorchForEveryInstruction) {
   check_export("boxroom", 64, 48, true);
   check_export("drone", 80, 60, true);
   check_export("drone", 32, 24, false);
+}
+
+TEST(Export, APreviousActionNetworkMatchesForEveryPreviousAction) {
+  check_export("drone-obstacles", 32, 24, true, true);
 }
 
 PpoConfig small(const std::string& env, const std::string& dir) {
@@ -566,6 +587,47 @@ TEST(Ppo, FineTuneFromAnExportedModelEqualsFromItsCheckpoint) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("gru.w_ih"), std::string::npos) << e.what();
   }
+}
+
+// --previous-action from a network without it: from its run directory and from its
+// exported model alike (FC1 widened by zero columns), the model reads the previous action,
+// and an interrupted run resumes exactly (the environments' replay restores each one's
+// previous action).
+TEST(Ppo, PreviousActionFineTunesFromAPlainNetworkAndResumes) {
+  const std::string base = scratch("pa_base"), a = scratch("pa_a"), b = scratch("pa_b"), m = scratch("pa_m");
+  PpoConfig c = small("drone-obstacles", base);
+  train(c);
+  PpoConfig ca = c;
+  ca.out_dir = a;
+  ca.init_from = base;
+  ca.previous_action = true;
+  ca.total_steps = 4 * 32 * 6;
+  train(ca);
+  PpoConfig cb = ca;
+  cb.out_dir = b;
+  cb.stop_after = 3;
+  train(cb);
+  cb.stop_after = 0;
+  train(cb);
+  EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
+  PpoConfig cm = ca;
+  cm.out_dir = m;
+  cm.init_from = base + "/model/model.json";
+  for (const auto& [name, t] : frontend::load_model(cm.init_from).constants)
+    if (t.dtype == ir::DType::F32) cm.init_weights[name] = {t.shape, t.f32};
+  train(cm);
+  EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(m + "/model/model.safetensors"));
+
+  const ir::Graph plain = frontend::load_model(base + "/model/model.json");
+  const ir::Graph g = frontend::load_model(a + "/model/model.json");
+  ASSERT_NE(g.find_input_of_kind(ir::InputKind::PreviousAction), nullptr);
+  EXPECT_EQ(plain.find_input_of_kind(ir::InputKind::PreviousAction), nullptr);
+  const ir::Shape& wp = plain.constants.at("fc1.weight").shape;
+  EXPECT_EQ(g.constants.at("fc1.weight").shape, (ir::Shape{wp[0], wp[1] + static_cast<int64_t>(g.actions.size())}));
+  // A previous-action network cannot resume a run without it.
+  PpoConfig other = ca;
+  other.previous_action = false;
+  EXPECT_THROW(train(other), std::invalid_argument);
 }
 
 // GradientSum on its own, two ranks as two threads of this process: buckets of a few

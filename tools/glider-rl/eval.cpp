@@ -52,18 +52,27 @@ class CompiledPolicy {
     if (!handle_) throw std::runtime_error(dir + "/libpolicy.so: " + dlerror());
     init_ = reinterpret_cast<int (*)()>(dlsym(handle_, "policy_init"));
     run_ = reinterpret_cast<int (*)(const uint8_t*, int, int32_t*)>(dlsym(handle_, "policy_run"));
-    if (!init_ || !run_) throw std::runtime_error(dir + ": policy_init/policy_run not found (not int8 x86 code?)");
+    set_previous_ = reinterpret_cast<int (*)(int)>(dlsym(handle_, "policy_set_previous_action"));
+    if (!init_ || !run_ || !set_previous_)
+      throw std::runtime_error(dir + ": policy_init/policy_run/policy_set_previous_action not found (not int8 x86 code "
+                                     "of this glider?)");
     if (init_() != 0) throw std::runtime_error(dir + ": policy_init failed");
   }
   ~CompiledPolicy() {
     if (handle_) dlclose(handle_);
   }
   int act(const uint8_t* image, int id, std::vector<int32_t>& logits) { return run_(image, id, logits.data()); }
+  // The action the next act() reads as the previous one (policy_run remembers its argmax;
+  // a sampled action, or an episode's start, is set here).
+  void set_previous_action(int action) {
+    if (set_previous_(action) != 0) throw std::runtime_error("policy_set_previous_action(" + std::to_string(action) + ") failed");
+  }
 
  private:
   void* handle_ = nullptr;
   int (*init_)() = nullptr;
   int (*run_)(const uint8_t*, int, int32_t*) = nullptr;
+  int (*set_previous_)(int) = nullptr;
 };
 
 }  // namespace
@@ -240,11 +249,13 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
     }
     float ret = 0;
     taken.clear();
+    int previous = 0;  // what a previous-action policy reads: 0 at the episode's start
+    if (compiled) compiled->set_previous_action(0);
     for (;;) {
       const std::vector<uint8_t>& img = env->observation().pixels;
       int action;
       if (run_gru) {
-        ir::Values feeds = ir::make_feeds_text(source, img, source.instructions.at(0));
+        ir::Values feeds = ir::make_feeds_text(source, img, source.instructions.at(0), previous);
         feeds[tokens_in->name] = ir::Tensor::from_i32({static_cast<int64_t>(ids.size())}, ids);
         const std::string& logits_name = source.outputs.at(0).name;
         logits = ir::evaluate(source, feeds, {logits_name}).at(logits_name).f32;
@@ -254,7 +265,7 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
         logits.assign(ilogits.begin(), ilogits.end());
         for (float& v : logits) v *= logit_scale;
       } else {
-        const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, img, id), {out_name}).at(out_name);
+        const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, img, id, previous), {out_name}).at(out_name);
         logits = t.f32;
         if (logits.empty())
           for (int32_t v : t.i32) logits.push_back(static_cast<float>(v) * logit_scale);
@@ -277,6 +288,8 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
       }
       const envs::StepResult r = env->step(action);
       taken.push_back(action);
+      previous = action;
+      if (compiled && o.sample) compiled->set_previous_action(action);
       ret += r.reward;
       if (r.terminated || r.truncated) {
         res.successes += r.success;

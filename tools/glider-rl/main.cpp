@@ -123,6 +123,10 @@ int main(int argc, char** argv) {
   t->add_option("--instruction-noise", ppo.instruction_noise,
                 "Share of the episodes (0..1) whose instruction the policy reads corrupted: words other than the "
                 "target's replaced by the unknown token at random and the word order shuffled (default 0)");
+  t->add_flag("--previous-action", ppo.previous_action,
+              "The network also reads the action it took at the previous step (one step of memory; the compiled "
+              "policy keeps it between policy_run calls). With --init-from a network without it, those weights "
+              "start at zero");
   t->add_option("--randomized-fraction", ppo.randomized_fraction,
                 "With --domain-randomization: randomise only this share of the environments (e.g. 0.5; the others "
                 "are plain; default 1)");

@@ -1,6 +1,8 @@
 #include "tools/glider/commands.h"
 
+#include <algorithm>
 #include <charconv>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -162,9 +164,27 @@ ir::Graph deploy_graph(CommonOptions c, std::ostream& log) {
 }
 
 int cmd_run(CommonOptions c, const std::string& instruction, const std::string& image_file, bool any_instruction,
-            std::ostream& out) {
+            std::ostream& out, const std::string& previous_action) {
   Session s(c, out);
   const ir::Graph& g = s.model;
+  const bool reads_previous = g.find_input_of_kind(ir::InputKind::PreviousAction) != nullptr;
+  int prev = 0;
+  if (!previous_action.empty()) {
+    if (!reads_previous) user_error("--previous-action: " + c.model + " does not read its previous action");
+    const auto named = std::find(g.actions.begin(), g.actions.end(), previous_action);
+    if (named != g.actions.end()) {
+      prev = static_cast<int>(named - g.actions.begin());
+    } else {
+      std::string names;
+      for (const std::string& a : g.actions) names += (names.empty() ? "" : ", ") + a;
+      char* end = nullptr;
+      const long v = std::strtol(previous_action.c_str(), &end, 10);
+      if (end == previous_action.c_str() || *end != '\0' || v < 0 || v >= static_cast<long>(g.actions.size()))
+        user_error("--previous-action " + quote(previous_action) + ": not an action of " + c.model + " (" + names +
+                   ", or an index 0.." + std::to_string(g.actions.size() - 1) + ")");
+      prev = static_cast<int>(v);
+    }
+  }
   const ir::Input* image_in = g.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error(c.model + ": the model has no image input");
   const std::vector<uint8_t> image =
@@ -184,7 +204,7 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
     const int id = ir::instruction_index(g, instruction);  // lists the declared ones if not declared
     const ir::Graph& deployed = s.run();
     const std::string name = deployed.outputs[0].name;
-    const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, image, id), {name}).at(name);
+    const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, image, id, prev), {name}).at(name);
     if (const ir::QuantInfo* q = ir::value_quant(deployed, name)) {
       for (int32_t v : t.i32) logits.push_back(q->scale * static_cast<float>(v - q->zero_point));  // dequantised for display
       how = "declared instruction " + std::to_string(id) + ", int8 graph";
@@ -195,12 +215,13 @@ int cmd_run(CommonOptions c, const std::string& instruction, const std::string& 
   } else {
     if (c.quant != "float") user_error("--any-instruction runs the float GRU; drop --quant int8");
     // Free text runs through the GRU of the graph as trained.
-    logits = ir::evaluate(g, ir::make_feeds_text(g, image, instruction), {logits_out->name}).at(logits_out->name).f32;
+    logits = ir::evaluate(g, ir::make_feeds_text(g, image, instruction, prev), {logits_out->name}).at(logits_out->name).f32;
     how = "free text through the GRU";
   }
   const int action = ir::argmax(logits);
   const std::string name = static_cast<size_t>(action) < g.actions.size() ? g.actions[static_cast<size_t>(action)]
                                                                            : "action" + std::to_string(action);
+  if (reads_previous) how += ", previous action " + std::to_string(prev);
   out << "action " << action << " (" << name << ") for " << quote(instruction) << " [" << how << "]\nlogits:\n";
   print_logits(out, g, logits);
   return 0;

@@ -41,7 +41,7 @@ int cmd_inspect(CommonOptions common, std::ostream& out);
 // notes as `;` comments; writes it to `out_file` instead when set.
 int cmd_opt(CommonOptions common, const std::string& passes, const std::string& out_file, std::ostream& out);
 int cmd_run(CommonOptions common, const std::string& instruction, const std::string& image_file, bool any_instruction,
-            std::ostream& out);
+            std::ostream& out, const std::string& previous_action = "");
 // Emits the code for `target` into `out_dir`; with `project` (gap8 only) also a GAP SDK
 // application there: Makefile, main.c and test_image.h (backends/gap8/gap8_project.h).
 int cmd_compile(CommonOptions common, const std::string& target, const std::string& out_dir, backends::EmitOptions emit,

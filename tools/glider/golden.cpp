@@ -24,7 +24,9 @@ namespace {
 namespace fs = std::filesystem;
 
 // Reads images from argv[1] (raw HWC frames back to back), writes for each image and each
-// instruction the action (int32) and the logits (float32) to argv[2].
+// instruction the action (int32) and the logits (float32) to argv[2]. Run r (image i,
+// instruction k: r = i I + k) reads previous action r mod NUM_ACTIONS (golden_previous), so a
+// previous-action model's every row is checked.
 std::string harness_source(const std::string& prefix, bool external) {
   std::string P = prefix, PU = prefix;
   for (char& c : PU) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
@@ -36,7 +38,7 @@ std::string harness_source(const std::string& prefix, bool external) {
       "  static uint8_t image[" + PU + "_IMAGE_BYTES];\n"
       "#ifdef " + PU + "_QUANTIZED\n  int32_t logits[" + PU + "_NUM_ACTIONS];\n#else\n"
       "  float logits[" + PU + "_NUM_ACTIONS];\n#endif\n"
-      "  FILE *in, *out;\n  int k;\n"
+      "  FILE *in, *out;\n  int k;\n  long frame = 0;\n"
       "#ifdef GOLDEN_INPUTS /* no command line under QEMU semihosting: the paths are built in */\n"
       "  const char *in_path = GOLDEN_INPUTS, *out_path = GOLDEN_OUTPUTS;\n  (void)argc;\n  (void)argv;\n"
       "#else\n  const char *in_path = argc > 1 ? argv[1] : \"\", *out_path = argc > 2 ? argv[2] : \"\";\n#endif\n";
@@ -46,14 +48,23 @@ std::string harness_source(const std::string& prefix, bool external) {
        "  if (in == NULL || out == NULL) return 4;\n"
        "  while (fread(image, 1, sizeof image, in) == sizeof image) {\n"
        "    for (k = 0; k < GOLDEN_INSTRUCTIONS; ++k) {\n"
-       "      int32_t action = " + P + "_run(image, k, logits);\n"
+       "      int32_t action;\n"
+       "      " + P + "_set_previous_action((int)((frame * GOLDEN_INSTRUCTIONS + k) % " + PU + "_NUM_ACTIONS));\n"
+       "      action = " + P + "_run(image, k, logits);\n"
        "      fwrite(&action, sizeof action, 1, out);\n"
        "      fwrite(logits, sizeof logits[0], " + PU + "_NUM_ACTIONS, out);\n"
-       "    }\n  }\n"
+       "    }\n    ++frame;\n  }\n"
        "  fclose(in);\n"
        "  /* exit(), not return: under QEMU semihosting only exit() ends the machine. */\n"
        "  exit(fclose(out) == 0 ? 0 : 5);\n}\n";
   return s;
+}
+
+// The previous action golden run (image i, instruction k of `instructions`) feeds: the
+// harness's (i I + k) mod A.
+int golden_previous(const ir::Graph& g, size_t i, size_t k, size_t instructions) {
+  const size_t actions = std::max<size_t>(1, g.actions.size());
+  return static_cast<int>((i * instructions + k) % actions);
 }
 
 }  // namespace
@@ -106,7 +117,8 @@ int check_checksums(const ir::Graph& q, const std::vector<std::vector<uint8_t>>&
   int failures = 0, checked = 0;
   for (size_t i = 0; i < images.size(); ++i) {
     for (size_t k = 0; k < num_instr; ++k) {
-      const ir::Values ref = ir::evaluate(q, ir::make_feeds(q, images[i], static_cast<int>(k)), layers);
+      const ir::Values ref =
+          ir::evaluate(q, ir::make_feeds(q, images[i], static_cast<int>(k), golden_previous(q, i, k, num_instr)), layers);
       bool ok = true;
       for (const std::string& layer : layers) {
         if (!std::getline(lines, line)) user_error("golden --checksums: the program printed too few checksums (" + printed + ")");
@@ -299,7 +311,11 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
         // Bit-exact against the integer reference interpreter.
         const std::string name = deployed.outputs[0].name;
         const std::vector<int32_t> ref =
-            ir::evaluate(deployed, ir::make_feeds(deployed, images[i], static_cast<int>(k)), {name}).at(name).i32;
+            ir::evaluate(deployed,
+                         ir::make_feeds(deployed, images[i], static_cast<int>(k), golden_previous(deployed, i, k, num_instr)),
+                         {name})
+                .at(name)
+                .i32;
         std::vector<int32_t> logits(actions);
         std::memcpy(logits.data(), rec + 4, 4 * actions);
         ref_action = static_cast<int>(std::max_element(ref.begin(), ref.end()) - ref.begin());
@@ -312,7 +328,9 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
         const ir::Graph& ref_graph = pruned ? deployed : source;
         const std::string ref_name = pruned ? deployed.outputs[0].name : logits_out->name;
         const ir::Values ref_values =
-            ir::evaluate(ref_graph, ir::make_feeds(ref_graph, images[i], static_cast<int>(k)), {ref_name});
+            ir::evaluate(ref_graph,
+                         ir::make_feeds(ref_graph, images[i], static_cast<int>(k), golden_previous(ref_graph, i, k, num_instr)),
+                         {ref_name});
         const std::vector<float>& ref = ref_values.at(ref_name).f32;
         std::vector<float> logits(actions);
         std::memcpy(logits.data(), rec + 4, 4 * actions);
@@ -370,8 +388,9 @@ AccuracyReport compare_float_int8(const ir::Graph& fg, const ir::Graph& qg, cons
   AccuracyReport r;
   for (const std::vector<uint8_t>& image : images) {
     for (int k = 0; k < static_cast<int>(qg.instructions.size()); ++k) {
-      const ir::Values fv = ir::evaluate(fg, ir::make_feeds(fg, image, k), names);
-      const ir::Values qv = ir::evaluate(qg, ir::make_feeds(qg, image, k), names);
+      const int prev = k % std::max<int>(1, static_cast<int>(qg.actions.size()));
+      const ir::Values fv = ir::evaluate(fg, ir::make_feeds(fg, image, k, prev), names);
+      const ir::Values qv = ir::evaluate(qg, ir::make_feeds(qg, image, k, prev), names);
       for (size_t i = 0; i < names.size(); ++i) {
         const ir::Tensor& x = fv.at(names[i]);
         const ir::Tensor& q = qv.at(names[i]);

@@ -82,6 +82,9 @@ int main(int argc, char** argv) {
   run->add_option("--instruction", instruction, "Instruction text (a declared one)")->required();
   run->add_option("--image", image_file, "PNG image of the model's input size")->required();
   run->add_flag("--any-instruction", any_instruction, "Allow undeclared text: evaluate it through the GRU");
+  std::string previous_action;
+  run->add_option("--previous-action", previous_action,
+                  "A model that reads its previous action: that action, by name or index (default 0, an episode's start)");
 
   // compile
   std::string target = backends::default_backend().name;
@@ -193,7 +196,7 @@ int main(int argc, char** argv) {
     if (*init) return tools::cmd_init_model(arch, image_size, instructions_file, out_dir, std::cout);
     if (*inspect) return tools::cmd_inspect(common, std::cout);
     if (*optc) return tools::cmd_opt(common, opt_passes, opt_out, std::cout);
-    if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout);
+    if (*run) return tools::cmd_run(common, instruction, image_file, any_instruction, std::cout, previous_action);
     if (*compile) {
       tiled_defaults(compile, &backends::find_backend(target));
       emit.embed_limit_bytes = embed_limit_mb << 20;
