@@ -126,6 +126,9 @@ if(TARGET glider_rl)
   add_test(NAME cli.rl_kill_resume
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_kill_resume.sh $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_kill_resume)
   set_tests_properties(cli.rl_kill_resume PROPERTIES LABELS "cli;rl" TIMEOUT 600)
+  add_test(NAME cli.rl_previous_action
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/rl_previous_action.sh $<TARGET_FILE:glider> $<TARGET_FILE:glider-rl> ${CMAKE_CURRENT_BINARY_DIR}/cli_work/rl_previous_action)
+  set_tests_properties(cli.rl_previous_action PROPERTIES LABELS "cli;rl" TIMEOUT 600)
 endif()
 
 add_test(NAME torch.regenerate_onnx_fixtures
