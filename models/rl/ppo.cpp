@@ -73,6 +73,7 @@ json identity_json(const PpoConfig& c) {
   if (c.randomized_fraction != 1.0) j["randomized_fraction"] = c.randomized_fraction;
   if (c.instruction_noise > 0) j["instruction_noise"] = c.instruction_noise;
   if (c.previous_action) j["previous_action"] = true;
+  if (c.greedy_fraction > 0) j["greedy_fraction"] = c.greedy_fraction;
   return j;
 }
 
@@ -84,6 +85,8 @@ void check_config(const PpoConfig& c) {
   if (!(c.randomized_fraction > 0 && c.randomized_fraction <= 1))
     bad("--randomized-fraction must be in (0, 1]");
   if (!(c.instruction_noise >= 0 && c.instruction_noise <= 1)) bad("--instruction-noise must be in [0, 1]");
+  if (!(c.greedy_fraction >= 0 && c.greedy_fraction < 1))
+    bad("--greedy-fraction must be in [0, 1) (some environments must sample, or nothing explores)");
   if (c.instruction_noise > 0 && !c.language) bad("--instruction-noise needs the instruction (not --no-language)");
   if (c.randomized_fraction != 1.0 && !c.domain_randomization)
     bad("--randomized-fraction needs --domain-randomization (it is the share of the environments randomised)");
@@ -564,6 +567,12 @@ TrainResult train(const PpoConfig& cfg) {
     for (int e = 0; e < n; ++e) ids[e] = read_instruction(e);
     for (int e = 0; e < n; ++e) prev[e] = vec->previous_action(e);
   };
+  // --greedy-fraction: environment g of the batch acts greedily (spread evenly, as
+  // --randomized-fraction spreads the randomised ones).
+  auto greedy_env = [&](int g) {
+    const double f = cfg.greedy_fraction;
+    return f > 0 && std::floor(static_cast<double>(g + 1) * f) > std::floor(static_cast<double>(g) * f);
+  };
   // The network's previous-action input (an undefined tensor when it has none).
   auto previous = [&](const torch::Tensor& p) { return cfg.previous_action ? p : torch::Tensor(); };
   // An episode that ended in this rollout: at step t, in environment env (of all N).
@@ -611,11 +620,17 @@ TrainResult train(const PpoConfig& cfg) {
           if (e < 0 || e >= n) continue;
           double acc = 0;
           int a = A - 1;
-          for (int j = 0; j < A; ++j) {
-            acc += std::exp(static_cast<double>(lp[e * A + j]));
-            if (u < acc) {
-              a = j;
-              break;
+          if (greedy_env(g)) {  // --greedy-fraction: the deployed policy's action (the first of equal maxima)
+            a = 0;
+            for (int j = 1; j < A; ++j)
+              if (lp[e * A + j] > lp[e * A + a]) a = j;
+          } else {
+            for (int j = 0; j < A; ++j) {
+              acc += std::exp(static_cast<double>(lp[e * A + j]));
+              if (u < acc) {
+                a = j;
+                break;
+              }
             }
           }
           step_actions[e] = a;

@@ -61,6 +61,9 @@ struct PpoConfig {
                                    // it learns to find the target word among words it does not know
   bool previous_action = false;    // the network also reads the previous step's action (NetConfig::previous_action);
                                    // --init-from a network without it starts those FC1 columns at zero
+  double greedy_fraction = 0;      // the share of the environments that act greedily (the argmax) in the rollouts,
+                                   // spread evenly over the batch: the update then also sees what the deployed
+                                   // greedy policy does (its loops), its log-probabilities taken as if sampled
   int text_dim = 128;              // GRU hidden width (the paper's text size)
   int word_dim = 32;               // word-embedding width
   bool language = true;            // false: the paper's no-language baseline

@@ -628,6 +628,26 @@ TEST(Ppo, PreviousActionFineTunesFromAPlainNetworkAndResumes) {
   PpoConfig other = ca;
   other.previous_action = false;
   EXPECT_THROW(train(other), std::invalid_argument);
+
+  // --greedy-fraction: a quarter of the environments act by the argmax; a different run
+  // from the same start, and it too resumes exactly.
+  const std::string ga = scratch("pa_ga"), gb = scratch("pa_gb");
+  PpoConfig g1 = ca;
+  g1.out_dir = ga;
+  g1.greedy_fraction = 0.25;
+  train(g1);
+  PpoConfig g2 = g1;
+  g2.out_dir = gb;
+  g2.stop_after = 2;
+  train(g2);
+  g2.stop_after = 0;
+  train(g2);
+  EXPECT_EQ(slurp(ga + "/model/model.safetensors"), slurp(gb + "/model/model.safetensors"));
+  EXPECT_NE(slurp(ga + "/model/model.safetensors"), slurp(a + "/model/model.safetensors"));
+  PpoConfig all = g1;
+  all.out_dir = scratch("pa_all");
+  all.greedy_fraction = 1.0;
+  EXPECT_THROW(train(all), std::invalid_argument);
 }
 
 // GradientSum on its own, two ranks as two threads of this process: buckets of a few

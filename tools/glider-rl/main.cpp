@@ -123,6 +123,9 @@ int main(int argc, char** argv) {
   t->add_option("--instruction-noise", ppo.instruction_noise,
                 "Share of the episodes (0..1) whose instruction the policy reads corrupted: words other than the "
                 "target's replaced by the unknown token at random and the word order shuffled (default 0)");
+  t->add_option("--greedy-fraction", ppo.greedy_fraction,
+                "Share of the environments (0..1, spread over the batch) that act greedily in the rollouts, as the "
+                "deployed policy does, so that training sees its loops (default 0)");
   t->add_flag("--previous-action", ppo.previous_action,
               "The network also reads the action it took at the previous step (one step of memory; the compiled "
               "policy keeps it between policy_run calls). With --init-from a network without it, those weights "
