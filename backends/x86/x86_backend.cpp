@@ -310,8 +310,18 @@ std::string make_blob(const std::map<std::string, ir::Tensor>& consts) {
   return blob + payload;
 }
 
-// Whether `value` is a ReLU's output, through flattens: then about half of it is zero.
+// Whether `value` is a ReLU's output, through flattens: then about half of it is zero. A
+// concat counts when each of its inputs is one, or the one-hot map of the previous action
+// (7 zeros in 8): a previous-action model's FC1 reads concat(image features, one-hot).
 bool after_relu(const ir::Graph& g, const std::string& value) {
+  if (const Node* c = g.find_node(value); c != nullptr && c->op == OpKind::Concat) {
+    for (const std::string& in : c->inputs) {
+      const Node* src = g.find_node(in);
+      const ir::Input* id = src && src->op == OpKind::VectorMap ? g.find_input(src->inputs[0]) : nullptr;
+      if (!(id && id->kind == ir::InputKind::PreviousAction) && !after_relu(g, in)) return false;
+    }
+    return true;
+  }
   for (const Node* p = g.find_node(value); p != nullptr; p = g.find_node(p->inputs[0])) {
     if (p->op == OpKind::Relu || ir::has_relu(*p)) return true;
     if (ir::op_traits(p->op).role != ir::OpRole::View) return false;

@@ -37,5 +37,10 @@ for a in 0 1 2 3 4 5 6 7; do
   "$glider" run "$m" --image "$work/frame.png" --instruction "fly to the red sphere" --previous-action $a | sed -n '2,$p'
 done | sort -u > "$work/logits.txt"
 [ "$(wc -l < "$work/logits.txt")" -gt 9 ] || { echo "FAIL: the previous action changes no logit"; cat "$work/logits.txt"; exit 1; }
+# The zoo's previous-action policy: its FC1 reads concat(image features, one-hot) and still
+# gets the x86 column layout that skips zero inputs (1.8x faster there, docs/results.md).
+zoo="$(dirname "$0")/../../models/zoo/drone-obstacles-paper-memory-129x97-t128/model.json"
+"$glider" compile "$zoo" --quant int8 -o "$work/zoo_code" > /dev/null
+grep -q "weights by column" "$work/zoo_code/policy.c" || { echo "FAIL: the memory model's FC1 lost the column layout"; exit 1; }
 expect_error "not an action of" -- "$glider" run "$m" --image "$work/frame.png" --instruction "fly to the red sphere" --previous-action 8
 echo "rl_previous_action: ok"
