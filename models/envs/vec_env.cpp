@@ -8,13 +8,9 @@
 
 namespace glider::envs {
 
-namespace {
-
-bool randomized_in_batch(int64_t g, double fraction) {
+bool in_batch_share(int64_t g, double fraction) {
   return std::floor(static_cast<double>(g + 1) * fraction) > std::floor(static_cast<double>(g) * fraction);
 }
-
-}  // namespace
 
 VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options, uint64_t run_seed, int first_index,
                double randomized_fraction)
@@ -26,7 +22,7 @@ VecEnv::VecEnv(const std::string& name, int num_envs, const EnvOptions& options,
     throw std::invalid_argument("randomised fraction " + std::to_string(randomized_fraction) + " out of range 0..1");
   for (int i = 0; i < num_envs; ++i) {
     EnvOptions o = options;
-    o.domain_randomization = options.domain_randomization && randomized_in_batch(first_index + i, randomized_fraction);
+    o.domain_randomization = options.domain_randomization && in_batch_share(first_index + i, randomized_fraction);
     randomized_.push_back(o.domain_randomization);
     envs_.push_back(make_env(name, o));
   }

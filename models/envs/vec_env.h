@@ -37,6 +37,10 @@ struct VecEnvPosition {
   std::vector<std::vector<int>> actions;
 };
 
+// Whether batch environment g is in a share `fraction` of the batch spread evenly by index
+// (floor((g + 1) f) > floor(g f)): --randomized-fraction's and --greedy-fraction's choice.
+bool in_batch_share(int64_t g, double fraction);
+
 class VecEnv {
  public:
   // Environment i is the batch's environment first_index + i (a data-parallel rank steps a

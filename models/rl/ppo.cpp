@@ -569,10 +569,7 @@ TrainResult train(const PpoConfig& cfg) {
   };
   // --greedy-fraction: environment g of the batch acts greedily (spread evenly, as
   // --randomized-fraction spreads the randomised ones).
-  auto greedy_env = [&](int g) {
-    const double f = cfg.greedy_fraction;
-    return f > 0 && std::floor(static_cast<double>(g + 1) * f) > std::floor(static_cast<double>(g) * f);
-  };
+  auto greedy_env = [&](int g) { return cfg.greedy_fraction > 0 && envs::in_batch_share(g, cfg.greedy_fraction); };
   // The network's previous-action input (an undefined tensor when it has none).
   auto previous = [&](const torch::Tensor& p) { return cfg.previous_action ? p : torch::Tensor(); };
   // An episode that ended in this rollout: at step t, in environment env (of all N).

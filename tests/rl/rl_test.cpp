@@ -196,6 +196,21 @@ std::vector<std::string> learning_columns(const std::string& path) {  // log.csv
   return out;
 }
 
+// Trains `c` in two calls, stopped after `stop` updates and resumed: the run a crash and a
+// restart give.
+void train_interrupted(PpoConfig c, int64_t stop) {
+  c.stop_after = stop;
+  train(c);
+  c.stop_after = 0;
+  train(c);
+}
+
+// --init-from MODEL.json needs the caller to read its weights (glider-rl train does).
+void read_init_weights(PpoConfig& c) {
+  for (const auto& [name, t] : frontend::load_model(c.init_from).constants)
+    if (t.dtype == ir::DType::F32) c.init_weights[name] = {t.shape, t.f32};
+}
+
 int64_t checkpointed_update(const std::string& dir) {
   std::ifstream f(dir + "/checkpoint/state.json");
   if (!f) return -1;
@@ -226,10 +241,7 @@ TEST(Ppo, ResumeContinuesTheSameRun) {
   train(ca);
   PpoConfig cb = ca;
   cb.out_dir = b;
-  cb.stop_after = 3;  // interrupted after update 3, between two regular checkpoints
-  train(cb);
-  cb.stop_after = 0;
-  train(cb);
+  train_interrupted(cb, 3);  // interrupted after update 3, between two regular checkpoints
   EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
   // The logs agree on everything but wall-clock columns.
   EXPECT_EQ(learning_columns(a + "/log.csv"), learning_columns(b + "/log.csv"));
@@ -565,8 +577,7 @@ TEST(Ppo, FineTuneFromAnExportedModelEqualsFromItsCheckpoint) {
   a.seed = b.seed = 7;
   b.out_dir = from_model;
   b.init_from = base + "/model/model.json";
-  for (const auto& [name, t] : frontend::load_model(b.init_from).constants)
-    if (t.dtype == ir::DType::F32) b.init_weights[name] = {t.shape, t.f32};
+  read_init_weights(b);
   train(a);
   train(b);
   const auto la = log_cells(from_dir + "/log.csv"), lb = log_cells(from_model + "/log.csv");
@@ -605,16 +616,12 @@ TEST(Ppo, PreviousActionFineTunesFromAPlainNetworkAndResumes) {
   train(ca);
   PpoConfig cb = ca;
   cb.out_dir = b;
-  cb.stop_after = 3;
-  train(cb);
-  cb.stop_after = 0;
-  train(cb);
+  train_interrupted(cb, 3);
   EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(b + "/model/model.safetensors"));
   PpoConfig cm = ca;
   cm.out_dir = m;
   cm.init_from = base + "/model/model.json";
-  for (const auto& [name, t] : frontend::load_model(cm.init_from).constants)
-    if (t.dtype == ir::DType::F32) cm.init_weights[name] = {t.shape, t.f32};
+  read_init_weights(cm);
   train(cm);
   EXPECT_EQ(slurp(a + "/model/model.safetensors"), slurp(m + "/model/model.safetensors"));
 
@@ -638,10 +645,7 @@ TEST(Ppo, PreviousActionFineTunesFromAPlainNetworkAndResumes) {
   train(g1);
   PpoConfig g2 = g1;
   g2.out_dir = gb;
-  g2.stop_after = 2;
-  train(g2);
-  g2.stop_after = 0;
-  train(g2);
+  train_interrupted(g2, 2);
   EXPECT_EQ(slurp(ga + "/model/model.safetensors"), slurp(gb + "/model/model.safetensors"));
   EXPECT_NE(slurp(ga + "/model/model.safetensors"), slurp(a + "/model/model.safetensors"));
   PpoConfig all = g1;
