@@ -2,10 +2,10 @@
 #   glider_fuzz_replay_NAME  always: runs the committed corpus and regression inputs (ctest)
 #   glider_fuzz_NAME         with -DGLIDER_FUZZ=ON under clang: the libFuzzer binary that
 #                            bench/fuzz/run.sh runs for a set time
-set(GLIDER_FUZZ_TARGETS compile model_json npy onnx safetensors target_desc tiles)
+set(GLIDER_FUZZ_TARGETS compile const_graph model_json npy onnx safetensors target_desc tiles)
 
-add_library(glider_fuzz_support STATIC tiny_model.cpp)
-target_link_libraries(glider_fuzz_support PUBLIC glider_driver)
+add_library(glider_fuzz_support STATIC const_graph_gen.cpp tiny_model.cpp)
+target_link_libraries(glider_fuzz_support PUBLIC glider_driver onnx_proto)
 target_compile_definitions(glider_fuzz_support PRIVATE GLIDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 foreach(target ${GLIDER_FUZZ_TARGETS})

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "ir/support.h"
+#include "support/checked.h"
 
 namespace glider::passes {
 
@@ -17,7 +18,7 @@ void Extents::push_back(const Extent& e) {
 
 int64_t TileLoop::trips() const {
   int64_t n = 0;
-  for (const TileRun& r : runs) n += r.count;
+  for (const TileRun& r : runs) n += r.count;  // bounded: check_layer_arithmetic
   return n;
 }
 
@@ -89,13 +90,31 @@ char axis_letter(LayerKind kind, Axis axis) {
 
 namespace {
 
-int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
+// The transfer arithmetic below is written once over an integer type I: int64_t for the
+// compiler's own lowered layers (fast; their sizes are bounded by the model's checked
+// shapes), checked::Int for lowered-IR text, whose counts go up to 2^40 each and whose
+// products can overflow (the parser refuses such a layer; check_layer_arithmetic).
+using checked::value_of;
+
+template <class I>
+I ceil_div(I a, I b) {  // a >= 0, b >= 1; no a + b - 1 to overflow
+  const I q = a / b;
+  return q * b == a ? q : q + 1;
+}
 
 unsigned bit(Axis a) { return 1u << static_cast<int>(a); }
 
+template <class I>
+I trips_of(const TileLoop& l) {
+  I n = 0;
+  for (const TileRun& r : l.runs) n += r.count;
+  return n;
+}
+
 // The product of the extents in `list` along `axis` for one tile run.
-int64_t extent_product(const Extents& list, Axis axis, const TileRun& r) {
-  int64_t p = 1;
+template <class I>
+I extent_product(const Extents& list, Axis axis, const TileRun& r) {
+  I p = 1;
   for (const Extent& e : list) {
     if (e.axis == axis) p *= e.input ? r.in_size : r.size;
   }
@@ -109,35 +128,40 @@ bool mentions(const Extents& list, Axis axis) {
   return false;
 }
 
-}  // namespace
-
 // How often each combination of the dependent axes' tiles is issued.
-static int64_t issue_multiplicity(const LoweredLayer& y, const Transfer& t) {
-  int64_t multiplicity = 1;
+template <class I>
+I issue_multiplicity(const LoweredLayer& y, const Transfer& t) {
+  I multiplicity = 1;
   if (t.issue == Issue::Changed) {
     GLIDER_INTERNAL_CHECK(t.at < 0, "a transfer issued on change has no 'at' condition");
     int innermost = -1;
     for (size_t i = 0; i < y.loops.size(); ++i) {
-      if ((t.deps & bit(y.loops[i].axis)) && y.loops[i].trips() > 1) innermost = static_cast<int>(i);
+      if ((t.deps & bit(y.loops[i].axis)) && value_of(trips_of<I>(y.loops[i])) > 1) innermost = static_cast<int>(i);
     }
     for (int i = 0; i <= innermost; ++i) {
-      if (!(t.deps & bit(y.loops[static_cast<size_t>(i)].axis))) multiplicity *= y.loops[static_cast<size_t>(i)].trips();
+      if (!(t.deps & bit(y.loops[static_cast<size_t>(i)].axis))) multiplicity *= trips_of<I>(y.loops[static_cast<size_t>(i)]);
     }
   } else {
     for (const TileLoop& l : y.loops) {
-      if (!(t.deps & bit(l.axis)) && static_cast<int>(l.axis) != t.at) multiplicity *= l.trips();
+      if (!(t.deps & bit(l.axis)) && static_cast<int>(l.axis) != t.at) multiplicity *= trips_of<I>(l);
     }
   }
   return multiplicity;
 }
 
-TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t l3_chunk_bytes) {
-  TransferTotals r;
-  const int64_t multiplicity = issue_multiplicity(y, t);
+template <class I>
+struct Totals {
+  I issues = 0, pieces = 0, lines = 0, bytes = 0, max_bytes = 0;
+};
+
+template <class I>
+Totals<I> totals(const LoweredLayer& y, const Transfer& t, int64_t l3_chunk_bytes) {
+  Totals<I> r;
+  const I multiplicity = issue_multiplicity<I>(y, t);
   // Per axis, sums over its tiles (all, or the first / last one) of the products of the
   // extents along it; the totals are the products of these sums (the tiles of different
   // axes combine freely).
-  int64_t combos = 1, pieces = 1, lines = 1, bytes = 1, max_bytes = 1;
+  I combos = 1, pieces = 1, lines = 1, bytes = 1, max_bytes = 1;
   for (const TileLoop& l : y.loops) {
     if (!(t.deps & bit(l.axis))) {
       GLIDER_INTERNAL_CHECK(!mentions(t.pieces, l.axis) && !mentions(t.lines, l.axis) && !mentions(t.line, l.axis),
@@ -148,15 +172,15 @@ TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t
     const bool fixed = static_cast<int>(l.axis) == t.at;
     const TileRun* first = fixed ? (t.at_last ? &l.runs.back() : &l.runs.front()) : l.runs.data();
     const TileRun* end = fixed ? first + 1 : l.runs.data() + l.runs.size();
-    int64_t sp = 0, sl = 0, sb = 0, mb = 0, trips = 0;
+    I sp = 0, sl = 0, sb = 0, mb = 0, trips = 0;
     for (const TileRun* r = first; r != end; ++r) {
-      const int64_t count = fixed ? 1 : r->count;
-      const int64_t p = extent_product(t.pieces, l.axis, *r), pl = p * extent_product(t.lines, l.axis, *r);
-      const int64_t pb = pl * extent_product(t.line, l.axis, *r);
+      const I count = fixed ? 1 : r->count;
+      const I p = extent_product<I>(t.pieces, l.axis, *r), pl = p * extent_product<I>(t.lines, l.axis, *r);
+      const I pb = pl * extent_product<I>(t.line, l.axis, *r);
       sp += count * p;
       sl += count * pl;
       sb += count * pb;
-      mb = std::max(mb, pb);
+      if (mb < pb) mb = pb;
       trips += count;
     }
     combos *= trips;
@@ -168,26 +192,26 @@ TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t
   r.issues = multiplicity * combos;
   r.pieces = multiplicity * pieces;
   r.lines = t.lines.empty() ? r.pieces : multiplicity * lines;
-  r.bytes = multiplicity * t.unit * bytes;
-  r.max_bytes = t.unit * max_bytes;
-  if (t.scale != 1.0) {
-    r.bytes = std::llround(static_cast<double>(r.bytes) * t.scale);
-    r.max_bytes = std::llround(static_cast<double>(r.max_bytes) * t.scale);
+  r.bytes = multiplicity * I(t.unit) * bytes;
+  r.max_bytes = I(t.unit) * max_bytes;
+  if (t.scale != 1.0) {  // scale is in (0, 1]: the products shrink
+    r.bytes = checked::carry(std::llround(static_cast<double>(value_of(r.bytes)) * t.scale), r.bytes);
+    r.max_bytes = checked::carry(std::llround(static_cast<double>(value_of(r.max_bytes)) * t.scale), r.max_bytes);
   }
-  if (t.chunked) r.pieces = r.lines = r.bytes > 0 ? ceil_div(r.bytes, l3_chunk_bytes) : 0;
+  if (t.chunked) r.pieces = r.lines = value_of(r.bytes) > 0 ? ceil_div<I>(r.bytes, l3_chunk_bytes) : checked::carry(0, r.bytes);
   return r;
 }
 
-int64_t dma_piece_commands(int64_t rows, int64_t length, int64_t stride, bool two_d, int64_t max_1d, int64_t max_2d_field) {
-  if (rows <= 0 || length <= 0) return 0;
-  if (!two_d) return ceil_div(rows * length, max_1d);
-  if (stride > max_2d_field || length > max_2d_field) return rows * ceil_div(length, max_1d);
-  return ceil_div(rows, std::max<int64_t>(1, max_1d / length));
+template <class I>
+I piece_commands(I rows, I length, int64_t stride, bool two_d, int64_t max_1d, int64_t max_2d_field) {
+  if (value_of(rows) <= 0 || value_of(length) <= 0) return 0;
+  if (!two_d) return ceil_div<I>(rows * length, max_1d);
+  if (stride > max_2d_field || value_of(length) > max_2d_field) return rows * ceil_div<I>(length, max_1d);
+  return ceil_div<I>(rows, std::max<int64_t>(1, max_1d / value_of(length)));
 }
 
-int64_t dma_commands(const LoweredLayer& y, const Transfer& t, int64_t max_1d, int64_t max_2d_field) {
-  GLIDER_INTERNAL_CHECK(!t.chunked && (t.from == Level::L1 || t.to == Level::L1),
-                        std::string("dma_commands of a transfer that is not L2 <-> L1: ") + t.tensor);
+template <class I>
+I commands(const LoweredLayer& y, const Transfer& t, int64_t max_1d, int64_t max_2d_field) {
   // Every combination of one tile run per dependent axis, with how many tiles it covers
   // (no allocation: the tuners cost thousands of tilings).
   const TileLoop* axes[8];
@@ -196,20 +220,20 @@ int64_t dma_commands(const LoweredLayer& y, const Transfer& t, int64_t max_1d, i
     if ((t.deps & bit(l.axis)) && n < 8) axes[n++] = &l;
   }
   size_t idx[8] = {};
-  int64_t total = 0;
+  I total = 0;
   const bool two_d = !t.lines.empty();
   for (;;) {
-    int64_t count = 1, pieces = 1, rows = 1, line = 1;
+    I count = 1, pieces = 1, rows = 1, line = 1;
     for (size_t i = 0; i < n; ++i) {
       const TileLoop& l = *axes[i];
       const bool fixed = static_cast<int>(l.axis) == t.at;
       const TileRun& r = fixed ? (t.at_last ? l.runs.back() : l.runs.front()) : l.runs[idx[i]];
       if (!fixed) count *= r.count;
-      pieces *= extent_product(t.pieces, l.axis, r);
-      rows *= extent_product(t.lines, l.axis, r);
-      line *= extent_product(t.line, l.axis, r);
+      pieces *= extent_product<I>(t.pieces, l.axis, r);
+      rows *= extent_product<I>(t.lines, l.axis, r);
+      line *= extent_product<I>(t.line, l.axis, r);
     }
-    total += count * pieces * dma_piece_commands(two_d ? rows : 1, t.unit * line, t.stride, two_d, max_1d, max_2d_field);
+    total += count * pieces * piece_commands<I>(two_d ? rows : I(1), I(t.unit) * line, t.stride, two_d, max_1d, max_2d_field);
     size_t i = 0;
     for (; i < n; ++i) {
       const bool fixed = static_cast<int>(axes[i]->axis) == t.at;
@@ -218,7 +242,39 @@ int64_t dma_commands(const LoweredLayer& y, const Transfer& t, int64_t max_1d, i
     }
     if (i == n) break;
   }
-  return issue_multiplicity(y, t) * total;
+  return issue_multiplicity<I>(y, t) * total;
+}
+
+}  // namespace
+
+TransferTotals transfer_totals(const LoweredLayer& y, const Transfer& t, int64_t l3_chunk_bytes) {
+  const Totals<int64_t> r = totals<int64_t>(y, t, l3_chunk_bytes);
+  return {r.issues, r.pieces, r.lines, r.bytes, r.max_bytes};
+}
+
+int64_t dma_piece_commands(int64_t rows, int64_t length, int64_t stride, bool two_d, int64_t max_1d, int64_t max_2d_field) {
+  return piece_commands<int64_t>(rows, length, stride, two_d, max_1d, max_2d_field);
+}
+
+int64_t dma_commands(const LoweredLayer& y, const Transfer& t, int64_t max_1d, int64_t max_2d_field) {
+  GLIDER_INTERNAL_CHECK(!t.chunked && (t.from == Level::L1 || t.to == Level::L1),
+                        std::string("dma_commands of a transfer that is not L2 <-> L1: ") + t.tensor);
+  return commands<int64_t>(y, t, max_1d, max_2d_field);
+}
+
+std::string check_layer_arithmetic(const LoweredLayer& y) {
+  checked::Int tiles = 1;
+  for (const TileLoop& l : y.loops) tiles *= trips_of<checked::Int>(l);
+  if (tiles.overflowed()) return "its tile count (the product of its loops' trips) overflows int64";
+  for (const Transfer& t : y.transfers) {
+    // A chunk of 1 byte and DMA limits of 1 byte give the largest counts any target could.
+    const Totals<checked::Int> r = totals<checked::Int>(y, t, 1);
+    bool bad = r.issues.overflowed() || r.pieces.overflowed() || r.lines.overflowed() || r.bytes.overflowed() ||
+               r.max_bytes.overflowed();
+    if (!t.chunked && (t.from == Level::L1 || t.to == Level::L1)) bad = bad || commands<checked::Int>(y, t, 1, 1).overflowed();
+    if (bad) return std::string("transfer ") + t.tensor + ": its totals over the layer overflow int64";
+  }
+  return "";
 }
 
 // ---- printer ----
@@ -480,6 +536,10 @@ class Parser {
             t.scale = std::strtod(v.c_str(), &end);
             if (end != v.c_str() + v.size() || !(t.scale > 0) || t.scale > 1) fail(l, "scale must be a number in (0, 1]");
           }
+          for (const Extents* list : {&t.pieces, &t.lines, &t.line})
+            for (const Extent& e : *list)
+              if (!(t.deps & bit(e.axis))) fail(l, "a size along axis " + std::string(1, axis_letter(y.kind, e.axis)) + ", which is not in deps=");
+          if (t.issue == Issue::Changed && t.at >= 0) fail(l, "at= is for transfers issued every tile (issue=every)");
           y.transfers.push_back(t);
         } else if (what == "kernel") {
           if (l.words.size() != 2) fail(l, "expected: kernel NAME arg=value...");
@@ -489,6 +549,8 @@ class Parser {
           fail(l, "unknown line " + quote(what) + " (expected loop, buffer, dma or kernel)");
         }
       }
+      const std::string overflow = check_layer_arithmetic(y);
+      if (!overflow.empty()) fail(head, "layer " + quote(y.name) + ": " + overflow);
       g.layers.push_back(std::move(y));
     }
     return g;

@@ -168,6 +168,12 @@ int64_t dma_commands(const LoweredLayer& layer, const Transfer& transfer, int64_
 // contiguous (1-D: rows * length bytes).
 int64_t dma_piece_commands(int64_t rows, int64_t length, int64_t stride, bool two_d, int64_t max_1d, int64_t max_2d_field);
 
+// Empty when every total the compiler derives from `layer` (its tile count, each
+// transfer's totals and DMA commands) fits an int64_t, else what overflows. The
+// parser refuses a layer for which it is not empty: lowered-IR text holds counts up to
+// 2^40, and their products are what the cost model and the backend multiply.
+std::string check_layer_arithmetic(const LoweredLayer& layer);
+
 // The text form (one layer, or a graph with its plan) and its parser. The parser throws
 // UserError naming the line and the field for malformed text.
 std::string print_lowered(const LoweredLayer& layer);

@@ -11,6 +11,7 @@ add_executable(glider_unit_tests
   unit/backend_test.cpp
   unit/bad_input_test.cpp
   unit/differential_test.cpp
+  unit/fold_property_test.cpp
   unit/gap8_kernels_test.cpp
   unit/int8_kernels_test.cpp
   unit/interpreter_torch_test.cpp
@@ -23,7 +24,7 @@ add_executable(glider_unit_tests
   unit/test_util.cpp
   unit/tiling_test.cpp
 )
-target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_runtime nlohmann_json::nlohmann_json onnx_proto GTest::gtest_main)
+target_link_libraries(glider_unit_tests PRIVATE glider_driver glider_fuzz_support glider_runtime nlohmann_json::nlohmann_json onnx_proto GTest::gtest_main)
 target_compile_definitions(glider_unit_tests PRIVATE
   GLIDER_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   GLIDER_BINARY="$<TARGET_FILE:glider>")

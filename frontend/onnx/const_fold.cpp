@@ -6,12 +6,48 @@
 #include <cmath>
 #include <cstring>
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <set>
 
+#include "support/checked.h"
+
 namespace glider::frontend::onnx_fold {
+
+const char* int_type_name(IntType t) {
+  switch (t) {
+    case IntType::I64: return "int64";
+    case IntType::I32: return "int32";
+    case IntType::I16: return "int16";
+    case IntType::I8: return "int8";
+    case IntType::U64: return "uint64";
+    case IntType::U32: return "uint32";
+    case IntType::U16: return "uint16";
+    case IntType::U8: return "uint8";
+    case IntType::Bool: return "bool";
+  }
+  return "?";
+}
+
+bool int_fits(IntType t, int64_t v) {
+  switch (t) {
+    case IntType::I64: return true;
+    case IntType::I32: return v >= INT32_MIN && v <= INT32_MAX;
+    case IntType::I16: return v >= INT16_MIN && v <= INT16_MAX;
+    case IntType::I8: return v >= INT8_MIN && v <= INT8_MAX;
+    case IntType::U64: return v >= 0;  // held in an int64: values above INT64_MAX are refused
+    case IntType::U32: return v >= 0 && v <= UINT32_MAX;
+    case IntType::U16: return v >= 0 && v <= UINT16_MAX;
+    case IntType::U8: return v >= 0 && v <= UINT8_MAX;
+    case IntType::Bool: return v == 0 || v == 1;
+  }
+  return false;
+}
+
 namespace {
 
+// The element count of a shape whose size has been checked (make(), or the importer's
+// reading of initializers): every product of its dimensions fits.
 int64_t numel(const std::vector<int64_t>& shape) {
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
@@ -56,26 +92,49 @@ struct Ctx {
     const Const& c = input(k, role);
     if (!c.is_int) {
       std::vector<int64_t> out;
-      for (float x : c.f) out.push_back(static_cast<int64_t>(x));
+      for (float x : c.f) out.push_back(to_int(x, role));
       return out;
     }
     return c.i;
+  }
+  // A float taken as an integer (truncated, as a cast does); NaN, infinities and values
+  // outside int64 are errors.
+  int64_t to_int(double x, const char* role) const {
+    int64_t v = 0;
+    if (!checked::to_int64(x, &v)) error(std::string(role) + " holds " + float_text(x) + ", which is not an int64 value");
+    return v;
+  }
+  static std::string float_text(double x) {
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.9g", x);
+    return buf;
+  }
+  // An integer result checked against the type it is stored as.
+  int64_t fits(IntType t, int64_t v, const std::string& what) const {
+    if (!int_fits(t, v)) error(what + " = " + std::to_string(v) + " overflows " + int_type_name(t));
+    return v;
   }
   int64_t axis(int64_t a, size_t rank) const {
     const int64_t r = static_cast<int64_t>(rank);
     if (a < -r || a >= r) error("axis " + std::to_string(a) + " is out of range for rank " + std::to_string(r));
     return a < 0 ? a + r : a;
   }
-  // A result shape, checked against the size limit before anything is allocated.
-  Const make(std::vector<int64_t> shape, bool is_int) const {
-    int64_t n = 1;
+  // A result shape, checked against the size limit before anything is allocated. The limit
+  // holds for the product of the nonzero dimensions too, so that the strides of an empty
+  // result ([0, 2^40, 2^40]) cannot overflow either.
+  Const make(std::vector<int64_t> shape, bool is_int, IntType int_type = IntType::I64) const {
+    if (shape.size() > kMaxFoldedRank)
+      error("the result would have rank " + std::to_string(shape.size()) + ", above the limit of " + std::to_string(kMaxFoldedRank));
+    int64_t n = 1, span = 1;
     for (int64_t d : shape) {
       if (d < 0) error("the result would have a dynamic or negative dimension " + shape_text(shape));
-      if (d > 0 && n > kMaxFoldedElements / d) error("the result " + shape_text(shape) + " is too large to fold (limit 2^24 elements)");
+      if (d > kMaxFoldedElements || (d > 0 && span > kMaxFoldedElements / d))
+        error("the result " + shape_text(shape) + " is too large to fold (limit 2^24 elements)");
+      if (d > 0) span *= d;
       n *= d;
     }
-    if (n > kMaxFoldedElements) error("the result " + shape_text(shape) + " is too large to fold (limit 2^24 elements)");
     Const c;
+    c.int_type = int_type;
     c.shape = std::move(shape);
     c.is_int = is_int;
     if (is_int) c.i.resize(static_cast<size_t>(n));
@@ -144,21 +203,42 @@ void for_each_index(const std::vector<int64_t>& shape, F f) {
 
 std::vector<Const> identity(const Ctx& c) { return {c.input(0, "the input")}; }
 
+// The integer type of an ONNX data type, or nullopt for a floating-point one.
+std::optional<IntType> int_type_of(const Ctx& c, int64_t onnx_type, const char* what) {
+  using T = onnx::TensorProto;
+  switch (onnx_type) {
+    case T::FLOAT: case T::DOUBLE: case T::FLOAT16: return std::nullopt;
+    case T::INT64: return IntType::I64;
+    case T::INT32: return IntType::I32;
+    case T::INT16: return IntType::I16;
+    case T::INT8: return IntType::I8;
+    case T::UINT64: return IntType::U64;
+    case T::UINT32: return IntType::U32;
+    case T::UINT16: return IntType::U16;
+    case T::UINT8: return IntType::U8;
+    case T::BOOL: return IntType::Bool;
+    default: c.error(std::string(what) + " data type " + std::to_string(onnx_type) + " is not supported on constants");
+  }
+}
+
+// Casts convert exactly or fail: a float that is NaN, infinite or outside the target type,
+// or an integer outside it, is an error (numpy would wrap it, C leaves it undefined).
 std::vector<Const> cast(const Ctx& c) {
   const Const& x = c.input(0, "the input");
-  const int64_t to = c.attr_int("to", 0);
-  using T = onnx::TensorProto;
-  bool to_int;
-  switch (to) {
-    case T::FLOAT: case T::DOUBLE: case T::FLOAT16: to_int = false; break;
-    case T::INT64: case T::INT32: case T::INT16: case T::INT8: case T::UINT8: case T::UINT16:
-    case T::UINT32: case T::UINT64: case T::BOOL: to_int = true; break;
-    default: c.error("Cast to data type " + std::to_string(to) + " is not supported on constants");
+  c.need_static(x, "the input");
+  const std::optional<IntType> to = int_type_of(c, c.attr_int("to", 0), "Cast to");
+  Const out = c.make(x.shape, to.has_value(), to.value_or(IntType::I64));
+  if (!to) {
+    for (size_t k = 0; k < out.f.size(); ++k) out.f[k] = static_cast<float>(get(x, k));
+    return {out};
   }
-  Const out = c.make(x.shape, to_int);
-  for (size_t k = 0; k < (to_int ? out.i.size() : out.f.size()); ++k) {
-    if (to == T::BOOL) out.i[k] = get(x, k) != 0.0 ? 1 : 0;
-    else copy_element(x, k, out, k);
+  for (size_t k = 0; k < out.i.size(); ++k) {
+    if (*to == IntType::Bool) {
+      out.i[k] = get(x, k) != 0.0 ? 1 : 0;
+      continue;
+    }
+    const int64_t v = x.is_int ? x.i[k] : c.to_int(x.f[k], "the input");
+    out.i[k] = c.fits(*to, v, "Cast of element " + std::to_string(k));
   }
   return {out};
 }
@@ -167,6 +247,7 @@ std::vector<Const> constant_of_shape(const Ctx& c) {
   const std::vector<int64_t> shape = c.ints(0, "the shape");
   bool is_int = false;
   double fill = 0;
+  int64_t ifill = 0;  // integers are kept exact: INT64_MAX has no double
   if (const auto* a = c.attr("value"); a && a->has_t()) {
     const onnx::TensorProto& t = a->t();
     is_int = t.data_type() != onnx::TensorProto::FLOAT && t.data_type() != onnx::TensorProto::DOUBLE;
@@ -174,18 +255,21 @@ std::vector<Const> constant_of_shape(const Ctx& c) {
       if (t.float_data_size() > 0) fill = t.float_data(0);
       else if (t.raw_data().size() >= 4) { float v; std::memcpy(&v, t.raw_data().data(), 4); fill = v; }
     } else if (t.data_type() == onnx::TensorProto::INT64) {
-      if (t.int64_data_size() > 0) fill = static_cast<double>(t.int64_data(0));
-      else if (t.raw_data().size() >= 8) { int64_t v; std::memcpy(&v, t.raw_data().data(), 8); fill = static_cast<double>(v); }
+      if (t.int64_data_size() > 0) ifill = t.int64_data(0);
+      else if (t.raw_data().size() >= 8) std::memcpy(&ifill, t.raw_data().data(), 8);
     } else if (t.data_type() == onnx::TensorProto::INT32 || t.data_type() == onnx::TensorProto::BOOL) {
-      if (t.int32_data_size() > 0) fill = t.int32_data(0);
-      else if (t.data_type() == onnx::TensorProto::INT32 && t.raw_data().size() >= 4) { int32_t v; std::memcpy(&v, t.raw_data().data(), 4); fill = v; }
-      else if (!t.raw_data().empty()) fill = t.raw_data()[0] != 0;
+      if (t.int32_data_size() > 0) ifill = t.int32_data(0);
+      else if (t.data_type() == onnx::TensorProto::INT32 && t.raw_data().size() >= 4) { int32_t v; std::memcpy(&v, t.raw_data().data(), 4); ifill = v; }
+      else if (!t.raw_data().empty()) ifill = t.raw_data()[0] != 0;
+      if (t.data_type() == onnx::TensorProto::BOOL) ifill = ifill != 0;
     } else {
       c.error("ConstantOfShape with a value of data type " + std::to_string(t.data_type()) + " is not supported");
     }
   }
-  Const out = c.make(shape, is_int);
-  if (is_int) std::fill(out.i.begin(), out.i.end(), static_cast<int64_t>(fill));
+  IntType type = IntType::I64;
+  if (const auto* a = c.attr("value"); a && a->has_t() && is_int) type = *int_type_of(c, a->t().data_type(), "ConstantOfShape value");
+  Const out = c.make(shape, is_int, type);
+  if (is_int) std::fill(out.i.begin(), out.i.end(), ifill);
   else std::fill(out.f.begin(), out.f.end(), static_cast<float>(fill));
   return {out};
 }
@@ -195,7 +279,7 @@ std::vector<Const> expand(const Ctx& c) {
   c.need_static(x, "the data");
   const std::vector<int64_t> target = c.ints(1, "the shape");
   const std::vector<int64_t> shape = broadcast_shape(c, {&x.shape, &target});
-  Const out = c.make(shape, x.is_int);
+  Const out = c.make(shape, x.is_int, x.int_type);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) { copy_element(x, broadcast_index(x.shape, idx), out, e); });
   return {out};
 }
@@ -211,7 +295,7 @@ std::vector<Const> tile(const Ctx& c) {
     if (reps[k] > 0 && shape[k] > kMaxFoldedElements / reps[k]) c.error("the result is too large to fold");
     shape[k] *= reps[k];
   }
-  Const out = c.make(shape, x.is_int);
+  Const out = c.make(shape, x.is_int, x.int_type);
   const std::vector<int64_t> st = strides_of(x.shape);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
     size_t at = 0;
@@ -235,7 +319,7 @@ std::vector<Const> gather(const Ctx& c) {
   std::vector<int64_t> shape(s.begin(), s.begin() + axis);
   shape.insert(shape.end(), idx.shape.begin(), idx.shape.end());
   shape.insert(shape.end(), s.begin() + axis + 1, s.end());
-  Const out = c.make(shape, data.is_int);
+  Const out = c.make(shape, data.is_int, data.int_type);
   size_t e = 0;
   for (int64_t o = 0; o < outer; ++o)
     for (int64_t j : idx.i) {
@@ -265,23 +349,28 @@ std::vector<Const> slice(const Ctx& c) {
     if (!seen.insert(a).second) c.error("axis " + std::to_string(a) + " is sliced twice");
     const int64_t n = x.shape[static_cast<size_t>(a)], st = steps[q];
     if (st == 0) c.error("a slice step of 0");
+    // A negative index counts from the end (a negative plus a non-negative cannot overflow);
+    // clamped into [-1, n], the differences below cannot either. The count is
+    // ceil(span / |step|) written without the sum that overflows for a step near INT64_MAX,
+    // and |step| is taken unsigned: -INT64_MIN does not fit an int64.
     int64_t s = starts[q] < 0 ? starts[q] + n : starts[q];
     int64_t e = ends[q] < 0 ? ends[q] + n : ends[q];
     int64_t count;
     if (st > 0) {
       s = std::clamp<int64_t>(s, 0, n);
       e = std::clamp<int64_t>(e, 0, n);
-      count = e > s ? (e - s + st - 1) / st : 0;
+      count = e > s ? (e - s - 1) / st + 1 : 0;
     } else {
       s = std::clamp<int64_t>(s, -1, n - 1);
       e = std::clamp<int64_t>(e, -1, n - 1);
-      count = s > e ? (s - e + (-st) - 1) / (-st) : 0;
+      const uint64_t magnitude = static_cast<uint64_t>(-(st + 1)) + 1;
+      count = s > e ? static_cast<int64_t>(static_cast<uint64_t>(s - e - 1) / magnitude) + 1 : 0;
     }
     first[static_cast<size_t>(a)] = s;
     step[static_cast<size_t>(a)] = st;
     shape[static_cast<size_t>(a)] = count;
   }
-  Const out = c.make(shape, x.is_int);
+  Const out = c.make(shape, x.is_int, x.int_type);
   const std::vector<int64_t> str = strides_of(x.shape);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
     size_t at = 0;
@@ -320,6 +409,7 @@ std::vector<Const> unsqueeze(const Ctx& c) {
   Const x = c.input(0, "the input");
   const std::vector<int64_t> axes = axes_input_or_attr(c);
   const size_t rank = x.shape.size() + axes.size();
+  if (rank > kMaxFoldedRank) c.error("the result would have rank " + std::to_string(rank) + ", above the limit of " + std::to_string(kMaxFoldedRank));
   std::vector<int64_t> sorted;
   for (int64_t a : axes) sorted.push_back(c.axis(a, rank));
   std::sort(sorted.begin(), sorted.end());
@@ -345,15 +435,17 @@ std::vector<Const> reshape(const Ctx& c) {
       unknown = static_cast<int64_t>(k);
     } else if (target[k] < 0) {
       c.error("a negative entry " + std::to_string(target[k]) + " in the target shape");
-    } else {
-      known *= target[k];
+    } else if (!checked::mul(known, target[k], &known)) {
+      c.error("the product of the target shape " + shape_text(target) + " overflows int64");
     }
   }
   if (unknown >= 0) {
     if (known == 0 || total % known != 0) c.error("cannot infer the -1 of the target shape " + shape_text(target));
     target[static_cast<size_t>(unknown)] = total / known;
   }
-  if (numel(target) != total) c.error("reshape of " + shape_text(x.shape) + " to " + shape_text(target) + " changes the element count");
+  int64_t count = 0;
+  if (!checked::product(target, &count) || count != total)
+    c.error("reshape of " + shape_text(x.shape) + " to " + shape_text(target) + " changes the element count");
   x.shape = target;
   return {x};
 }
@@ -366,18 +458,21 @@ std::vector<Const> concat(const Ctx& c) {
   if (rank == 0) c.error("Concat of scalars");
   const int64_t axis = c.axis(c.attr_int("axis", 0), rank);
   bool is_int = true;
+  IntType type = parts[0]->int_type;
   std::vector<int64_t> shape = parts[0]->shape;
   shape[static_cast<size_t>(axis)] = 0;
   for (const Const* p : parts) {
     c.need_static(*p, "a part");
     is_int = is_int && p->is_int;
+    if (p->int_type != type) type = IntType::I64;
     if (p->shape.size() != rank) c.error("parts of different ranks");
     for (size_t k = 0; k < rank; ++k)
       if (static_cast<int64_t>(k) != axis && p->shape[k] != parts[0]->shape[k])
         c.error("parts " + shape_text(parts[0]->shape) + " and " + shape_text(p->shape) + " differ off the axis");
-    shape[static_cast<size_t>(axis)] += p->shape[static_cast<size_t>(axis)];
+    if (!checked::add(shape[static_cast<size_t>(axis)], p->shape[static_cast<size_t>(axis)], &shape[static_cast<size_t>(axis)]))
+      c.error("the parts' sizes along the axis overflow int64");
   }
-  Const out = c.make(shape, is_int);
+  Const out = c.make(shape, is_int, type);
   int64_t outer = 1;
   for (int64_t k = 0; k < axis; ++k) outer *= shape[static_cast<size_t>(k)];
   size_t e = 0;
@@ -402,7 +497,7 @@ std::vector<Const> transpose(const Ctx& c) {
     if (sorted.size() != rank || sorted[k] != static_cast<int64_t>(k)) c.error("perm is not a permutation of the input's axes");
   std::vector<int64_t> shape;
   for (int64_t p : perm) shape.push_back(x.shape[static_cast<size_t>(p)]);
-  Const out = c.make(shape, x.is_int);
+  Const out = c.make(shape, x.is_int, x.int_type);
   const std::vector<int64_t> st = strides_of(x.shape);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
     size_t at = 0;
@@ -418,15 +513,30 @@ std::vector<Const> range(const Ctx& c) {
   const Const& d = c.input(2, "delta");
   if (numel(s.shape) != 1 || numel(l.shape) != 1 || numel(d.shape) != 1) c.error("start, limit and delta must be scalars");
   const bool is_int = s.is_int && l.is_int && d.is_int;
+  if (is_int) {
+    // Exact in 128 bits: (limit - start) spans up to 2^64, and a double would round the
+    // count (INT64_MIN..INT64_MAX by INT64_MAX holds 3 values, not 2).
+    const __int128 start = s.i[0], limit = l.i[0], delta = d.i[0];
+    if (delta == 0) c.error("a delta of 0");
+    const __int128 span = limit - start;
+    __int128 count = 0;
+    if ((span > 0 && delta > 0) || (span < 0 && delta < 0)) count = (span - (delta > 0 ? 1 : -1)) / delta + 1;
+    if (count > kMaxFoldedElements) c.error("the range is too large to fold (limit 2^24 elements)");
+    Const out = c.make({static_cast<int64_t>(count)}, true, s.int_type);
+    // Every value lies between start and limit, so it fits an int64.
+    for (int64_t k = 0; k < static_cast<int64_t>(count); ++k)
+      out.i[static_cast<size_t>(k)] = c.fits(s.int_type, static_cast<int64_t>(start + k * delta), "Range element " + std::to_string(k));
+    return {out};
+  }
   const double start = get(s, 0), limit = get(l, 0), delta = get(d, 0);
+  if (!std::isfinite(start) || !std::isfinite(limit) || !std::isfinite(delta))
+    c.error("start, limit and delta must be finite");
   if (delta == 0) c.error("a delta of 0");
   const double count = std::max(0.0, std::ceil((limit - start) / delta));
-  if (count > static_cast<double>(kMaxFoldedElements)) c.error("the range is too large to fold");
-  Const out = c.make({static_cast<int64_t>(count)}, is_int);
-  for (int64_t k = 0; k < static_cast<int64_t>(count); ++k) {
-    if (is_int) out.i[static_cast<size_t>(k)] = s.i[0] + k * d.i[0];
-    else out.f[static_cast<size_t>(k)] = static_cast<float>(start + static_cast<double>(k) * delta);
-  }
+  if (!(count <= static_cast<double>(kMaxFoldedElements))) c.error("the range is too large to fold (limit 2^24 elements)");
+  Const out = c.make({static_cast<int64_t>(count)}, false);
+  for (int64_t k = 0; k < static_cast<int64_t>(count); ++k)
+    out.f[static_cast<size_t>(k)] = static_cast<float>(start + static_cast<double>(k) * delta);
   return {out};
 }
 
@@ -440,22 +550,28 @@ std::vector<Const> binary(const Ctx& c, Bin op) {
   if (a.is_int != b.is_int) c.error("A and B have different data types");
   const bool compare = op == Bin::Equal || op == Bin::Less || op == Bin::Greater;
   const std::vector<int64_t> shape = broadcast_shape(c, {&a.shape, &b.shape});
-  Const out = c.make(shape, compare || a.is_int);
+  const IntType type = a.int_type == b.int_type ? a.int_type : IntType::I64;
+  Const out = c.make(shape, compare || a.is_int, compare ? IntType::Bool : type);
+  static const char* const kSymbol[] = {"+", "-", "*", "/"};
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
     const size_t ia = broadcast_index(a.shape, idx), ib = broadcast_index(b.shape, idx);
-    if (compare) {
-      const double x = get(a, ia), y = get(b, ib);
+    if (compare && a.is_int) {  // exactly: a double cannot tell 2^63 - 1 from 2^63 - 2
+      const int64_t x = a.i[ia], y = b.i[ib];
+      out.i[e] = op == Bin::Equal ? x == y : op == Bin::Less ? x < y : x > y;
+    } else if (compare) {
+      const float x = a.f[ia], y = b.f[ib];
       out.i[e] = op == Bin::Equal ? x == y : op == Bin::Less ? x < y : x > y;
     } else if (a.is_int) {
       const int64_t x = a.i[ia], y = b.i[ib];
-      switch (op) {
-        case Bin::Add: out.i[e] = x + y; break;
-        case Bin::Sub: out.i[e] = x - y; break;
-        case Bin::Mul: out.i[e] = x * y; break;
-        default:
-          if (y == 0) c.error("integer division by zero");
-          out.i[e] = x / y;  // ONNX integer Div truncates, as C does
-      }
+      if (op == Bin::Div && y == 0) c.error("integer division by zero");
+      int64_t r = 0;
+      const bool ok = op == Bin::Add   ? checked::add(x, y, &r)
+                      : op == Bin::Sub ? checked::sub(x, y, &r)
+                      : op == Bin::Mul ? checked::mul(x, y, &r)
+                                       : checked::div(x, y, &r);  // ONNX integer Div truncates, as C does
+      const std::string what = std::to_string(x) + " " + kSymbol[static_cast<int>(op)] + " " + std::to_string(y);
+      if (!ok) c.error(what + " overflows int64");
+      out.i[e] = c.fits(type, r, what);
     } else {
       const float x = a.f[ia], y = b.f[ib];
       out.f[e] = op == Bin::Add ? x + y : op == Bin::Sub ? x - y : op == Bin::Mul ? x * y : x / y;
@@ -474,7 +590,7 @@ std::vector<Const> where(const Ctx& c) {
   c.need_static(y, "Y");
   if (x.is_int != y.is_int) c.error("X and Y have different data types");
   const std::vector<int64_t> shape = broadcast_shape(c, {&cond.shape, &x.shape, &y.shape});
-  Const out = c.make(shape, x.is_int);
+  Const out = c.make(shape, x.is_int, x.int_type);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
     const bool pick = get(cond, broadcast_index(cond.shape, idx)) != 0.0;
     if (pick) copy_element(x, broadcast_index(x.shape, idx), out, e);
@@ -485,14 +601,18 @@ std::vector<Const> where(const Ctx& c) {
 
 std::vector<Const> logical_not(const Ctx& c) {
   const Const& x = c.input(0, "the input");
-  Const out = c.make(x.shape, true);
+  Const out = c.make(x.shape, true, IntType::Bool);
   for (size_t k = 0; k < out.i.size(); ++k) out.i[k] = get(x, k) == 0.0;
   return {out};
 }
 
 std::vector<Const> neg(const Ctx& c) {
   Const x = c.input(0, "the input");
-  for (auto& v : x.i) v = -v;
+  for (auto& v : x.i) {
+    const std::string what = "-(" + std::to_string(v) + ")";
+    if (!checked::neg(v, &v)) c.error(what + " overflows int64");
+    c.fits(x.int_type, v, what);
+  }
   for (auto& v : x.f) v = -v;
   return {x};
 }

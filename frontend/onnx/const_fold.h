@@ -3,8 +3,12 @@
 // result of an earlier fold). PyTorch's exporter builds shapes, zero states and index
 // arithmetic out of these; folding them whatever their pattern removes them from the graph.
 //
-// Values are float32 or integer (int64; bools and int32 are held as int64). Every result is
-// limited to kMaxFoldedElements elements; broadcasting follows ONNX (numpy) rules.
+// Values are float32 or integer (held as int64, with the ONNX integer type they stand for:
+// an int32 result outside int32 is an error, not a wrapped value). Every result is limited
+// to kMaxFoldedElements elements and rank kMaxFoldedRank; broadcasting follows ONNX (numpy)
+// rules. Integer arithmetic is checked: an overflow, a zero divisor, INT64_MIN / -1, or a
+// NaN, infinite or out-of-range float turned into an integer is an error naming the
+// operation, never undefined behaviour.
 #pragma once
 
 #include <cstdint>
@@ -19,12 +23,20 @@ class NodeProto;
 namespace glider::frontend::onnx_fold {
 
 constexpr int64_t kMaxFoldedElements = int64_t{1} << 24;
+constexpr size_t kMaxFoldedRank = 16;
+
+// The ONNX integer type an integer constant stands for.
+enum class IntType : uint8_t { I64, I32, I16, I8, U64, U32, U16, U8, Bool };
+const char* int_type_name(IntType t);
+// True when `v` is a value of type `t`.
+bool int_fits(IntType t, int64_t v);
 
 struct Const {
   std::vector<int64_t> shape;  // -1 marks a dimension unknown until run time (activations only)
   bool is_int = false;         // integer data in `i`, else float data in `f`
   std::vector<float> f;
   std::vector<int64_t> i;
+  IntType int_type = IntType::I64;  // what `i` stands for
 };
 
 // Reports an error about the node being folded (never returns).

@@ -14,6 +14,7 @@
 
 #include "frontend/onnx/const_fold.h"
 #include "ir/support.h"
+#include "support/checked.h"
 #include "ir/verifier.h"
 
 namespace glider::frontend {
@@ -54,11 +55,10 @@ struct Value : onnx_fold::Const {
   std::string bias;             // Vector made by MatMul: the dense's bias constant (Add folds into it)
 };
 
-int64_t numel(const std::vector<int64_t>& shape) {
-  int64_t n = 1;
-  for (int64_t d : shape) n *= d;
-  return n;
-}
+// Spatial sizes and pads glider takes from an ONNX model: far above any camera (the
+// AI-deck's is 324x244), and small enough that no product of them overflows.
+constexpr int64_t kMaxSpatial = int64_t{1} << 16;
+constexpr int64_t kMaxActions = 4096;
 
 class Importer {
  public:
@@ -118,7 +118,11 @@ class Importer {
     const Value& v = known(node, k, role);
     if (v.is_int) return v.i;
     std::vector<int64_t> out;
-    for (float x : v.f) out.push_back(static_cast<int64_t>(x));
+    for (float x : v.f) {
+      int64_t i = 0;
+      if (!checked::to_int64(x, &i)) fail(node, role + " holds " + std::to_string(x) + ", which is not an int64 value");
+      out.push_back(i);
+    }
     return out;
   }
   void set(const onnx::NodeProto& node, int k, Value v) {
@@ -128,6 +132,15 @@ class Importer {
     const int n = ++counters_[stem];
     return stem == "gru" || stem == "embed" || stem == "flatten" ? (n == 1 ? stem : stem + std::to_string(n))
                                                                   : stem + std::to_string(n);
+  }
+  // The element count of `shape`: -1 when a dimension is dynamic (or negative), an error
+  // naming the node when the product overflows int64.
+  int64_t numel(const onnx::NodeProto& node, const std::vector<int64_t>& shape) const {
+    for (int64_t d : shape)
+      if (d < 0) return -1;
+    int64_t n = 0;
+    if (!checked::product(shape, &n)) fail(node, "the element count of shape " + ir::shape_str(shape) + " overflows int64");
+    return n;
   }
   int64_t axis_of(const onnx::NodeProto& node, int64_t axis, size_t rank) const {
     const int64_t r = static_cast<int64_t>(rank);
@@ -228,8 +241,13 @@ class Importer {
     Value v;
     v.shape.assign(t.dims().begin(), t.dims().end());
     int64_t n = 1;
+    // The product of the nonzero dimensions is bounded too, so that strides of an empty
+    // tensor ([0, 2^40, 2^40]) cannot overflow.
+    if (v.shape.size() > onnx_fold::kMaxFoldedRank) user_error(path_ + ": " + what + " has rank " + std::to_string(v.shape.size()) + ", above the limit of 16");
+    int64_t span = 1;
     for (int64_t d : v.shape) {
-      if (d < 0 || (d > 0 && n > kMaxElements / d)) user_error(path_ + ": " + what + " has a bad or huge shape");
+      if (d < 0 || d > kMaxElements || (d > 0 && span > kMaxElements / d)) user_error(path_ + ": " + what + " has a bad or huge shape " + ir::shape_str(v.shape));
+      if (d > 0) span *= d;
       n *= d;
     }
     const std::string& raw = t.raw_data();
@@ -273,6 +291,7 @@ class Importer {
           need(static_cast<size_t>(n), static_cast<size_t>(t.int32_data_size()));
           v.i.assign(t.int32_data().begin(), t.int32_data().end());
         }
+        v.int_type = onnx_fold::IntType::I32;
         break;
       default:
         user_error(path_ + ": " + what + " has data type " + std::to_string(t.data_type()) +
@@ -293,6 +312,10 @@ class Importer {
         if (shape[0] > 1) user_error(path_ + ": image input " + quote(vi.name()) + " has batch " + std::to_string(shape[0]) + "; glider compiles batch 1");
         for (int k = 1; k < 4; ++k)
           if (shape[k] < 1) user_error(path_ + ": image input " + quote(vi.name()) + " needs static C, H, W (got " + ir::shape_str(shape) + ")");
+        for (int k = 2; k < 4; ++k)
+          if (shape[k] > kMaxSpatial)
+            user_error(path_ + ": image input " + quote(vi.name()) + " is " + std::to_string(shape[k]) + " pixels " +
+                       (k == 2 ? "high" : "wide") + "; glider takes at most 65536");
         if (shape[1] > 16) user_error(path_ + ": image input " + quote(vi.name()) + " has " + std::to_string(shape[1]) + " channels; glider takes 1..16");
         v.kind = Kind::Image;
         v.shape[0] = 1;
@@ -485,7 +508,7 @@ class Importer {
 
   // A GRU state reduced to [1, H] (or still [1, 1, H]): a Vector once it has two dims.
   void settle_state(const onnx::NodeProto& node, Value v) {
-    const int64_t n = numel(v.shape);
+    const int64_t n = numel(node, v.shape);
     if (n != v.shape.back()) fail(node, "unexpected shape " + ir::shape_str(v.shape) + " of the GRU state");
     if (v.shape.size() <= 2) v.kind = Kind::Vector;
     set(node, 0, v);
@@ -536,7 +559,7 @@ class Importer {
         break;
       case Kind::GruYh:
       case Kind::GruY:
-        if (numel(v.shape) == v.shape.back() && v.shape.back() > 0) v.kind = Kind::Vector;
+        if (numel(node, v.shape) == v.shape.back() && v.shape.back() > 0) v.kind = Kind::Vector;
         break;
       case Kind::Embedded:
         if (v.shape.size() != 3) fail(node, "the embedded instruction must stay [1, T, E]");
@@ -545,32 +568,32 @@ class Importer {
         if (v.shape.size() != 4) fail(node, "reshaping an image activation is supported only as a flatten to [1, K]");
         break;
     }
-    if (v.kind == Kind::Vector && numel(v.shape) < 0) fail(node, "a vector of unknown length");
+    if (v.kind == Kind::Vector && numel(node, v.shape) < 0) fail(node, "a vector of unknown length");
     set(node, 0, v);
   }
 
   void op_reshape(const onnx::NodeProto& node) {
     Value v = in(node, 0);
     std::vector<int64_t> target = known_ints(node, 1, "shape");
-    const int64_t total = numel(v.shape);
+    const int64_t total = numel(node, v.shape);
     int64_t known_part = 1, unknown = -1;
     for (size_t k = 0; k < target.size(); ++k) {
       if (target[k] == 0) target[k] = k < v.shape.size() ? v.shape[k] : 1;
       if (target[k] == -1) {
         if (unknown >= 0) fail(node, "two -1 entries in the target shape");
         unknown = static_cast<int64_t>(k);
-      } else {
-        known_part *= target[k];
+      } else if (!checked::mul(known_part, target[k], &known_part)) {
+        fail(node, "the product of the target shape " + ir::shape_str(target) + " overflows int64");
       }
     }
     if (unknown >= 0 && total >= 0) target[unknown] = known_part ? total / known_part : 0;
     if (v.kind == Kind::Image) {
-      if (numel(target) != total || target.size() != 2 || target[0] != 1)
+      if (numel(node, target) != total || target.size() != 2 || target[0] != 1)
         fail(node, "an image activation can only be reshaped to [1, C*H*W] (a flatten), not " + ir::shape_str(target));
       set(node, 0, flatten_image(v));
       return;
     }
-    if (total >= 0 && numel(target) != total) fail(node, "reshape to " + ir::shape_str(target) + " changes the element count");
+    if (total >= 0 && numel(node, target) != total) fail(node, "reshape to " + ir::shape_str(target) + " changes the element count");
     v.shape = target;
     reshaped(node, v);
   }
@@ -585,7 +608,7 @@ class Importer {
     }
     if (v.kind == Kind::Vector) {
       Value out = v;
-      out.shape = {1, numel(v.shape)};
+      out.shape = {1, numel(node, v.shape)};
       set(node, 0, out);
       return;
     }
@@ -629,7 +652,7 @@ class Importer {
     for (const Value* p : parts) any_perm = any_perm || !p->perm.empty();
     for (const Value* p : parts) {
       inputs.push_back(p->g);
-      const int64_t n = numel(p->shape);
+      const int64_t n = numel(node, p->shape);
       if (any_perm)
         for (int64_t k = 0; k < n; ++k) out.perm.push_back(offset + (p->perm.empty() ? k : p->perm[static_cast<size_t>(k)]));
       offset += n;
@@ -643,8 +666,8 @@ class Importer {
   Value dense(const onnx::NodeProto& node, const Value& x, std::vector<float> w, int64_t n, int64_t k,
               std::vector<float> b) {
     if (x.kind != Kind::Vector) fail(node, "the dense layer's input must be a [1, K] vector");
-    if (numel(x.shape) != k)
-      fail(node, "the weight has " + std::to_string(k) + " columns, the input " + std::to_string(numel(x.shape)) + " elements");
+    if (numel(node, x.shape) != k)
+      fail(node, "the weight has " + std::to_string(k) + " columns, the input " + std::to_string(numel(node, x.shape)) + " elements");
     if (!x.perm.empty()) {  // reorder the columns to glider's flatten order
       std::vector<float> p(w.size());
       for (int64_t r = 0; r < n; ++r)
@@ -678,7 +701,7 @@ class Importer {
     std::vector<float> b(static_cast<size_t>(n), 0.0f);
     if (has_input(node, 2)) {
       const Value& c = known(node, 2, "the bias C");
-      if (numel(c.shape) != n) fail(node, "bias C must have " + std::to_string(n) + " elements (broadcasting is not supported)");
+      if (numel(node, c.shape) != n) fail(node, "bias C must have " + std::to_string(n) + " elements (broadcasting is not supported)");
       b = c.f;
     }
     set(node, 0, dense(node, a, std::move(w), n, k, std::move(b)));
@@ -707,7 +730,7 @@ class Importer {
     if (!vec || !con || vec->bias.empty() || g_.users(vec->g).size() > 0)
       fail(node, "Add is supported as the bias of a MatMul (MatMul + Add = a dense layer)");
     ir::Tensor& bias = g_.constants.at(vec->bias);
-    if (numel(con->shape) != bias.size() || con->is_int) fail(node, "the bias must have " + std::to_string(bias.size()) + " float elements");
+    if (numel(node, con->shape) != bias.size() || con->is_int) fail(node, "the bias must have " + std::to_string(bias.size()) + " float elements");
     for (size_t k = 0; k < bias.f32.size(); ++k) bias.f32[k] += con->f[k];
     Value out = *vec;
     out.bias.clear();
@@ -731,8 +754,10 @@ class Importer {
     std::vector<int64_t> pads = attr_ints(node, "pads", {0, 0, 0, 0});
     if (auto_pad == "VALID") pads = {0, 0, 0, 0};
     if (pads.size() != 4) fail(node, "pads must have 4 entries for a 2-D operator");
-    for (int64_t p : pads)
+    for (int64_t p : pads) {
       if (p < 0) fail(node, "negative pads are not supported");
+      if (p > kMaxSpatial) fail(node, "pad " + std::to_string(p) + " is above the limit of 65536");
+    }
     return pads;  // ONNX [top, left, bottom, right] is glider's order
   }
 
@@ -765,7 +790,7 @@ class Importer {
     std::vector<float> b(static_cast<size_t>(co), 0.0f);
     if (has_input(node, 2)) {
       const Value& bv = known(node, 2, "the bias");
-      if (numel(bv.shape) != co || bv.is_int) fail(node, "the bias must have " + std::to_string(co) + " float elements");
+      if (numel(node, bv.shape) != co || bv.is_int) fail(node, "the bias must have " + std::to_string(co) + " float elements");
       b = bv.f;
     }
     const std::string name = fresh("conv");
@@ -879,7 +904,7 @@ class Importer {
     std::vector<float> b(static_cast<size_t>(6 * h), 0.0f);
     if (has_input(node, 3)) {
       const Value& bv = known(node, 3, "B");
-      if (numel(bv.shape) != 6 * h) fail(node, "B must be [1, 6H]");
+      if (numel(node, bv.shape) != 6 * h) fail(node, "B must be [1, 6H]");
       b = bv.f;
     }
     if (has_input(node, 4)) fail(node, "sequence_lens is not supported (the instruction is one unpadded sequence)");
@@ -945,7 +970,10 @@ class Importer {
           logits = &values_.at(vo.name());
           break;
         }
-      const int64_t n = logits ? numel(logits->shape) : 0;
+      const int64_t n = logits && logits->shape.size() == 2 ? logits->shape[1] : 0;
+      if (n > kMaxActions)
+        user_error(path_ + ": the action logits have " + std::to_string(n) + " entries, above the limit of " +
+                   std::to_string(kMaxActions) + " actions");
       for (int64_t k = 0; k < n; ++k) g_.actions.push_back("a" + std::to_string(k));
       notes_.push_back("no glider.actions: the " + std::to_string(n) + " actions are named a0..a" + std::to_string(n - 1) +
                        " in logit order");

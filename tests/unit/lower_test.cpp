@@ -243,6 +243,20 @@ TEST(Lower, ParserNamesTheLineOfBadInput) {
                              {"d.lowered:6", "unknown line \"kernal\""});
   testing::expect_user_error([&] { passes::parse_lowered(with("bytes=8", "bytes=99999999999999999"), "d.lowered"); },
                              {"d.lowered:4", "not a count"});
+  // Counts up to 2^40 each are accepted; products of them that overflow int64 are not.
+  auto s_at = [](const std::string& text, const char* what) { return text.find(what); };
+  std::string tiles = with("runs=2x4", "runs=1099511627776x4");
+  tiles.replace(tiles.find("runs=1x8"), 8, "runs=1099511627776x8");
+  testing::expect_user_error([&] { passes::parse_lowered(tiles, "d.lowered"); },
+                             {"d.lowered:1", "layer \"d\"", "tile count", "overflows int64"});
+  testing::expect_user_error(
+      [&] { passes::parse_lowered(with("unit=1 ", "unit=1099511627776 ").replace(s_at(good, "runs=1x8"), 8, "runs=1x1099511627776"), "d.lowered"); },
+      {"d.lowered:1", "transfer input", "overflow int64"});
+  // A transfer sized along an axis it does not depend on was an internal error.
+  testing::expect_user_error([&] { passes::parse_lowered(with("line=k", "line=n"), "d.lowered"); },
+                             {"d.lowered:5", "axis n, which is not in deps="});
+  const std::string big = with("runs=2x4", "runs=1048576x1048576");
+  EXPECT_EQ(passes::parse_lowered(big, "d.lowered").layers[0].loop(Axis::C).trips(), 1048576);
 }
 
 TEST(Lower, DoubleBuffersWhatChangesBetweenTiles) {

@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <sys/wait.h>
 #include <fstream>
 #include <set>
 #include <nlohmann/json.hpp>
@@ -306,6 +309,185 @@ TEST(OnnxConstFold, LimitsAndMalformedNodesAreClearErrors) {
   const Const bad = ints({2}, {3, -2});
   expect_user_error([&] { run_fold(node_of("Reshape"), {&a, &bad}); }, {"negative entry -2"});
   expect_user_error([&] { run_fold(node_of("Range"), {&zero, &a, &zero}); }, {"must be scalars"});
+}
+
+// Each op of the constant evaluator at the integer edges: an overflow is an error that
+// names the operation (never a trap, a wrap-around or undefined behaviour), and what fits
+// is exact.
+Const typed(std::vector<int64_t> shape, std::vector<int64_t> v, frontend::onnx_fold::IntType t) {
+  Const c = ints(std::move(shape), std::move(v));
+  c.int_type = t;
+  return c;
+}
+onnx::NodeProto cast_to(int to) { return node_of("Cast", {{"to", {to}}}); }
+
+TEST(OnnxConstFoldEdges, AddSubMulOverflowInt64) {
+  const Const max = ints({}, {INT64_MAX}), min = ints({}, {INT64_MIN}), one = ints({}, {1}), m1 = ints({}, {-1}),
+              two = ints({}, {2});
+  expect_user_error([&] { run_fold(node_of("Add"), {&max, &one}); }, {"fold:", "9223372036854775807 + 1 overflows int64"});
+  expect_user_error([&] { run_fold(node_of("Add"), {&min, &m1}); }, {"-9223372036854775808 + -1 overflows int64"});
+  expect_user_error([&] { run_fold(node_of("Sub"), {&min, &one}); }, {"-9223372036854775808 - 1 overflows int64"});
+  expect_user_error([&] { run_fold(node_of("Mul"), {&max, &two}); }, {"9223372036854775807 * 2 overflows int64"});
+  expect_user_error([&] { run_fold(node_of("Mul"), {&min, &m1}); }, {"-9223372036854775808 * -1 overflows int64"});
+  EXPECT_EQ(run_fold(node_of("Add"), {&max, &m1})[0].i, (std::vector<int64_t>{INT64_MAX - 1}));
+  EXPECT_EQ(run_fold(node_of("Mul"), {&min, &one})[0].i, (std::vector<int64_t>{INT64_MIN}));
+}
+
+TEST(OnnxConstFoldEdges, DivOfTheMinimumByMinusOneAndByZero) {
+  const Const min = ints({1}, {INT64_MIN}), m1 = ints({1}, {-1}), zero = ints({}, {0});
+  expect_user_error([&] { run_fold(node_of("Div"), {&min, &m1}); }, {"-9223372036854775808 / -1 overflows int64"});
+  expect_user_error([&] { run_fold(node_of("Div"), {&min, &zero}); }, {"integer division by zero"});
+  const Const i32min = typed({}, {INT32_MIN}, frontend::onnx_fold::IntType::I32);
+  const Const i32m1 = typed({}, {-1}, frontend::onnx_fold::IntType::I32);
+  expect_user_error([&] { run_fold(node_of("Div"), {&i32min, &i32m1}); }, {"-2147483648 / -1 = 2147483648 overflows int32"});
+  const Const i32max = typed({}, {INT32_MAX}, frontend::onnx_fold::IntType::I32);
+  expect_user_error([&] { run_fold(node_of("Add"), {&i32max, &i32max}); }, {"overflows int32"});
+  EXPECT_EQ(run_fold(node_of("Div"), {&min, &min})[0].i, (std::vector<int64_t>{1}));
+}
+
+TEST(OnnxConstFoldEdges, NegOfTheMinimum) {
+  const Const min = ints({2}, {1, INT64_MIN});
+  expect_user_error([&] { run_fold(node_of("Neg"), {&min}); }, {"-(-9223372036854775808) overflows int64"});
+  const Const i32min = typed({}, {INT32_MIN}, frontend::onnx_fold::IntType::I32);
+  expect_user_error([&] { run_fold(node_of("Neg"), {&i32min}); }, {"overflows int32"});
+  const Const max = ints({}, {INT64_MAX});
+  EXPECT_EQ(run_fold(node_of("Neg"), {&max})[0].i, (std::vector<int64_t>{-INT64_MAX}));
+}
+
+TEST(OnnxConstFoldEdges, RangeIsExactAndBounded) {
+  const Const min = ints({}, {INT64_MIN}), max = ints({}, {INT64_MAX}), one = ints({}, {1});
+  // (2^64 - 1) / (2^63 - 1) rounds to 2 in a double; the range holds 3 values.
+  EXPECT_EQ(run_fold(node_of("Range"), {&min, &max, &max})[0].i, (std::vector<int64_t>{INT64_MIN, -1, INT64_MAX - 1}));
+  expect_user_error([&] { run_fold(node_of("Range"), {&min, &max, &one}); }, {"too large to fold"});
+  const Const m1 = ints({}, {-1});
+  expect_user_error([&] { run_fold(node_of("Range"), {&max, &min, &m1}); }, {"too large to fold"});
+  const Const fs = floats({}, {0}), fl = floats({}, {3e38f}), fd = floats({}, {1e-38f});
+  expect_user_error([&] { run_fold(node_of("Range"), {&fs, &fl, &fd}); }, {"too large to fold"});
+  const Const zero = ints({}, {0});
+  expect_user_error([&] { run_fold(node_of("Range"), {&one, &max, &zero}); }, {"a delta of 0"});
+}
+
+TEST(OnnxConstFoldEdges, CastOfNanInfAndOutOfRangeValues) {
+  using T = onnx::TensorProto;
+  const Const big = floats({2}, {1, 9.3e18f});
+  expect_user_error([&] { run_fold(cast_to(T::INT64), {&big}); }, {"9.3000003e+18", "not an int64 value"});
+  const Const three = ints({}, {3});
+  const Const zero = floats({}, {0}), fthree = floats({}, {3});
+  // A NaN or an infinity cannot be written as an initializer; a fold makes one.
+  expect_user_error([&] { run_fold(node_of("Div"), {&zero, &zero}); }, {"NaN or infinite"});
+  const Const i64 = ints({2}, {5, int64_t{1} << 31});
+  expect_user_error([&] { run_fold(cast_to(T::INT32), {&i64}); }, {"Cast of element 1 = 2147483648 overflows int32"});
+  const Const neg = ints({}, {-1});
+  expect_user_error([&] { run_fold(cast_to(T::UINT8), {&neg}); }, {"overflows uint8"});
+  expect_user_error([&] { run_fold(cast_to(T::UINT64), {&neg}); }, {"overflows uint64"});
+  expect_user_error([&] { run_fold(cast_to(T::COMPLEX64), {&neg}); }, {"data type 14 is not supported"});
+  const Const f = floats({3}, {-2.75f, 2147483520.0f, -9.2233720e18f});
+  EXPECT_EQ(run_fold(cast_to(T::INT64), {&f})[0].i, (std::vector<int64_t>{-2, 2147483520, INT64_MIN}));
+  const Const r = run_fold(cast_to(T::INT32), {&three})[0];
+  EXPECT_EQ(r.int_type, frontend::onnx_fold::IntType::I32);
+  EXPECT_EQ(run_fold(cast_to(T::BOOL), {&fthree})[0].i, (std::vector<int64_t>{1}));
+}
+
+TEST(OnnxConstFoldEdges, ShapesFromExtremeIntegers) {
+  const Const x = ints({2}, {1, 2});
+  // Reshape: a product of the target that overflows, a NaN or huge float as a dimension.
+  const Const t1 = ints({2}, {INT64_MAX, 2});
+  expect_user_error([&] { run_fold(node_of("Reshape"), {&x, &t1}); }, {"overflows int64"});
+  const Const t2 = ints({3}, {int64_t{1} << 32, int64_t{1} << 32, 0});
+  expect_user_error([&] { run_fold(node_of("Reshape"), {&x, &t2}); }, {"[4294967296, 4294967296, 0] overflows int64"});
+  const Const tf = floats({1}, {9.3e18f});
+  expect_user_error([&] { run_fold(node_of("Reshape"), {&x, &tf}); }, {"not an int64 value"});
+  // Expand, Tile, ConstantOfShape: huge dimensions, also beside a 0.
+  const Const e1 = ints({2}, {INT64_MAX, INT64_MAX});
+  expect_user_error([&] { run_fold(node_of("Expand"), {&x, &e1}); }, {"do not broadcast"});
+  const Const e2 = ints({3}, {0, int64_t{1} << 40, 2});
+  expect_user_error([&] { run_fold(node_of("Expand"), {&x, &e2}); }, {"too large to fold"});
+  const Const reps = ints({1}, {INT64_MAX});
+  expect_user_error([&] { run_fold(node_of("Tile"), {&x, &reps}); }, {"too large to fold"});
+  const Const s1 = ints({3}, {0, INT64_MAX, INT64_MAX});
+  expect_user_error([&] { run_fold(node_of("ConstantOfShape"), {&s1}); }, {"too large to fold"});
+  const Const s2 = ints({1}, {INT64_MIN});
+  expect_user_error([&] { run_fold(node_of("ConstantOfShape"), {&s2}); }, {"negative dimension"});
+  // Gather, Squeeze, Unsqueeze, Concat, Transpose: extreme indices and axes.
+  const Const gi = ints({}, {INT64_MIN});
+  expect_user_error([&] { run_fold(node_of("Gather"), {&x, &gi}); }, {"Gather index -9223372036854775808 is out of range"});
+  expect_user_error([&] { run_fold(node_of("Gather", {{"axis", {INT64_MIN}}}), {&x, &gi}); }, {"axis -9223372036854775808 is out of range"});
+  const Const ax = ints({1}, {INT64_MAX});
+  expect_user_error([&] { run_fold(node_of("Squeeze"), {&x, &ax}); }, {"axis 9223372036854775807 is out of range"});
+  expect_user_error([&] { run_fold(node_of("Unsqueeze"), {&x, &ax}); }, {"out of range"});
+  const Const many = ints({40}, std::vector<int64_t>(40, 0));
+  expect_user_error([&] { run_fold(node_of("Unsqueeze"), {&x, &many}); }, {"rank 41", "limit of 16"});
+  expect_user_error([&] { run_fold(node_of("Concat", {{"axis", {INT64_MAX}}}), {&x, &x}); }, {"out of range"});
+  expect_user_error([&] { run_fold(node_of("Transpose", {{"perm", {INT64_MIN}}}), {&x}); }, {"not a permutation"});
+}
+
+TEST(OnnxConstFoldEdges, SliceWithExtremeStartsEndsAndSteps) {
+  const Const x = ints({5}, {0, 1, 2, 3, 4});
+  const Const lo = ints({1}, {INT64_MIN}), hi = ints({1}, {INT64_MAX}), ax = ints({1}, {0});
+  const Const up = ints({1}, {INT64_MAX}), down = ints({1}, {INT64_MIN}), two = ints({1}, {2});
+  // A step near INT64_MAX takes the first element only; INT64_MIN the last.
+  EXPECT_EQ(run_fold(node_of("Slice"), {&x, &lo, &hi, &ax, &up})[0].i, (std::vector<int64_t>{0}));
+  EXPECT_EQ(run_fold(node_of("Slice"), {&x, &hi, &lo, &ax, &down})[0].i, (std::vector<int64_t>{4}));
+  EXPECT_EQ(run_fold(node_of("Slice"), {&x, &lo, &hi, &ax, &two})[0].i, (std::vector<int64_t>{0, 2, 4}));
+  const Const m2 = ints({1}, {-2});
+  EXPECT_EQ(run_fold(node_of("Slice"), {&x, &hi, &lo, &ax, &m2})[0].i, (std::vector<int64_t>{4, 2, 0}));
+}
+
+TEST(OnnxConstFoldEdges, ComparisonsAndConstantOfShapeAreExact) {
+  // Equal, Less and Greater on int64 compare exactly (a double has no 2^63 - 2).
+  const Const a = ints({}, {INT64_MAX}), b = ints({}, {INT64_MAX - 1});
+  EXPECT_EQ(run_fold(node_of("Equal"), {&a, &b})[0].i, (std::vector<int64_t>{0}));
+  EXPECT_EQ(run_fold(node_of("Greater"), {&a, &b})[0].i, (std::vector<int64_t>{1}));
+  EXPECT_EQ(run_fold(node_of("Less"), {&a, &b})[0].i, (std::vector<int64_t>{0}));
+  // ConstantOfShape keeps an int64 fill exact.
+  onnx::NodeProto n = node_of("ConstantOfShape");
+  auto* v = n.add_attribute();
+  v->set_name("value");
+  v->set_type(onnx::AttributeProto::TENSOR);
+  v->mutable_t()->set_data_type(onnx::TensorProto::INT64);
+  v->mutable_t()->add_dims(1);
+  v->mutable_t()->add_int64_data(INT64_MAX - 1);
+  const Const shape = ints({1}, {2});
+  EXPECT_EQ(run_fold(n, {&shape})[0].i, (std::vector<int64_t>{INT64_MAX - 1, INT64_MAX - 1}));
+  const Const nz = ints({}, {0});
+  EXPECT_EQ(run_fold(node_of("Not"), {&nz})[0].i, (std::vector<int64_t>{1}));
+  const Const cond = ints({2}, {1, 0}), p = ints({2}, {INT64_MIN, INT64_MIN}), q = ints({2}, {INT64_MAX, INT64_MAX});
+  EXPECT_EQ(run_fold(node_of("Where"), {&cond, &p, &q})[0].i, (std::vector<int64_t>{INT64_MIN, INT64_MAX}));
+  EXPECT_EQ(run_fold(node_of("Identity"), {&p})[0].i, p.i);
+}
+
+// The attack as a user meets it: Div(INT64_MIN, -1) injected into a valid policy export.
+// glider inspect used to die of SIGFPE; now it exits 2 naming the node and the overflow.
+TEST(OnnxConstFoldEdges, TheInjectedDivIsAnErrorOfTheCommandLine) {
+  onnx::ModelProto m;
+  const std::vector<uint8_t> bytes = read_file(source_path("tests/onnx/maxtokens_timemajor_ylast_op14.onnx"), 1 << 20);
+  ASSERT_TRUE(m.ParseFromArray(bytes.data(), static_cast<int>(bytes.size())));
+  for (auto [name, v] : {std::pair<const char*, int64_t>{"attack_a", INT64_MIN}, {"attack_b", -1}}) {
+    auto* t = m.mutable_graph()->add_initializer();
+    t->set_name(name);
+    t->set_data_type(onnx::TensorProto::INT64);
+    t->add_dims(1);
+    t->add_int64_data(v);
+  }
+  auto* n = m.mutable_graph()->add_node();
+  n->set_op_type("Div");
+  n->set_name("attack/Div");
+  n->add_input("attack_a");
+  n->add_input("attack_b");
+  n->add_output("attack_q");
+  m.mutable_graph()->mutable_node()->SwapElements(0, m.graph().node_size() - 1);
+  const std::string dir = ::testing::TempDir() + "/onnx_div_attack";
+  std::filesystem::create_directories(dir);
+  std::string out;
+  m.SerializeToString(&out);
+  write_file_atomic(dir + "/attack.onnx", out);
+  const std::string err = dir + "/stderr.txt";
+  const int rc = std::system((std::string("'") + GLIDER_BINARY + "' inspect '" + dir + "/attack.onnx' >/dev/null 2>'" + err + "'").c_str());
+  ASSERT_TRUE(WIFEXITED(rc)) << "glider inspect died of a signal";
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  const std::string msg = read_text_file(err, 1 << 20);
+  EXPECT_NE(msg.find("attack/Div"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("-9223372036854775808 / -1 overflows int64"), std::string::npos) << msg;
 }
 
 const char* kStatic = "tests/onnx/static_pad_paper_op13.onnx";
