@@ -25,11 +25,15 @@ if(GLIDER_FUZZ)
     message(FATAL_ERROR "GLIDER_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++ (bench/fuzz/run.sh does)")
   endif()
   add_compile_options(-fsanitize=fuzzer-no-link)
+  # Named although -fsanitize=undefined has them: input-derived arithmetic must never
+  # overflow or cast a float out of range, and these make either a finding at once.
+  add_compile_options(-fsanitize=signed-integer-overflow,float-cast-overflow,integer-divide-by-zero)
   set(GLIDER_SANITIZE ON)
 endif()
 if(GLIDER_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # float-cast-overflow: not part of GCC's -fsanitize=undefined (it is of clang's).
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow)
 endif()
 if(GLIDER_WERROR)
   add_compile_options(-Werror)
