@@ -6,6 +6,7 @@ add_library(glider_passes STATIC
   fuse.cpp
   graph_rewrite.cpp
   gru_to_vector_map.cpp
+  kernels.cpp
   lower.cpp
   lowered.cpp
   plan_memory.cpp

@@ -241,13 +241,13 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
                       : t.split == CoreSplit::Grid2    ? "grid2"
                                                        : "grid4";
   if (dense) {
-    y.kernel.name = l.mac_fraction < 1.0 ? "glider_q8_dense_csr_tile" : n_k > 1 ? "glider_gap8_dense_acc" : "glider_gap8_dense";
+    y.kernel.kernel = l.mac_fraction < 1.0 ? Kernel::Q8DenseCsr : n_k > 1 ? Kernel::Gap8DenseAcc : Kernel::Gap8Dense;
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"out", n_k > 1 ? "acc" : "output"}, {"split", "outputs"}});
   } else if (conv) {
-    y.kernel.name = im2col ? "glider_gap8_conv_hwc" : "glider_q8_conv2d_hwc_part";
+    y.kernel.kernel = im2col ? Kernel::Gap8Conv : Kernel::Q8ConvPortable;
     set_args(y.kernel, {{"in", "input"}, {"w", "weights"}, {"bias", "bias"}, {"out", "output"}, {"split", split}});
   } else {
-    y.kernel.name = "glider_gap8_maxpool_hwc";
+    y.kernel.kernel = Kernel::Gap8MaxPool;
     set_args(y.kernel, {{"in", "input"}, {"out", "output"}, {"split", split}});
   }
 }

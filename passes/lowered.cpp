@@ -26,9 +26,6 @@ const char* intern(std::string_view text) {
   static const char* const kWords[] = {
       // buffers and tensors
       "input", "weights", "bias", "multiplier", "shift", "output", "acc", "im2col", "stage",
-      // kernels
-      "glider_gap8_conv_hwc", "glider_q8_conv2d_hwc_part", "glider_gap8_maxpool_hwc", "glider_gap8_dense", "glider_gap8_dense_acc",
-      "glider_q8_dense_csr_tile",
       // kernel arguments and values
       "in", "w", "out", "split", "pixels", "channels", "grid2", "grid4", "outputs"};
   for (const char* w : kWords) {
@@ -342,7 +339,7 @@ std::string print_lowered(const LoweredLayer& y) {
     if (t.scale != 1.0) s << " scale=" << fmt_double(t.scale);
     s << "\n";
   }
-  s << "  kernel " << y.kernel.name;
+  s << "  kernel " << kernel_info(y.kernel.kernel).name;
   for (const auto& [k, v] : y.kernel.args) s << " " << k << "=" << v;
   s << "\n";
   return s.str();
@@ -543,7 +540,9 @@ class Parser {
           y.transfers.push_back(t);
         } else if (what == "kernel") {
           if (l.words.size() != 2) fail(l, "expected: kernel NAME arg=value...");
-          y.kernel.name = word(l, l.words[1]);
+          const std::optional<Kernel> k = parse_kernel(l.words[1]);
+          if (!k) fail(l, quote(l.words[1]) + " is not a kernel of the GAP8 runtime (passes/kernels.h)");
+          y.kernel.kernel = *k;
           for (const auto& [k, v] : l.ordered) y.kernel.args.push_back({word(l, k), word(l, v)});
         } else {
           fail(l, "unknown line " + quote(what) + " (expected loop, buffer, dma or kernel)");

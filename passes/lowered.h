@@ -23,6 +23,7 @@
 #include <string_view>
 #include <vector>
 
+#include "passes/kernels.h"
 #include "passes/layer_shape.h"
 #include "passes/plan_memory.h"
 
@@ -113,7 +114,7 @@ struct Transfer {
 };
 
 struct KernelCall {
-  const char* name = "";  // runtime function each core calls on its share of a tile
+  Kernel kernel = Kernel::Gap8Conv;  // what each core runs on its share of a tile (passes/kernels.h)
   std::vector<std::pair<const char*, const char*>> args;  // argument -> buffer or value
 };
 

@@ -75,11 +75,17 @@ Layer layout(const ir::Node& n, const passes::LayerShape& l, const passes::Tilin
   place("acc", &y.acc_off, &y.acc_bytes);
   place("im2col", &y.col_off, &y.col_bytes);
   y.end = lowered.l1_bytes;
-  y.portable = std::string(lowered.kernel.name) == "glider_q8_conv2d_hwc_part";
+  y.portable = lowered.kernel.kernel == passes::Kernel::Q8ConvPortable;
   return y;
 }
 
 std::string str(int64_t v) { return std::to_string(v); }
+
+// The kernel whose worker runs layer `y`: the lowered kernel, except that a layer pruned
+// with sparse=[1] always runs the compressed-tile worker (its tiles hold the blob's
+// format even when no weight is zero, where the lowered IR still says dense).
+passes::Kernel worker_kernel(const Layer& y) { return y.sparse ? passes::Kernel::Q8DenseCsr : y.lowered->kernel.kernel; }
+const char* worker(const Layer& y) { return passes::kernel_info(worker_kernel(y)).worker; }
 
 // The layer's lowered IR as a comment above its function: what the code below does.
 std::string lowered_comment(const passes::LoweredLayer& lowered) {
@@ -317,10 +323,9 @@ void Emitter::emit_window_layer(const Layer& y) {
         << (ir::has_relu(n) ? q.zero_point : 0) << "; job.q.act_max = 255;\n"
         << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
         << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
-        << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << (y.portable ? "_conv_portable_worker" : "_conv_worker")
-        << ", &job);\n";
+        << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n";
   } else {
-    fn_ << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_pool_worker, &job);\n";
+    fn_ << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n";
   }
   // Store: whole rows of all channels in one 2-D transfer, else one per output row.
   fn_ << ind << "if (nc == " << l.out_c << ") {\n"
@@ -479,7 +484,7 @@ void Emitter::emit_dense_layer(const Layer& y) {
       << (i32 ? "INT32_MAX" : "255") << ";\n"
       << ind << "job.q.multiplier = (const int32_t *)(" << L1 << " + " << y.mult_off << ");\n"
       << ind << "job.q.shift = (const int32_t *)(" << L1 << " + " << y.shift_off << ");\n"
-      << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << (y.sparse ? "_sparse_worker" : "_dense_worker") << ", &job);\n"
+      << ind << "pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n"
       << ind << "if (kt == " << ntk - 1 << ") {\n"
       << dma(n.name + " output", "PI_CL_DMA_DIR_LOC2EXT", "(" + out + " + n0 * " + str(l.out_elem) + ")", out,
              str(N * l.out_elem), "(" + L1 + " + " + str(y.out_off) + ")", L1 + " + " + str(y.out_off), y.out_bytes,
@@ -630,9 +635,9 @@ void Emitter::emit_window_layer_overlapped(const Layer& y) {
         << "  GLIDER_USE(\"" << n.name << " bias\", job.bias, (uint32_t)(t.nc * 4));\n"
         << "  GLIDER_USE(\"" << n.name << " multiplier\", job.q.multiplier, (uint32_t)(t.nc * 4));\n"
         << "  GLIDER_USE(\"" << n.name << " shift\", job.q.shift, (uint32_t)(t.nc * 4));\n"
-        << "  pi_cl_team_fork(" << P << "_CORES, " << P << (y.portable ? "_conv_portable_worker" : "_conv_worker") << ", &job);\n";
+        << "  pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n";
   } else {
-    fn_ << "  pi_cl_team_fork(" << P << "_CORES, " << P << "_pool_worker, &job);\n";
+    fn_ << "  pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n";
   }
   fn_ << "}\n\n";
   // Store.
@@ -806,7 +811,7 @@ void Emitter::emit_dense_layer_overlapped(const Layer& y) {
       << "  if (job.last) {\n    GLIDER_USE(\"" << n.name << " multiplier\", job.q.multiplier, (uint32_t)(t.nn * 4));\n"
       << "    GLIDER_USE(\"" << n.name << " shift\", job.q.shift, (uint32_t)(t.nn * 4));\n"
       << "    GLIDER_USE(\"" << n.name << " output\", job.out, (uint32_t)(t.nn * " << l.out_elem << "));\n  }\n"
-      << "  pi_cl_team_fork(" << P << "_CORES, " << P << (y.sparse ? "_sparse_worker" : "_dense_worker") << ", &job);\n}\n\n";
+      << "  pi_cl_team_fork(" << P << "_CORES, " << P << "_" << worker(y) << ", &job);\n}\n\n";
   fn_ << "static void " << F << "_store(int32_t i, int32_t so, " << P << "_dmaq *q) {\n  " << P << "_dtile t;\n  " << F
       << "_tile(i, &t);\n  (void)so;\n"
       << async_dma(n.name + " output", "q", "PI_CL_DMA_DIR_LOC2EXT", "(" + out + " + t.n0 * " + str(l.out_elem) + ")", out,
@@ -948,116 +953,6 @@ const char* kWindowShare = R"(static void PREFIX_window_share(const PREFIX_windo
 }
 
 )";
-const char* kConvWorker = R"(static void PREFIX_conv_worker(void *arg) {
-  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
-  int32_t p0, p1, c0, c1;
-  PREFIX_window_share(j, &p0, &p1, &c0, &c1);
-  glider_gap8_conv_hwc(j->in, j->w, j->bias, j->out, &j->p, &j->q, p0, p1, c0, c1, j->col + pi_core_id() * j->col_bytes);
-  pi_cl_team_barrier();
-}
-
-)";
-const char* kConvPortableWorker = R"(/* A convolution too wide for the im2col scratch: the portable kernel, by output rows
- * or output channels (the bias not corrected). */
-static void PREFIX_conv_portable_worker(void *arg) {
-  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
-  int32_t lo, hi;
-  if (j->channel_groups > 1) {
-    glider_gap8_share(j->p.out_c, 1, PREFIX_CORES, (int32_t)pi_core_id(), &lo, &hi);
-    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, 0, j->p.out_h, lo, hi);
-  } else {
-    glider_gap8_share(j->p.out_h, 1, PREFIX_CORES, (int32_t)pi_core_id(), &lo, &hi);
-    if (lo < hi) glider_q8_conv2d_hwc_part(j->in, j->w, j->bias, j->out, &j->p, &j->q, lo, hi, 0, j->p.out_c);
-  }
-  pi_cl_team_barrier();
-}
-
-)";
-const char* kPoolWorker = R"(static void PREFIX_pool_worker(void *arg) {
-  const PREFIX_window_job *j = (const PREFIX_window_job *)arg;
-  int32_t p0, p1, c0, c1;
-  PREFIX_window_share(j, &p0, &p1, &c0, &c1);
-  glider_gap8_maxpool_hwc(j->in, j->out, &j->p, p0, p1, c0, c1);
-  pi_cl_team_barrier();
-}
-
-)";
-const char* kDenseWorker = R"(static void PREFIX_dense_worker(void *arg) {
-  const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
-  int32_t lo, hi;
-  PREFIX_share(j->n, GLIDER_GAP8_CHANNEL_GRANULE, &lo, &hi);
-  if (lo < hi) {
-    glider_q8_requant q = j->q;
-    uint8_t *out_u8 = j->last && !j->i32 ? j->out : NULL;
-    int32_t *out_i32 = j->last && j->i32 ? (int32_t *)(void *)j->out : NULL;
-    glider_gap8_dense(j->in, j->w, j->first ? j->bias : NULL, j->acc, out_u8, out_i32, j->k, lo, hi, &q);
-  }
-  pi_cl_team_barrier();
-}
-
-)";
-const char* kSparseWorker = R"(/* Compressed tiles: rows split so that each core gets an equal share of the nonzeros. */
-static void PREFIX_share_nnz(const uint16_t *row_ptr, int32_t n, int32_t *lo, int32_t *hi) {
-  const int32_t total = row_ptr[n], id = pi_core_id();
-  const int32_t t0 = (int32_t)(((int64_t)total * id) / PREFIX_CORES);
-  const int32_t t1 = (int32_t)(((int64_t)total * (id + 1)) / PREFIX_CORES);
-  int32_t r = 0;
-  while (r < n && row_ptr[r] < t0) ++r;
-  *lo = id == 0 ? 0 : r;
-  while (r < n && row_ptr[r] < t1) ++r;
-  *hi = id == PREFIX_CORES - 1 ? n : r;
-}
-
-/* A pruned layer: the portable kernels with the zero point per term (its bias is not
- * corrected), compressed rows where they are smaller than the dense block. */
-static void PREFIX_sparse_worker(void *arg) {
-  const PREFIX_dense_job *j = (const PREFIX_dense_job *)arg;
-  int32_t lo, hi, i;
-  const uint16_t *row_ptr = (const uint16_t *)(const void *)j->w;
-  const uint16_t *col = row_ptr + j->n + 1;
-  const int8_t *val = (const int8_t *)(const void *)(col + (j->csr ? row_ptr[j->n] : 0));
-  if (j->csr) {
-    PREFIX_share_nnz(row_ptr, j->n, &lo, &hi);
-  } else {
-    PREFIX_share(j->n, 1, &lo, &hi);
-  }
-  if (lo < hi && j->acc == NULL) {
-    /* One input chunk: the whole dot product and its requantisation at once. */
-    glider_q8_requant q = j->q;
-    if (j->csr) {
-      glider_q8_dense_csr_tile(j->in, row_ptr, col, val, j->bias, j->i32 ? NULL : j->out,
-                               j->i32 ? (int32_t *)(void *)j->out : NULL, lo, hi, &q);
-    } else {
-      q.multiplier += lo;
-      q.shift += lo;
-      if (j->i32) {
-        glider_q8_dense_i32_ref(j->in, j->w + lo * j->k, j->bias + lo, (int32_t *)(void *)j->out + lo, j->k, hi - lo, &q);
-      } else {
-        glider_q8_dense_ref(j->in, j->w + lo * j->k, j->bias + lo, j->out + lo, j->k, hi - lo, &q);
-      }
-    }
-  } else if (lo < hi) {
-    if (j->first) {
-      for (i = lo; i < hi; ++i) j->acc[i] = j->bias[i];
-    }
-    if (j->csr) {
-      glider_q8_dense_csr_tile_acc(j->in, row_ptr, col, val, j->q.in_zp, lo, hi, j->acc);
-    } else {
-      glider_q8_dense_acc(j->in, j->w, j->k, j->q.in_zp, lo, hi, j->acc);
-    }
-    if (j->last) {
-      if (j->i32) {
-        glider_q8_requant_i32(j->acc, (int32_t *)(void *)j->out, lo, hi, &j->q);
-      } else {
-        glider_q8_requant_u8(j->acc, j->out, lo, hi, &j->q);
-      }
-    }
-  }
-  pi_cl_team_barrier();
-}
-
-)";
-
 std::string replace_prefix(std::string text, const std::string& prefix) {
   size_t pos;
   while ((pos = text.find("PREFIX")) != std::string::npos) text.replace(pos, 6, prefix);
@@ -1266,21 +1161,16 @@ EmitResult Emitter::run() {
   bool has[3] = {false, false, false};
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
   if (has[static_cast<int>(LayerKind::Conv)] || has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kWindowShare, P);
-  bool fast_conv = false, portable_conv = false;
-  for (const Layer& y : layers_) {
-    fast_conv = fast_conv || (y.l.kind == LayerKind::Conv && !y.portable);
-    portable_conv = portable_conv || y.portable;
+  // The workers of the kernels the layers call, in the kernel table's order, each once.
+  bool used[passes::kNumKernels] = {};
+  for (const Layer& y : layers_) used[static_cast<int>(worker_kernel(y))] = true;
+  const char* emitted = nullptr;
+  for (int k = 0; k < passes::kNumKernels; ++k) {
+    const passes::KernelInfo& info = passes::kernel_info(static_cast<passes::Kernel>(k));
+    if (!used[k] || info.worker_c == emitted) continue;
+    s << replace_prefix(info.worker_c, P);
+    emitted = info.worker_c;
   }
-  if (fast_conv) s << replace_prefix(kConvWorker, P);
-  if (portable_conv) s << replace_prefix(kConvPortableWorker, P);
-  if (has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kPoolWorker, P);
-  bool sparse = false, dense = false;
-  for (const Layer& y : layers_) {
-    sparse = sparse || y.sparse;
-    dense = dense || (y.l.kind == LayerKind::Dense && !y.sparse);
-  }
-  if (dense) s << replace_prefix(kDenseWorker, P);
-  if (sparse) s << replace_prefix(kSparseWorker, P);
   s << fn_.str() << prefetch_fn_.str();
 
   // Debug checksums: FNV-1a 32 of each layer's output, for bring-up on a board.
@@ -1405,13 +1295,46 @@ std::vector<const char*> runtime_files(bool) {
           "glider_xpulp.h", "glider_gap8_model.h", "glider_gap8_q8.h", "glider_gap8_q8.c"};
 }
 
+namespace {
+
+// How the emitter emits each op: a tiled layer function, a byte copy the master core makes
+// between layers (Emitter::run's cluster entry), a view (no code: it aliases its input's
+// buffer), or not at all, with the reason unsupported() gives.
+enum class Emitted : uint8_t { Layer, Copy, View, No };
+struct OpEmission {
+  ir::OpKind op;
+  Emitted how;
+  const char* why_not;  // Emitted::No
+};
+constexpr const char* kTextEncoder = "it encodes free text at run time (run gru_to_vector_map)";
+constexpr OpEmission kOpEmission[] = {
+    {ir::OpKind::Embedding, Emitted::No, kTextEncoder},
+    {ir::OpKind::Gru, Emitted::No, kTextEncoder},
+    {ir::OpKind::Conv2d, Emitted::Layer, nullptr},
+    {ir::OpKind::Relu, Emitted::No,
+     "no GAP8 kernel for relu: the GAP8 kernels apply a ReLU fused into the conv or dense layer before it (passes/fuse.h), "
+     "and this one has none to fuse into"},
+    {ir::OpKind::MaxPool2d, Emitted::Layer, nullptr},
+    {ir::OpKind::Flatten, Emitted::View, nullptr},
+    {ir::OpKind::Concat, Emitted::Copy, nullptr},
+    {ir::OpKind::Dense, Emitted::Layer, nullptr},
+    {ir::OpKind::VectorMap, Emitted::Copy, nullptr},
+    {ir::OpKind::DenseBiasTable, Emitted::Layer, nullptr},
+};
+static_assert(sizeof(kOpEmission) / sizeof(kOpEmission[0]) == ir::kNumOps, "one row per OpKind");
+
+}  // namespace
+
 std::string unsupported(const ir::Graph& g, const ir::Node& n) {
-  // Flatten is a view; a vector map and a concat (the vector map kept, --fold never) are
-  // byte copies the master core makes between layers.
-  const ir::OpTraits& t = ir::op_traits(n.op);
-  if (t.role == ir::OpRole::View || t.role == ir::OpRole::Copy) return "";
-  if (t.role == ir::OpRole::TextEncoder) return "it encodes free text at run time (run gru_to_vector_map)";
-  if (t.tiled == ir::TiledKind::None || !passes::layer_shape(g, n)) return std::string("no GAP8 kernel for ") + ir::op_name(n.op);
+  const OpEmission& e = kOpEmission[static_cast<int>(n.op)];
+  GLIDER_INTERNAL_CHECK(e.op == n.op, "the GAP8 op table is out of order");
+  switch (e.how) {
+    case Emitted::No: return e.why_not;
+    case Emitted::View:
+    case Emitted::Copy: return "";
+    case Emitted::Layer: break;
+  }
+  if (!passes::layer_shape(g, n)) return std::string("no GAP8 kernel for ") + ir::op_name(n.op) + " of this shape";
   return "";
 }
 

@@ -109,7 +109,9 @@ Safetensors parse_safetensors(const std::vector<uint8_t>& bytes, const std::stri
       }
 
       const uint64_t dim = d.get<uint64_t>();
-      if (dim != 0 && count > (uint64_t{1} << 31) / dim) {
+      // Each dimension on its own too: beside a 0 the product stays 0, and a dimension of
+      // 2^63 or more would turn negative as an int64.
+      if (dim > (uint64_t{1} << 31) || (dim != 0 && count > (uint64_t{1} << 31) / dim)) {
         fail(where + ": shape " + shape_json.dump() + " has more than 2^31 elements (overflowing dimensions)");
       }
       count *= dim;

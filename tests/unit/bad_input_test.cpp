@@ -254,8 +254,13 @@ TEST(BadInput, SafetensorsOverflowingDimensions) {
   expect_user_error(
       [] { parse_st(st_bytes(R"({"w":{"dtype":"F32","shape":[65536,65536,2],"data_offsets":[0,0]}})")); },
       {"tensor \"w\"", "2^31"});
-  // A zero dimension is fine and makes the product 0 whatever the others are.
-  EXPECT_EQ(parse_st(st_bytes(R"({"w":{"dtype":"F32","shape":[0,4294967296],"data_offsets":[0,0]}})")).tensors.at("w").size(), 0);
+  // A zero dimension makes the product 0, but every dimension is still at most 2^31 (the
+  // verifier's rule, applied as the file is read): [0, 2^62, 2^62] has no overflowing
+  // product, and its strides would.
+  EXPECT_EQ(parse_st(st_bytes(R"({"w":{"dtype":"F32","shape":[0,2147483648],"data_offsets":[0,0]}})")).tensors.at("w").size(), 0);
+  expect_user_error(
+      [] { parse_st(st_bytes(R"({"w":{"dtype":"F32","shape":[0,4611686018427387904,4611686018427387904],"data_offsets":[0,0]}})")); },
+      {"tensor \"w\"", "2^31"});
 }
 
 TEST(BadInput, SafetensorsDimensionAboveInt64IsTooLargeNotNegative) {

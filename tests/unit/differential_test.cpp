@@ -6,6 +6,7 @@
 // simulator): float within golden's tolerance, int8 bit-exact.
 #include <gtest/gtest.h>
 
+#include <map>
 #include <sstream>
 
 #include "backends/backend.h"
@@ -226,6 +227,41 @@ TEST(EveryBackend, RefusesTextEncodersWithTheReason) {
       EXPECT_NE(why.find("gru_to_vector_map"), std::string::npos) << b.name << " on " << n.name << ": " << why;
     }
   }
+}
+
+// Every op kind, on every backend: either the differential cases above run it (a node of
+// that kind is in a case's deployed graph, so EveryOp checks it against the interpreter on
+// each backend that says it supports it), or every backend refuses it with a reason. A new
+// op that has neither fails here, naming the op.
+TEST(EveryOpKind, HasADifferentialCaseOrEveryBackendSaysWhyNot) {
+  bool tested[ir::kNumOps] = {};
+  for (const Case& k : cases()) {
+    passes::PipelineOptions p;
+    p.fold.policy = std::string(k.fold) == "always" ? passes::FoldPolicy::Always : passes::FoldPolicy::Never;
+    for (const ir::Node& n : passes::run_pipeline(graph_of(k), p).nodes) tested[static_cast<int>(n.op)] = true;
+  }
+  // Ops that no deployed graph keeps: a node of each from a model before the passes.
+  std::map<ir::OpKind, std::pair<ir::Graph, std::string>> samples;
+  const ir::Graph paper = testing::small_paper_model();
+  for (const ir::Node& n : paper.nodes) samples.emplace(n.op, std::make_pair(paper, n.name));
+  for (int op = 0; op < ir::kNumOps; ++op) {
+    const ir::OpKind kind = static_cast<ir::OpKind>(op);
+    if (tested[op]) continue;
+    const auto it = samples.find(kind);
+    ASSERT_NE(it, samples.end()) << ir::op_name(kind) << " has no differential case and no sample node: add a case to "
+                                    "cases() (or, if no backend can run it, a sample here)";
+    const ir::Node& n = *it->second.first.find_node(it->second.second);
+    for (const backends::Backend& b : backends::all_backends()) {
+      const std::string why = b.unsupported(it->second.first, n);
+      EXPECT_FALSE(why.empty()) << b.name << " claims " << ir::op_name(kind)
+                                << ", which no differential case runs: add a case to cases()";
+      std::cout << ir::op_name(kind) << " on " << b.name << ": " << why << "\n";
+    }
+  }
+  // What the cases run, every backend either runs or refuses with a reason (EveryOp prints it).
+  int covered = 0;
+  for (bool t : tested) covered += t;
+  EXPECT_GE(covered, ir::kNumOps - 2) << "only the text encoders should lack a differential case";
 }
 
 }  // namespace
