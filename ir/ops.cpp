@@ -529,21 +529,21 @@ constexpr OpInfo::AttrSpec kDenseAttrs[] = {{"mem", 3, "tile"},  {"relu", 1, "fu
 constexpr OpInfo::AttrSpec kPoolAttrs[] = {{"kernel", 2, nullptr}, {"mem", 3, "tile"},  {"pad", 4, nullptr},
                                            {"stride", 2, nullptr}, {"tile", 5, "tile"}, {nullptr, 0, nullptr}};
 
-// Traits: tiled kind, role, requantises, fused ReLU.
-constexpr OpTraits kText{TiledKind::None, OpRole::TextEncoder, false, false};
-constexpr OpTraits kConvTraits{TiledKind::Conv, OpRole::Compute, true, true};
-constexpr OpTraits kPlain{TiledKind::None, OpRole::Compute, false, false};
-constexpr OpTraits kPoolTraits{TiledKind::Pool, OpRole::Compute, false, false};
-constexpr OpTraits kView{TiledKind::None, OpRole::View, false, false};
-constexpr OpTraits kCopy{TiledKind::None, OpRole::Copy, false, false};
-constexpr OpTraits kDenseTraits{TiledKind::Dense, OpRole::Compute, true, true};
+// Traits: tiled kind, role, requantises, fused ReLU, keeps its input's quantisation.
+constexpr OpTraits kText{TiledKind::None, OpRole::TextEncoder, false, false, false};
+constexpr OpTraits kConvTraits{TiledKind::Conv, OpRole::Compute, true, true, false};
+constexpr OpTraits kReluTraits{TiledKind::None, OpRole::Compute, false, false, true};
+constexpr OpTraits kPoolTraits{TiledKind::Pool, OpRole::Compute, false, false, true};
+constexpr OpTraits kView{TiledKind::None, OpRole::View, false, false, true};
+constexpr OpTraits kCopy{TiledKind::None, OpRole::Copy, false, false, false};
+constexpr OpTraits kDenseTraits{TiledKind::Dense, OpRole::Compute, true, true, false};
 
 // Indexed by OpKind; the static_assert and the kind check in op_info() keep it complete.
 constexpr OpInfo kOps[] = {
     {OpKind::Embedding, "embedding", 2, 2, kNoAttrs, infer_embedding, eval_embedding, nullptr, no_macs, kText},
     {OpKind::Gru, "gru", 5, 5, kNoAttrs, infer_gru, eval_gru, nullptr, macs_gru, kText},
     {OpKind::Conv2d, "conv2d", 3, 3, kConvAttrs, infer_conv2d, eval_conv2d, evalq_conv2d, macs_conv2d, kConvTraits},
-    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs, kPlain},
+    {OpKind::Relu, "relu", 1, 1, kNoAttrs, infer_relu, eval_relu, evalq_relu, no_macs, kReluTraits},
     {OpKind::MaxPool2d, "maxpool2d", 1, 1, kPoolAttrs, infer_maxpool2d, eval_maxpool2d, evalq_maxpool2d, no_macs, kPoolTraits},
     {OpKind::Flatten, "flatten", 1, 1, kNoAttrs, infer_flatten, eval_flatten, evalq_flatten, no_macs, kView},
     {OpKind::Concat, "concat", 1, -1, kNoAttrs, infer_concat, eval_concat, evalq_concat, no_macs, kCopy},

@@ -31,6 +31,9 @@ struct OpTraits {
   OpRole role = OpRole::Compute;
   bool requantises = false;  // int8: the output is requantised per channel (multiplier, shift; passes/quantize.h)
   bool fused_relu = false;   // takes a fused ReLU (relu=[1], written by passes/fuse.h)
+  // int8: the output has its input's scale and zero point (the op moves or compares values,
+  // never rescales them); the verifier checks it.
+  bool keeps_input_quant = false;
 };
 
 struct OpInfo {

@@ -135,6 +135,100 @@ void check_attrs(const Node& node) {
 
 // Shared walk of infer_types and verify: `update` decides whether types are written or
 // compared.
+// The vocabulary's words, the pad id and the declared instructions.
+void check_vocabulary(const Graph& graph) {
+  std::set<std::string> seen_words;
+  for (const std::string& w : graph.vocabulary) {
+    if (w.empty() || normalize_instruction(w) != w || w.find(' ') != std::string::npos) {
+      user_error("vocabulary word " + quote(w) + " must be a single lower-case word without white space");
+    }
+    if (!seen_words.insert(w).second) user_error("vocabulary word " + quote(w) + " appears twice");
+  }
+  if (const Input* tokens = graph.find_input_of_kind(InputKind::Tokens);
+      tokens && tokens->pad_id >= 0 && !graph.vocabulary.empty() &&
+      tokens->pad_id >= static_cast<int64_t>(graph.vocabulary.size())) {
+    user_error("input " + quote(tokens->name) + ": pad_id " + std::to_string(tokens->pad_id) +
+               " is not a word id of the vocabulary (" + std::to_string(graph.vocabulary.size()) + " words)");
+  }
+  for (const std::string& text : graph.instructions) tokenize(graph, text);
+  std::set<std::string> seen_instr;
+  for (const std::string& text : graph.instructions) {
+    if (!seen_instr.insert(normalize_instruction(text)).second) {
+      user_error("instruction " + quote(text) + " is declared twice");
+    }
+  }
+
+}
+
+// What an op's inputs must agree on beyond their types: tables with one row per
+// instruction or action, an embedding as large as the vocabulary, quantisation kept.
+void check_node_semantics(const Graph& graph, const Node& node, const std::vector<ValueType>& types) {
+  if (node.op == OpKind::Embedding) {
+    const Input* tokens = graph.find_input(node.inputs[0]);
+    const int64_t rows = types[1].shape[0];
+    if (tokens && tokens->kind == InputKind::Tokens && rows < static_cast<int64_t>(graph.vocabulary.size())) {
+      user_error("node " + quote(node.name) + " (embedding): its weight has " + std::to_string(rows) +
+                 " rows but the vocabulary has " + std::to_string(graph.vocabulary.size()) +
+                 " words; the weights do not belong to this vocabulary (re-export the model)");
+    }
+  }
+  const Input* id_in = node.op == OpKind::VectorMap        ? graph.find_input(node.inputs[0])
+                       : node.op == OpKind::DenseBiasTable ? graph.find_input(node.inputs[3])
+                                                           : nullptr;
+  if (node.op == OpKind::DenseBiasTable && id_in && id_in->kind == InputKind::PreviousAction) {
+    user_error("node " + quote(node.name) + " (dense_bias_table): its row index must be the instruction id, not " +
+               quote(id_in->name) + " (the previous action)");
+  }
+  if (node.op == OpKind::VectorMap && id_in && id_in->kind == InputKind::PreviousAction) {
+    const int64_t rows = types[1].shape[0];
+    if (rows != static_cast<int64_t>(graph.actions.size())) {
+      user_error("node " + quote(node.name) + ": it reads the previous action, so its table needs one row per action (" +
+                 std::to_string(graph.actions.size()) + "), but it has " + std::to_string(rows));
+    }
+  } else if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
+    const Shape& table = types[node.op == OpKind::VectorMap ? 1 : 2].shape;
+    if (table[0] != static_cast<int64_t>(graph.instructions.size())) {
+      user_error("node " + quote(node.name) + ": its table has " + std::to_string(table[0]) +
+                 " rows but the model declares " + std::to_string(graph.instructions.size()) + " instructions");
+    }
+  }
+  if (node.op == OpKind::Concat && node.quant) {
+    for (const std::string& in : node.inputs) {
+      const QuantInfo* src = value_quant(graph, in);
+      if (!src || !(*src == *node.quant)) {
+        user_error("node " + quote(node.name) + " (concat): input " + quote(in) +
+                   " must have the concat's quantisation (same scale and zero point)");
+      }
+    }
+  }
+  if (op_traits(node.op).keeps_input_quant) {
+    const QuantInfo* src = value_quant(graph, node.inputs[0]);
+    if (src && !(*src == *node.quant)) {
+      user_error("node " + quote(node.name) + " (" + op_info(node.op).name +
+                 ") must keep its input's quantisation (same scale and zero point)");
+    }
+  }
+}
+
+// Outputs: each names a value once, with a role; the action logits match the actions.
+void check_outputs(const Graph& graph) {
+  std::set<std::string> out_names;
+  for (const Output& out : graph.outputs) {
+    if (!graph.find_node(out.name) && !graph.find_input(out.name)) {
+      user_error("output " + quote(out.name) + " names no node of the graph");
+    }
+    if (!out_names.insert(out.name).second) user_error("output " + quote(out.name) + " is listed twice");
+    if (out.role.empty() || !is_valid_name(out.role)) user_error("output " + quote(out.name) + " needs a role");
+    if (out.role == "action_logits" && !graph.actions.empty()) {
+      const Shape shape = value_type(graph, out.name)->shape;
+      if (shape.size() != 1 || shape[0] != static_cast<int64_t>(graph.actions.size())) {
+        user_error("output " + quote(out.name) + " has shape " + shape_str(shape) + " but the model names " +
+                   std::to_string(graph.actions.size()) + " actions");
+      }
+    }
+  }
+}
+
 void walk(Graph& graph, bool update) {
   if (graph.inputs.empty()) user_error("the graph has no inputs");
   if (graph.nodes.empty()) user_error("the graph has no nodes");
@@ -173,26 +267,7 @@ void walk(Graph& graph, bool update) {
                "the model's \"actions\"");
   }
 
-  std::set<std::string> seen_words;
-  for (const std::string& w : graph.vocabulary) {
-    if (w.empty() || normalize_instruction(w) != w || w.find(' ') != std::string::npos) {
-      user_error("vocabulary word " + quote(w) + " must be a single lower-case word without white space");
-    }
-    if (!seen_words.insert(w).second) user_error("vocabulary word " + quote(w) + " appears twice");
-  }
-  if (const Input* tokens = graph.find_input_of_kind(InputKind::Tokens);
-      tokens && tokens->pad_id >= 0 && !graph.vocabulary.empty() &&
-      tokens->pad_id >= static_cast<int64_t>(graph.vocabulary.size())) {
-    user_error("input " + quote(tokens->name) + ": pad_id " + std::to_string(tokens->pad_id) +
-               " is not a word id of the vocabulary (" + std::to_string(graph.vocabulary.size()) + " words)");
-  }
-  for (const std::string& text : graph.instructions) tokenize(graph, text);
-  std::set<std::string> seen_instr;
-  for (const std::string& text : graph.instructions) {
-    if (!seen_instr.insert(normalize_instruction(text)).second) {
-      user_error("instruction " + quote(text) + " is declared twice");
-    }
-  }
+  check_vocabulary(graph);
 
   for (Node& node : graph.nodes) {
     const OpInfo& info = op_info(node.op);
@@ -221,51 +296,7 @@ void walk(Graph& graph, bool update) {
     }
     const ValueType out = info.infer(node, types);
     check_shape("node " + quote(node.name) + " output", out.shape, true);
-    if (node.op == OpKind::Embedding) {
-      const Input* tokens = graph.find_input(node.inputs[0]);
-      const int64_t rows = types[1].shape[0];
-      if (tokens && tokens->kind == InputKind::Tokens && rows < static_cast<int64_t>(graph.vocabulary.size())) {
-        user_error("node " + quote(node.name) + " (embedding): its weight has " + std::to_string(rows) +
-                   " rows but the vocabulary has " + std::to_string(graph.vocabulary.size()) +
-                   " words; the weights do not belong to this vocabulary (re-export the model)");
-      }
-    }
-    const Input* id_in = node.op == OpKind::VectorMap        ? graph.find_input(node.inputs[0])
-                         : node.op == OpKind::DenseBiasTable ? graph.find_input(node.inputs[3])
-                                                             : nullptr;
-    if (node.op == OpKind::DenseBiasTable && id_in && id_in->kind == InputKind::PreviousAction) {
-      user_error("node " + quote(node.name) + " (dense_bias_table): its row index must be the instruction id, not " +
-                 quote(id_in->name) + " (the previous action)");
-    }
-    if (node.op == OpKind::VectorMap && id_in && id_in->kind == InputKind::PreviousAction) {
-      const int64_t rows = types[1].shape[0];
-      if (rows != static_cast<int64_t>(graph.actions.size())) {
-        user_error("node " + quote(node.name) + ": it reads the previous action, so its table needs one row per action (" +
-                   std::to_string(graph.actions.size()) + "), but it has " + std::to_string(rows));
-      }
-    } else if (node.op == OpKind::VectorMap || node.op == OpKind::DenseBiasTable) {
-      const Shape& table = types[node.op == OpKind::VectorMap ? 1 : 2].shape;
-      if (table[0] != static_cast<int64_t>(graph.instructions.size())) {
-        user_error("node " + quote(node.name) + ": its table has " + std::to_string(table[0]) +
-                   " rows but the model declares " + std::to_string(graph.instructions.size()) + " instructions");
-      }
-    }
-    if (node.op == OpKind::Concat && node.quant) {
-      for (const std::string& in : node.inputs) {
-        const QuantInfo* src = value_quant(graph, in);
-        if (!src || !(*src == *node.quant)) {
-          user_error("node " + quote(node.name) + " (concat): input " + quote(in) +
-                     " must have the concat's quantisation (same scale and zero point)");
-        }
-      }
-    }
-    if (node.op == OpKind::Relu || node.op == OpKind::MaxPool2d || node.op == OpKind::Flatten) {
-      const QuantInfo* src = value_quant(graph, node.inputs[0]);
-      if (src && !(*src == *node.quant)) {
-        user_error("node " + quote(node.name) + " (" + info.name +
-                   ") must keep its input's quantisation (same scale and zero point)");
-      }
-    }
+    check_node_semantics(graph, node, types);
     if (is_quantized(graph) && !node.quant) {
       user_error("node " + quote(node.name) + " has no quantisation in a quantised graph");
     }
@@ -279,21 +310,7 @@ void walk(Graph& graph, bool update) {
     defined.insert(node.name);
   }
 
-  std::set<std::string> out_names;
-  for (const Output& out : graph.outputs) {
-    if (!graph.find_node(out.name) && !graph.find_input(out.name)) {
-      user_error("output " + quote(out.name) + " names no node of the graph");
-    }
-    if (!out_names.insert(out.name).second) user_error("output " + quote(out.name) + " is listed twice");
-    if (out.role.empty() || !is_valid_name(out.role)) user_error("output " + quote(out.name) + " needs a role");
-    if (out.role == "action_logits" && !graph.actions.empty()) {
-      const Shape shape = value_type(graph, out.name)->shape;
-      if (shape.size() != 1 || shape[0] != static_cast<int64_t>(graph.actions.size())) {
-        user_error("output " + quote(out.name) + " has shape " + shape_str(shape) + " but the model names " +
-                   std::to_string(graph.actions.size()) + " actions");
-      }
-    }
-  }
+  check_outputs(graph);
 }
 
 }  // namespace

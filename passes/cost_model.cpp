@@ -142,30 +142,14 @@ LayerCost layer_cost(const LayerShape& l, const Tiling& t, const ir::Target& tar
   return layer_cost(y, l, target);
 }
 
-LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Target& target) {
-  LayerCost c;
-  c.tiles = y.tiles();
-  c.l1_bytes = y.l1_bytes;
-  c.fits = c.l1_bytes <= target.l1_budget();
-  // Weights streamed from L3 pass through the L2 staging buffer a tile at a time: a tile's
-  // weights stay within dma.l3_l2.chunk_bytes (or one output channel's, if larger), so the
-  // staging buffer the memory plan reserved before tiling (two chunks) is enough.
-  if (l.weights_in_l3) {
-    const int64_t one_channel = l.kind == LayerKind::Dense ? 1 : l.kh * l.kw * l.in_c * l.weight_elem;
-    for (const Transfer& x : y.transfers) {
-      if (x.from != Level::L3 || x.chunked) continue;
-      Transfer dense_size = x;
-      dense_size.scale = 1.0;
-      c.stage_bytes = std::max(c.stage_bytes, transfer_totals(y, dense_size, target.l3_chunk_bytes).max_bytes);
-    }
-    c.fits = c.fits && c.stage_bytes <= std::max(target.l3_chunk_bytes, one_channel);
-  }
+namespace {
 
-  // ---- bytes and transfers per level: the lowered transfers, summed ----
-  // The cluster DMA's limits (targets/*.json dma.l2_l1.max_*): the emitted code splits a
-  // copy larger than max_1d_bytes into pieces (a 2-D one by groups of rows) and a 2-D copy
-  // whose stride does not fit the command into one command per row; each piece is
-  // programmed and waited for.
+// The bytes and DMA commands per level of the lowered transfers, summed, and their cycles.
+// The cluster DMA's limits (targets/*.json dma.l2_l1.max_*): the emitted code splits a
+// copy larger than max_1d_bytes into pieces (a 2-D one by groups of rows) and a 2-D copy
+// whose stride does not fit the command into one command per row; each piece is
+// programmed and waited for.
+void transfer_costs(const LoweredLayer& y, const LayerShape& l, const ir::Target& target, LayerCost& c) {
   const int64_t max_1d = target.dma_max_1d_bytes;
   for (const Transfer& x : y.transfers) {
     const TransferTotals s = transfer_totals(y, x, target.l3_chunk_bytes);
@@ -192,111 +176,153 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
                 static_cast<double>(c.flash_to_l2_bytes) / target.flash_bytes_per_cycle() +
                 static_cast<double>(c.flash_transfers) * target.flash_l2_setup_cycles;
 
-  // ---- compute: the kernels' cycle formulas (runtime/gap8/glider_gap8_model.h) per tile
-  // size, the slowest core's share, as the simulator charges them ----
+}
+
+// A dense layer's compute: rows dealt out in fours; the chunks of K in order, the first
+// setting the partial sums to the bias and the last requantising them.
+double dense_compute_cycles(const LoweredLayer& y, const LayerShape& l, const ir::Target& target) {
   const ir::KernelCosts& k = target.kernels;
   const int32_t P = static_cast<int32_t>(target.cores);
   const double fork = std::ceil(k.fork_cycles);
   double cycles = 0;
-  if (l.kind == LayerKind::Dense) {
-    // Rows dealt out in fours; the chunks of K in order, the first setting the partial
-    // sums to the bias and the last requantising them.
-    const TileLoop& kl = y.loop(Axis::X);
-    const int64_t chunks = kl.trips();
-    const Split ch = split(y.loop(Axis::C));
-    const bool csr = l.mac_fraction < 1.0;
-    for (int a = 0; a < 2; ++a) {
-      if (!ch.count[a]) continue;
-      const int32_t rows = static_cast<int32_t>(ch.size[a]);
-      int64_t index = 0;
-      for (const TileRun& r : kl.runs) {
-        for (int64_t i = 0; i < r.count;) {
-          const bool first = index == 0, last = index == chunks - 1;
-          // Chunks that are neither first nor last repeat with the same cost.
-          const int64_t same = first || last ? 1 : std::min(r.count - i, chunks - 1 - index);
-          double slowest = 0;
-          for (int32_t core = 0; core < P; ++core) {
-            int32_t lo, hi;
-            glider_gap8_share(rows, GLIDER_GAP8_CHANNEL_GRANULE, P, core, &lo, &hi);
-            const double c1 = csr ? glider_gap8_csr_cycles(&k.csr, hi - lo,
-                                                           static_cast<double>((hi - lo) * r.size) * l.mac_fraction)
-                                  : glider_gap8_dense_cycles(&k.dense, hi - lo, static_cast<int32_t>(r.size), first, last);
-            slowest = std::max(slowest, std::ceil(c1));
-          }
-          cycles += static_cast<double>(ch.count[a] * same) * (fork + slowest);
-          i += same;
-          index += same;
-        }
-      }
-    }
-    c.split = CoreSplit::Channels;
-  } else {
-    const bool conv = l.kind == LayerKind::Conv;
-    const int32_t K = static_cast<int32_t>(l.kh * l.kw * l.in_c), taps = static_cast<int32_t>(l.kh * l.kw);
-    const int32_t im2col_rows = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
-                                                         static_cast<int32_t>(l.in_c)) != 0
-                                    ? static_cast<int32_t>(l.kh)
-                                    : 0;
-    const bool portable = conv && !glider_gap8_conv_uses_im2col(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
-                                                                 static_cast<int32_t>(l.in_c), P, target.l1_budget());
-    auto work = [&](int32_t pixels, int32_t channels) {
-      if (portable) return glider_gap8_conv_ref_cycles(&k.conv_ref, pixels, channels, K);
-      return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col_rows)
-                  : glider_gap8_pool_cycles(&k.pool, pixels, channels, taps);
-    };
-    // One tile of `pixels` x `channels` shared by the cores as `how` says (pixels in
-    // pairs, channels in fours; a grid: channel groups, each group's cores sharing the
-    // pixels): the slowest core's cycles.
-    auto tile_cycles = [&](CoreSplit how, int32_t rows_n, int32_t cols, int32_t channels) {
-      const int32_t cg = channel_groups(how, P), pg = P / cg, pixels = rows_n * cols;
-      if (portable) {  // the portable kernel takes whole output rows (or channels, one at a time)
+  const TileLoop& kl = y.loop(Axis::X);
+  const int64_t chunks = kl.trips();
+  const Split ch = split(y.loop(Axis::C));
+  const bool csr = l.mac_fraction < 1.0;
+  for (int a = 0; a < 2; ++a) {
+    if (!ch.count[a]) continue;
+    const int32_t rows = static_cast<int32_t>(ch.size[a]);
+    int64_t index = 0;
+    for (const TileRun& r : kl.runs) {
+      for (int64_t i = 0; i < r.count;) {
+        const bool first = index == 0, last = index == chunks - 1;
+        // Chunks that are neither first nor last repeat with the same cost.
+        const int64_t same = first || last ? 1 : std::min(r.count - i, chunks - 1 - index);
         double slowest = 0;
         for (int32_t core = 0; core < P; ++core) {
           int32_t lo, hi;
-          if (how == CoreSplit::Channels) {
-            glider_gap8_share(channels, 1, P, core, &lo, &hi);
-            slowest = std::max(slowest, std::ceil(work(pixels, hi - lo)));
-          } else {
-            glider_gap8_share(rows_n, 1, P, core, &lo, &hi);
-            slowest = std::max(slowest, std::ceil(work((hi - lo) * cols, channels)));
-          }
+          glider_gap8_share(rows, GLIDER_GAP8_CHANNEL_GRANULE, P, core, &lo, &hi);
+          const double c1 = csr ? glider_gap8_csr_cycles(&k.csr, hi - lo,
+                                                         static_cast<double>((hi - lo) * r.size) * l.mac_fraction)
+                                : glider_gap8_dense_cycles(&k.dense, hi - lo, static_cast<int32_t>(r.size), first, last);
+          slowest = std::max(slowest, std::ceil(c1));
         }
-        return fork + slowest;
-      }
-      double slowest = 0;
-      for (int32_t core = 0; core < pg * cg; ++core) {
-        int32_t p0, p1, c0, c1;
-        glider_gap8_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, pg, core / cg, &p0, &p1);
-        glider_gap8_share(channels, GLIDER_GAP8_CHANNEL_GRANULE, cg, core % cg, &c0, &c1);
-        slowest = std::max(slowest, std::ceil(work(p1 - p0, c1 - c0)));
-      }
-      return fork + slowest;
-    };
-    const Split rows = split(y.loop(Axis::Y)), cols = split(y.loop(Axis::X)), ch = split(y.loop(Axis::C));
-    auto total = [&](CoreSplit how) {
-      double sum = 0;
-      for (int a = 0; a < 2; ++a)
-        for (int b = 0; b < 2; ++b)
-          for (int d = 0; d < 2; ++d) {
-            const int64_t count = rows.count[a] * cols.count[b] * ch.count[d];
-            if (!count) continue;
-            sum += static_cast<double>(count) *
-                   tile_cycles(how, static_cast<int32_t>(rows.size[a]), static_cast<int32_t>(cols.size[b]),
-                               static_cast<int32_t>(ch.size[d]));
-          }
-      return sum;
-    };
-    // Whichever split runs fastest (the first of equals): pixels, where each core builds
-    // only its own pixels' windows, unless a tile has too few pixels for the cores.
-    cycles = -1;
-    for (CoreSplit how : {CoreSplit::Rows, CoreSplit::Channels, CoreSplit::Grid2, CoreSplit::Grid4}) {
-      if (P % channel_groups(how, P) != 0 || (portable && how != CoreSplit::Rows && how != CoreSplit::Channels)) continue;
-      const double t = total(how);
-      if (cycles < 0 || t < cycles) {
-        cycles = t;
-        c.split = how;
+        cycles += static_cast<double>(ch.count[a] * same) * (fork + slowest);
+        i += same;
+        index += same;
       }
     }
+  }
+  return cycles;
+}
+
+// A conv or pool layer's compute under the fastest core split, which goes to *best.
+double window_compute_cycles(const LoweredLayer& y, const LayerShape& l, const ir::Target& target, CoreSplit* best) {
+  const ir::KernelCosts& k = target.kernels;
+  const int32_t P = static_cast<int32_t>(target.cores);
+  const double fork = std::ceil(k.fork_cycles);
+  double cycles = 0;
+  const bool conv = l.kind == LayerKind::Conv;
+  const int32_t K = static_cast<int32_t>(l.kh * l.kw * l.in_c), taps = static_cast<int32_t>(l.kh * l.kw);
+  const int32_t im2col_rows = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                       static_cast<int32_t>(l.in_c)) != 0
+                                  ? static_cast<int32_t>(l.kh)
+                                  : 0;
+  const bool portable = conv && !glider_gap8_conv_uses_im2col(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
+                                                               static_cast<int32_t>(l.in_c), P, target.l1_budget());
+  auto work = [&](int32_t pixels, int32_t channels) {
+    if (portable) return glider_gap8_conv_ref_cycles(&k.conv_ref, pixels, channels, K);
+    return conv ? glider_gap8_conv_cycles(&k.conv2d, pixels, channels, K, im2col_rows)
+                : glider_gap8_pool_cycles(&k.pool, pixels, channels, taps);
+  };
+  // One tile of `pixels` x `channels` shared by the cores as `how` says (pixels in
+  // pairs, channels in fours; a grid: channel groups, each group's cores sharing the
+  // pixels): the slowest core's cycles.
+  auto tile_cycles = [&](CoreSplit how, int32_t rows_n, int32_t cols, int32_t channels) {
+    const int32_t cg = channel_groups(how, P), pg = P / cg, pixels = rows_n * cols;
+    if (portable) {  // the portable kernel takes whole output rows (or channels, one at a time)
+      double slowest = 0;
+      for (int32_t core = 0; core < P; ++core) {
+        int32_t lo, hi;
+        if (how == CoreSplit::Channels) {
+          glider_gap8_share(channels, 1, P, core, &lo, &hi);
+          slowest = std::max(slowest, std::ceil(work(pixels, hi - lo)));
+        } else {
+          glider_gap8_share(rows_n, 1, P, core, &lo, &hi);
+          slowest = std::max(slowest, std::ceil(work((hi - lo) * cols, channels)));
+        }
+      }
+      return fork + slowest;
+    }
+    double slowest = 0;
+    for (int32_t core = 0; core < pg * cg; ++core) {
+      int32_t p0, p1, c0, c1;
+      glider_gap8_share(pixels, GLIDER_GAP8_PIXEL_GRANULE, pg, core / cg, &p0, &p1);
+      glider_gap8_share(channels, GLIDER_GAP8_CHANNEL_GRANULE, cg, core % cg, &c0, &c1);
+      slowest = std::max(slowest, std::ceil(work(p1 - p0, c1 - c0)));
+    }
+    return fork + slowest;
+  };
+  const Split rows = split(y.loop(Axis::Y)), cols = split(y.loop(Axis::X)), ch = split(y.loop(Axis::C));
+  auto total = [&](CoreSplit how) {
+    double sum = 0;
+    for (int a = 0; a < 2; ++a)
+      for (int b = 0; b < 2; ++b)
+        for (int d = 0; d < 2; ++d) {
+          const int64_t count = rows.count[a] * cols.count[b] * ch.count[d];
+          if (!count) continue;
+          sum += static_cast<double>(count) *
+                 tile_cycles(how, static_cast<int32_t>(rows.size[a]), static_cast<int32_t>(cols.size[b]),
+                             static_cast<int32_t>(ch.size[d]));
+        }
+    return sum;
+  };
+  // Whichever split runs fastest (the first of equals): pixels, where each core builds
+  // only its own pixels' windows, unless a tile has too few pixels for the cores.
+  cycles = -1;
+  for (CoreSplit how : {CoreSplit::Rows, CoreSplit::Channels, CoreSplit::Grid2, CoreSplit::Grid4}) {
+    if (P % channel_groups(how, P) != 0 || (portable && how != CoreSplit::Rows && how != CoreSplit::Channels)) continue;
+    const double t = total(how);
+    if (cycles < 0 || t < cycles) {
+      cycles = t;
+      *best = how;
+    }
+  }
+  return cycles;
+}
+
+}  // namespace
+
+LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Target& target) {
+  LayerCost c;
+  c.tiles = y.tiles();
+  c.l1_bytes = y.l1_bytes;
+  c.fits = c.l1_bytes <= target.l1_budget();
+  // Weights streamed from L3 pass through the L2 staging buffer a tile at a time: a tile's
+  // weights stay within dma.l3_l2.chunk_bytes (or one output channel's, if larger), so the
+  // staging buffer the memory plan reserved before tiling (two chunks) is enough.
+  if (l.weights_in_l3) {
+    const int64_t one_channel = l.kind == LayerKind::Dense ? 1 : l.kh * l.kw * l.in_c * l.weight_elem;
+    for (const Transfer& x : y.transfers) {
+      if (x.from != Level::L3 || x.chunked) continue;
+      Transfer dense_size = x;
+      dense_size.scale = 1.0;
+      c.stage_bytes = std::max(c.stage_bytes, transfer_totals(y, dense_size, target.l3_chunk_bytes).max_bytes);
+    }
+    c.fits = c.fits && c.stage_bytes <= std::max(target.l3_chunk_bytes, one_channel);
+  }
+
+  transfer_costs(y, l, target, c);
+
+  // ---- compute: the kernels' cycle formulas (runtime/gap8/glider_gap8_model.h) per tile
+  // size, the slowest core's share, as the simulator charges them ----
+  const ir::KernelCosts& k = target.kernels;
+  double cycles = 0;
+  if (l.kind == LayerKind::Dense) {
+    cycles = dense_compute_cycles(y, l, target);
+    c.split = CoreSplit::Channels;
+  } else {
+    cycles = window_compute_cycles(y, l, target, &c.split);
   }
   c.compute_cycles = cycles + k.layer_cycles;
 

@@ -99,6 +99,16 @@ std::string lowered_comment(const passes::LoweredLayer& lowered) {
   return out + " */\n";
 }
 
+// An overlapped dense layer's weight tile `u` (a PREFIX_dtile variable): its offset in the
+// weights (tile-major when from L3; a compressed tile's from the tile table) and its size.
+std::string dense_w_offset(const Layer& y, const std::string& tinfo, int64_t ntk, const std::string& u) {
+  return y.sparse ? tinfo + "[3 * (" + u + ".nt * " + str(ntk) + " + " + u + ".kt)]"
+                  : "(uint32_t)" + u + ".n0 * " + str(y.l.in_c) + " + (uint32_t)" + u + ".nn * " + u + ".k0";
+}
+std::string dense_w_size(const Layer& y, const std::string& tinfo, int64_t ntk, const std::string& u) {
+  return y.sparse ? tinfo + "[3 * (" + u + ".nt * " + str(ntk) + " + " + u + ".kt) + 1]" : "(uint32_t)(" + u + ".nn * " + u + ".nk)";
+}
+
 class Emitter {
  public:
   Emitter(const ir::Graph& g, const EmitOptions& opt, const ir::Target& target)
@@ -117,6 +127,7 @@ class Emitter {
   void emit_window_layer(const Layer& y);
   void emit_window_layer_overlapped(const Layer& y);
   void emit_dense_layer_overlapped(const Layer& y);
+  void emit_dense_overlapped_run(const Layer& y);
   std::string async_dma(const std::string& what, const std::string& queue, const std::string& dir, const std::string& ext,
                         const std::string& ext_base, const std::string& ext_bytes, const std::string& loc,
                         const std::string& loc_base, int64_t loc_bytes, const std::string& size, const std::string& stride,
@@ -125,6 +136,27 @@ class Emitter {
   void build_sparse_blob(Layer& y) const;
   void correct_biases();
   std::string weight_ref(const std::string& constant) const { return P + "_w_" + ident_.at(constant); }
+
+  // A layer's weights as they go into the weights file, and where the plan puts them.
+  struct Image {
+    size_t layer;
+    std::string bytes;
+    std::vector<int64_t> cuts;  // tile boundaries within `bytes`, in file order
+    int64_t ram_cap = 0;        // the plan's HyperRAM share (split layers)
+  };
+  struct WeightImages {
+    std::vector<Image> in_ram, split, in_flash;
+  };
+  WeightImages build_layers();
+  void place_weights_file(WeightImages images);
+  EmittedFile header_file() const;
+  EmittedFile source_file() const;
+  void source_declarations(std::ostringstream& s) const;
+  void source_helpers(std::ostringstream& s) const;
+  void cluster_entry(std::ostringstream& s) const;
+  void init_function(std::ostringstream& s) const;
+  void run_function(std::ostringstream& s) const;
+  EmittedFile weights_source() const;
 
   const ir::Graph& g_;
   const EmitOptions& opt_;
@@ -139,6 +171,7 @@ class Emitter {
   std::string l3_image_;  // the weights file: [HyperRAM part | HyperFlash part]
   int64_t ram_bytes_ = 0;  // its first ram_bytes_ bytes are copied to HyperRAM at init
   int64_t stage_bytes_ = 0;
+  int64_t l1_needed_ = 0;  // the largest layer's L1 bytes
   std::ostringstream fn_;  // layer functions
   std::ostringstream prefetch_fn_, prefetch_decl_;  // overlapped DMA: a later layer's weights read early
 };
@@ -677,8 +710,6 @@ void Emitter::emit_dense_layer_overlapped(const Layer& y) {
   const int64_t ntn = ceil_div(N, t.channels), ntk = ceil_div(K, t.cols), tiles = ntn * ntk;
   const bool i32 = l.out_elem == 4, ext = y.l3_offset >= 0, wouter = t.order == LoopOrder::WeightsOuter;
   const std::string in = l2(n.inputs[0]), out = l2(n.name);
-  const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
-  const ir::QuantInfo& q = *n.quant;
   const bool table = n.op == ir::OpKind::DenseBiasTable;
   const std::string bias = weight_ref(n.inputs[2]);
   const std::string bias_row = table ? "(" + bias + " + " + P + "_current_instruction * " + str(N) + ")" : bias;
@@ -701,13 +732,8 @@ void Emitter::emit_dense_layer_overlapped(const Layer& y) {
       << t.channels << ";\n  t->k0 = t->kt * " << t.cols << ";\n  t->nk = " << K << " - t->k0 < " << t.cols << " ? " << K
       << " - t->k0 : " << t.cols << ";\n}\n\n";
   // The weights of tile `u`: where they come from and their size.
-  auto w_offset = [&](const std::string& u) {
-    return y.sparse ? tinfo + "[3 * (" + u + ".nt * " + str(ntk) + " + " + u + ".kt)]"
-                    : "(uint32_t)" + u + ".n0 * " + str(K) + " + (uint32_t)" + u + ".nn * " + u + ".k0";
-  };
-  auto w_size = [&](const std::string& u) {
-    return y.sparse ? tinfo + "[3 * (" + u + ".nt * " + str(ntk) + " + " + u + ".kt) + 1]" : "(uint32_t)(" + u + ".nn * " + u + ".nk)";
-  };
+  auto w_offset = [&](const std::string& u) { return dense_w_offset(y, tinfo, ntk, u); };
+  auto w_size = [&](const std::string& u) { return dense_w_size(y, tinfo, ntk, u); };
   fn_ << "typedef struct {\n  " << P << "_dmaq ld;\n  int32_t key_in, slot_w, slot_in, slot_b, slot_m;\n";
   if (ext) fn_ << "  int32_t ext_tile, ext_slot;\n  " << ext_req << " ext_req;\n";
   fn_ << "} " << F << "_pipe;\n\n";
@@ -780,6 +806,24 @@ void Emitter::emit_dense_layer_overlapped(const Layer& y) {
                      "t.nn * 4", ind);
   }
   fn_ << "  }\n}\n\n";
+  emit_dense_overlapped_run(y);
+}
+
+// The overlapped dense layer's kernel call on tile i's buffers, its store and the layer's
+// pipeline (load, wait, run, store; see above).
+void Emitter::emit_dense_overlapped_run(const Layer& y) {
+  const passes::LayerShape& l = y.l;
+  const passes::Tiling& t = y.t;
+  const ir::Node& n = *y.node;
+  const std::string id = ident_.at(n.name), L1 = P + "_L1", F = P + "_" + id;
+  const int64_t N = l.out_c;
+  const int64_t ntn = ceil_div(N, t.channels), ntk = ceil_div(l.in_c, t.cols), tiles = ntn * ntk;
+  const bool i32 = l.out_elem == 4, ext = y.l3_offset >= 0, wouter = t.order == LoopOrder::WeightsOuter;
+  const std::string out = l2(n.name);
+  const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
+  const ir::QuantInfo& q = *n.quant;
+  const std::string tinfo = P + "_tiles_" + id;
+  auto w_size = [&](const std::string& u) { return dense_w_size(y, tinfo, ntk, u); };
   const std::string jout = y.at(L1, "output", y.out_off, y.out_bytes, "so");
   fn_ << "static void " << F << "_run(int32_t i, int32_t sw, int32_t si, int32_t sb, int32_t sm, int32_t so) {\n  " << P << "_dtile t;\n  " << P
       << "_dense_job job;\n  " << F << "_tile(i, &t);\n  (void)sw;\n  (void)si;\n  (void)sb;\n  (void)sm;\n  (void)so;\n"
@@ -959,30 +1003,16 @@ std::string replace_prefix(std::string text, const std::string& prefix) {
   return text;
 }
 
-EmitResult Emitter::run() {
-  if (!ir::is_valid_name(P) || P.find_first_of(".-") != std::string::npos) user_error("--prefix must be a C identifier");
-  lowered_ = opt_.lowered ? *opt_.lowered : passes::lower(g_, target_);
-  plan_ = lowered_.plan;
-  stage_bytes_ = lowered_.stage_bytes;
-  check();
-  consts_ = code_constants(g_);
-  ident_ = make_idents(g_, consts_);
-  for (const ir::Input& in : g_.inputs) buffer_[in.name] = in.name;
-  for (const ir::Node& n : g_.nodes) buffer_[n.name] = ir::op_traits(n.op).role == ir::OpRole::View ? buffer_.at(n.inputs[0]) : n.name;
-
+// The layers, their L1 layouts, and the weights each streams from L3, sorted by where the
+// plan puts them.
+Emitter::WeightImages Emitter::build_layers() {
   // Layers, their L1 layouts, and the weights file (dense layers tile-major): first the
   // weights the plan puts in HyperRAM, then the one layer whose weights the plan splits
   // (its first tiles fill what HyperRAM has left), then those read from HyperFlash. The
   // file's first ram_bytes_ are copied to HyperRAM at init; a tile below that offset is
   // read from there, the rest from the file.
-  int64_t l1_needed = 0;
-  struct Image {
-    size_t layer;
-    std::string bytes;
-    std::vector<int64_t> cuts;  // tile boundaries within `bytes`, in file order
-    int64_t ram_cap = 0;        // the plan's HyperRAM share (split layers)
-  };
-  std::vector<Image> in_ram, split, in_flash;
+  WeightImages im_all;
+  std::vector<Image>&in_ram = im_all.in_ram, &split = im_all.split, &in_flash = im_all.in_flash;
   for (const ir::Node& n : g_.nodes) {
     const auto shape = passes::placed_layer(g_, n, plan_);
     if (!shape) continue;
@@ -1029,30 +1059,39 @@ EmitResult Emitter::run() {
         in_flash.push_back(std::move(im));
       }
     }
-    l1_needed = std::max(l1_needed, y.end);
+    l1_needed_ = std::max(l1_needed_, y.end);
     layers_.push_back(y);
   }
+  return im_all;
+}
+
+// The weights file (dense layers tile-major): first the weights the plan puts in HyperRAM,
+// then the one layer whose weights the plan splits (its first tiles fill what HyperRAM has
+// left), then those read from HyperFlash. The file's first ram_bytes_ are copied to
+// HyperRAM at init; a tile below that offset is read from there, the rest from the file.
+void Emitter::place_weights_file(WeightImages im) {
+  std::vector<Image>&in_ram = im.in_ram, &split = im.split, &in_flash = im.in_flash;
   GLIDER_INTERNAL_CHECK(split.size() <= 1, "gap8 backend: more than one layer split between HyperRAM and HyperFlash");
-  for (Image& im : in_ram) {
-    layers_[im.layer].l3_offset = static_cast<int64_t>(l3_image_.size());
-    l3_image_ += im.bytes;
+  for (Image& image : in_ram) {
+    layers_[image.layer].l3_offset = static_cast<int64_t>(l3_image_.size());
+    l3_image_ += image.bytes;
   }
   ram_bytes_ = static_cast<int64_t>(l3_image_.size());
-  for (Image& im : split) {
+  for (Image& image : split) {
     // The largest run of whole tiles within what HyperRAM has left.
-    const int64_t room = std::min(im.ram_cap, target_.l3_bytes - ram_bytes_);
+    const int64_t room = std::min(image.ram_cap, target_.l3_bytes - ram_bytes_);
     int64_t cut = 0;
-    for (int64_t c : im.cuts) {
+    for (int64_t c : image.cuts) {
       if (c <= room) cut = std::max(cut, c);
     }
-    Layer& y = layers_[im.layer];
+    Layer& y = layers_[image.layer];
     y.l3_offset = static_cast<int64_t>(l3_image_.size());
-    l3_image_ += im.bytes;
+    l3_image_ += image.bytes;
     ram_bytes_ += cut;
   }
-  for (Image& im : in_flash) {
-    layers_[im.layer].l3_offset = static_cast<int64_t>(l3_image_.size());
-    l3_image_ += im.bytes;
+  for (Image& image : in_flash) {
+    layers_[image.layer].l3_offset = static_cast<int64_t>(l3_image_.size());
+    l3_image_ += image.bytes;
   }
   if (ram_bytes_ > target_.l3_bytes) {
     user_error("gap8 backend: " + std::to_string(ram_bytes_) + " bytes of weights planned for HyperRAM exceed target " +
@@ -1062,28 +1101,17 @@ EmitResult Emitter::run() {
     user_error("gap8 backend: the weights file (" + std::to_string(l3_image_.size()) + " bytes) exceeds target " +
                quote(target_.name) + "'s HyperFlash of " + std::to_string(target_.l3_flash_bytes) + " (memory.l3.flash_bytes)");
   }
-  correct_biases();
-  for (const Layer& y : layers_) {
-    if (y.l.kind == LayerKind::Dense) {
-      target_.dma_blocking ? emit_dense_layer(y) : emit_dense_layer_overlapped(y);
-    } else {
-      target_.dma_blocking ? emit_window_layer(y) : emit_window_layer_overlapped(y);
-    }
-  }
+}
 
-  const ir::Input* image = g_.find_input_of_kind(ir::InputKind::Image);
-  const std::string logits = g_.outputs[0].name;
-  const int64_t actions = ir::num_elements(g_.find_node(logits)->shape);
+// PREFIX.h: the API, with the L3 macros of this build.
+EmittedFile Emitter::header_file() const {
   const bool l3 = !l3_image_.empty(), ram = ram_bytes_ > 0;
-  const std::string target_label = "gap8 (" + target_.name + "), int8, tiled";
-  const std::string weights_file = P + "_l3.bin";
-  std::vector<EmittedFile> files;
-
+  const std::string target_label = "gap8 (" + target_.name + "), int8, tiled", weights_file = P + "_l3.bin";
   std::string macros = "#define " + PU + "_GAP8 1\n#define " + PU + "_L3_BYTES " + str(static_cast<int64_t>(l3_image_.size())) +
                        " /* the weights file " + weights_file + " in HyperFlash's read-only file system */\n#define " + PU +
                        "_HYPERRAM_BYTES " + str(ram_bytes_) + " /* of it, copied to HyperRAM by " + P + "_init */\n";
   if (l3) macros += "#define " + PU + "_WEIGHTS_FILE \"" + weights_file + "\"\n";
-  files.push_back({P + ".h", api_header(g_, opt_, target_label, "int32_t", macros,
+  return {P + ".h", api_header(g_, opt_, target_label, "int32_t", macros,
                                         "/* The L2 buffer " + P + "_run reads the image from (" + PU +
                                             "_IMAGE_BYTES, HWC): a camera's DMA (or a test) can\n * write the frame "
                                             "there and pass this pointer to " + P + "_run, which then copies nothing.\n"
@@ -1100,9 +1128,25 @@ EmitResult Emitter::run() {
                                             "(or the file has\n * the wrong size); -6 if the HyperRAM does not open or has "
                                             "no room. Calling it again\n * after a success does nothing. */\n",
                                         ", -2 before " + P + "_init, -3 if the cluster task could not be sent (its stacks did not fit L1, "
-                                            "say), -7 if a read of the weights file failed: the logits are then not written")});
+                                            "say), -7 if a read of the weights file failed: the logits are then not written")};
+}
 
+// PREFIX.c: the buffers, the DMA helpers, the workers and layer functions, the cluster
+// entry and the API.
+EmittedFile Emitter::source_file() const {
   std::ostringstream s;
+  source_declarations(s);
+  source_helpers(s);
+  cluster_entry(s);
+  init_function(s);
+  run_function(s);
+  return {P + ".c", s.str()};
+}
+
+// The includes, the target's constants, the L1/L2/L3 buffers and the weights' declarations.
+void Emitter::source_declarations(std::ostringstream& s) const {
+  const bool l3 = !l3_image_.empty(), ram = ram_bytes_ > 0;
+  const std::string target_label = "gap8 (" + target_.name + "), int8, tiled";
   s << file_header(g_, opt_, P + ".c", target_label) << "#include \"" << P << ".h\"\n\n#include <stddef.h>\n#include <string.h>\n";
   s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n#include <stdio.h>\n#endif\n\n#include \"glider_gap8.h\"\n#include \"glider_gap8_q8.h\"\n#include \"glider_q8.h\"\n#include \"pmsis.h\"\n";
   if (l3) {
@@ -1118,9 +1162,9 @@ EmitResult Emitter::run() {
     << "/* The cluster DMA's limits (targets: dma.l2_l1.max_*): larger copies go in pieces. */\n"
     << "#define " << P << "_DMA_MAX_1D " << target_.dma_max_1d_bytes << "u\n#define " << P << "_DMA_MAX_2D_FIELD "
     << target_.dma_max_2d_field << "u\n\n"
-    << "/* L1: one layer's tiles at a time (" << l1_needed << " of " << target_.l1_budget() << " budgeted bytes), allocated by "
+    << "/* L1: one layer's tiles at a time (" << l1_needed_ << " of " << target_.l1_budget() << " budgeted bytes), allocated by "
     << P << "_init\n * (pi_cl_l1_malloc: nothing loaded from L2). */\n"
-    << "#define " << P << "_L1_BYTES " << std::max<int64_t>(4, align4(l1_needed)) << "u\nstatic uint8_t *" << P << "_l1;\n#define "
+    << "#define " << P << "_L1_BYTES " << std::max<int64_t>(4, align4(l1_needed_)) << "u\nstatic uint8_t *" << P << "_l1;\n#define "
     << P << "_L1 " << P << "_l1\n"
     << "/* L2: activations at the memory plan's offsets (liveness: " << plan_.l2_activation_peak << " bytes). */\n"
     << "PI_L2 static int32_t " << P << "_l2_words[" << std::max<int64_t>(1, plan_.l2_activation_peak / 4) << "];\n#define "
@@ -1158,6 +1202,10 @@ EmitResult Emitter::run() {
   if (!target_.dma_blocking) s << replace_prefix(kDmaAsync, P) << replace_prefix(kWindowTile, P) << replace_prefix(kDenseTile, P);
   if (l3) s << ext_helpers(ram, ram_bytes_ < static_cast<int64_t>(l3_image_.size()));
   s << prefetch_decl_.str();
+}
+
+// The job types, the DMA and L3 helpers, the workers of the kernels used and the layers.
+void Emitter::source_helpers(std::ostringstream& s) const {
   bool has[3] = {false, false, false};
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
   if (has[static_cast<int>(LayerKind::Conv)] || has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kWindowShare, P);
@@ -1173,6 +1221,10 @@ EmitResult Emitter::run() {
   }
   s << fn_.str() << prefetch_fn_.str();
 
+}
+
+// The cluster's task: the layers in order, the copies between them.
+void Emitter::cluster_entry(std::ostringstream& s) const {
   // Debug checksums: FNV-1a 32 of each layer's output, for bring-up on a board.
   s << "#ifdef GLIDER_DEBUG_CHECKSUMS\nstatic void " << P << "_checksum(const char *layer, const uint8_t *p, uint32_t n) {\n"
     << "  uint32_t h = 2166136261u, i;\n  for (i = 0; i < n; ++i) h = (h ^ p[i]) * 16777619u;\n"
@@ -1208,7 +1260,14 @@ EmitResult Emitter::run() {
     s << "#ifdef GLIDER_DEBUG_CHECKSUMS\n  " << P << "_checksum(\"" << n.name << "\", " << l2(n.name) << ", " << bytes
       << ");\n#endif\n";
   }
-  s << "}\n\n" << api_tables(g_, P);
+  s << "}\n\n";
+}
+
+// PREFIX_init: the cluster, L1, and the weights file's devices.
+void Emitter::init_function(std::ostringstream& s) const {
+  const ir::Input* image = g_.find_input_of_kind(ir::InputKind::Image);
+  const bool l3 = !l3_image_.empty(), ram = ram_bytes_ > 0;
+  s << api_tables(g_, P);
   s << "uint8_t *" << P << "_image_buffer(void) { return " << l2(image->name) << "; }\n\n";
   s << "int " << P << "_init(void) {\n  struct pi_cluster_conf conf;\n";
   if (l3) s << "  struct pi_hyperflash_conf flash_conf;\n  struct pi_readfs_conf fs_conf;\n";
@@ -1237,8 +1296,15 @@ EmitResult Emitter::run() {
       << "    if (pi_fs_copy(" << P << "_file, off, " << P << "_STAGE, n, 1) != 0) return -5;\n"
       << "    pi_ram_write(&" << P << "_ram, " << P << "_ram_base + off, " << P << "_STAGE, n);\n  }\n";
   }
-  s << "  " << P << "_ready = 1;\n  return 0;\n}\n\n"
-    << "int " << P << "_run(const uint8_t *image, int instruction_id, int32_t *logits) {\n"
+  s << "  " << P << "_ready = 1;\n  return 0;\n}\n\n";
+}
+
+// PREFIX_run: one inference on the cluster, the argmax on the fabric controller.
+void Emitter::run_function(std::ostringstream& s) const {
+  const ir::Input* image = g_.find_input_of_kind(ir::InputKind::Image);
+  const std::string logits = g_.outputs[0].name;
+  const int64_t actions = ir::num_elements(g_.find_node(logits)->shape);
+  s << "int " << P << "_run(const uint8_t *image, int instruction_id, int32_t *logits) {\n"
     << "  struct pi_cluster_task task;\n  const int32_t *out = (const int32_t *)(void *)" << l2(logits) << ";\n"
     << "  int32_t a, best = 0;\n"
     << "  if (image == NULL || instruction_id < 0 || instruction_id >= " << PU << "_NUM_INSTRUCTIONS) return -1;\n"
@@ -1254,8 +1320,12 @@ EmitResult Emitter::run() {
     << "  for (a = 1; a < " << actions << "; ++a) {\n    if (out[a] > out[best]) best = a;\n  }\n"
     << "  if (logits != NULL) memcpy(logits, out, " << actions << " * sizeof(int32_t));\n  " << P
     << "_previous_action = (int)best;\n  return (int)best;\n}\n";
-  files.push_back({P + ".c", s.str()});
 
+}
+
+// PREFIX_weights.c: the weights that stay in L2.
+EmittedFile Emitter::weights_source() const {
+  const std::string target_label = "gap8 (" + target_.name + "), int8, tiled";
   std::ostringstream w;
   w << file_header(g_, opt_, P + "_weights.c", target_label) << "#include <stdint.h>\n\n#include \"pmsis.h\"\n";
   for (const auto& [name, t] : consts_) {
@@ -1272,9 +1342,33 @@ EmitResult Emitter::run() {
     w << "\n/* " << y.node->name << ": pruned weights, tile by tile (L2) */\n"
       << const_array("PI_L2 ", P + "_sparse_" + ident_.at(y.node->name), blob);
   }
-  files.push_back({P + "_weights.c", w.str()});
-  if (l3) files.push_back({weights_file, l3_image_});  // for the flash image (docs/gap8.md)
+  return {P + "_weights.c", w.str()};
+}
 
+EmitResult Emitter::run() {
+  if (!ir::is_valid_name(P) || P.find_first_of(".-") != std::string::npos) user_error("--prefix must be a C identifier");
+  lowered_ = opt_.lowered ? *opt_.lowered : passes::lower(g_, target_);
+  plan_ = lowered_.plan;
+  stage_bytes_ = lowered_.stage_bytes;
+  check();
+  consts_ = code_constants(g_);
+  ident_ = make_idents(g_, consts_);
+  for (const ir::Input& in : g_.inputs) buffer_[in.name] = in.name;
+  for (const ir::Node& n : g_.nodes) buffer_[n.name] = ir::op_traits(n.op).role == ir::OpRole::View ? buffer_.at(n.inputs[0]) : n.name;
+
+  place_weights_file(build_layers());
+  correct_biases();
+  for (const Layer& y : layers_) {
+    if (y.l.kind == LayerKind::Dense) {
+      target_.dma_blocking ? emit_dense_layer(y) : emit_dense_layer_overlapped(y);
+    } else {
+      target_.dma_blocking ? emit_window_layer(y) : emit_window_layer_overlapped(y);
+    }
+  }
+
+  const bool l3 = !l3_image_.empty();
+  std::vector<EmittedFile> files = {header_file(), source_file(), weights_source()};
+  if (l3) files.push_back({P + "_l3.bin", l3_image_});  // for the flash image (docs/gap8.md)
   for (const char* name : runtime_files(true)) {
     const std::string_view text = runtime::embedded_file(name);
     GLIDER_INTERNAL_CHECK(!text.empty(), std::string("runtime file not embedded: ") + name);

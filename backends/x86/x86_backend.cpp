@@ -400,6 +400,62 @@ std::map<std::string, std::string> add_host_kernel_constants(const ir::Graph& g,
   return fast;
 }
 
+// PREFIX_init_from_file: reads the weights blob (a "GLIDERW1" header with its size and
+// FNV-1a hash) into the aligned array the code points into, and checks it.
+std::string blob_loader(const std::string& P, const std::string& PU, uint64_t offset, bool huge) {
+  const std::string page = std::to_string(kHugePage);
+  std::ostringstream s;
+  s << "static uint64_t " << P << "_le64(const unsigned char *p) {\n  uint64_t v = 0;\n  int i;\n"
+    << "  for (i = 7; i >= 0; --i) v = (v << 8) | p[i];\n  return v;\n}\n\n"
+    << "int " << P << "_init_from_file(const char *path) {\n"
+    << "  unsigned char head[24];\n  FILE *f;\n  uint64_t hash = 0xcbf29ce484222325ULL;\n  size_t i;\n"
+    << "  const unsigned char *bytes = (const unsigned char *)" << P << "_blob;\n"
+    << "  const size_t size = " << offset << ";\n"
+    << "  " << P << "_loaded = 0;\n"
+    << "  if (path == NULL || (f = fopen(path, \"rb\")) == NULL) return -1;\n"
+    << (huge ? "#if defined(__linux__) && defined(MADV_HUGEPAGE)\n  (void)madvise(" + P + "_blob, sizeof " + P +
+                   "_blob / " + page + " * " + page + ", MADV_HUGEPAGE); /* 2 MiB pages, if the kernel has them */\n#endif\n"
+             : "")
+    << "  if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, \"GLIDERW1\", 8) != 0 ||\n"
+    << "      " << P << "_le64(head + 8) != (uint64_t)size || fread(" << P << "_blob, 1, size, f) != size) {\n"
+    << "    fclose(f);\n    return -1;\n  }\n  fclose(f);\n"
+    << "  for (i = 0; i < size; ++i) {\n    hash ^= bytes[i];\n    hash *= 0x100000001b3ULL;\n  }\n"
+    << "  if (hash != " << P << "_le64(head + 16)) return -1;\n"
+    << "  " << P << "_loaded = 1;\n  return 0;\n}\n\n"
+    << "int " << P << "_init(void) { return " << P << "_init_from_file(" << PU << "_WEIGHTS_FILE); }\n\n";
+  return s.str();
+}
+
+// Activation storage: a static array per value, except that Flatten is a view and a ReLU
+// works in place on a value only it reads; a quantised graph reads the camera pixels where
+// they are. Returns the arrays' declarations.
+std::string place_activations(Ctx& c, const ir::Graph& g, const std::string& P, bool q8) {
+  std::ostringstream buffers;
+  const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
+  if (q8) {
+    c.storage[image->name] = "image";
+  } else {
+    c.storage[image->name] = P + "_v_" + c.id(image->name);
+    buffers << "static float " << c.storage[image->name] << "[" << ir::num_elements(image->shape)
+            << "] GLIDER_ALIGNED(64);\n";
+  }
+  const std::string logits = g.outputs[0].name;
+  for (const Node& n : g.nodes) {
+    const Node* src = g.find_node(n.inputs[0]);
+    const bool view = ir::op_traits(n.op).role == ir::OpRole::View;
+    const bool in_place = n.op == OpKind::Relu && src && ir::op_traits(src->op).role != ir::OpRole::View &&
+                          g.users(n.inputs[0]).size() == 1 && n.inputs[0] != logits;
+    if (view || in_place) {
+      c.storage[n.name] = c.storage.at(n.inputs[0]);
+    } else {
+      c.storage[n.name] = P + "_v_" + c.id(n.name);
+      buffers << "static " << c_type(n.dtype) << " " << c.storage[n.name] << "[" << ir::num_elements(n.shape)
+              << "] GLIDER_ALIGNED(64);\n";
+    }
+  }
+  return buffers.str();
+}
+
 }  // namespace
 
 EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
@@ -433,31 +489,9 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
   }
   const uint64_t blob_words = offset / 4;
 
-  // Activation storage. Flatten is a view; ReLU works in place on a value only it reads.
-  // A quantised graph reads the camera pixels where they are.
-  std::ostringstream buffers;
+  const std::string buffers = place_activations(c, g, P, q8);
   const ir::Input* image = g.find_input_of_kind(ir::InputKind::Image);
-  if (q8) {
-    c.storage[image->name] = "image";
-  } else {
-    c.storage[image->name] = P + "_v_" + c.id(image->name);
-    buffers << "static float " << c.storage[image->name] << "[" << ir::num_elements(image->shape)
-            << "] GLIDER_ALIGNED(64);\n";
-  }
   const std::string logits = g.outputs[0].name;
-  for (const Node& n : g.nodes) {
-    const Node* src = g.find_node(n.inputs[0]);
-    const bool view = ir::op_traits(n.op).role == ir::OpRole::View;
-    const bool in_place = n.op == OpKind::Relu && src && ir::op_traits(src->op).role != ir::OpRole::View &&
-                          g.users(n.inputs[0]).size() == 1 && n.inputs[0] != logits;
-    if (view || in_place) {
-      c.storage[n.name] = c.storage.at(n.inputs[0]);
-    } else {
-      c.storage[n.name] = P + "_v_" + c.id(n.name);
-      buffers << "static " << c_type(n.dtype) << " " << c.storage[n.name] << "[" << ir::num_elements(n.shape)
-              << "] GLIDER_ALIGNED(64);\n";
-    }
-  }
 
   if (!q8) {
     c.body << "  glider_f32_from_u8(image, " << c_float(image->scale) << ", " << c.buf(image->name) << ", "
@@ -495,7 +529,6 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
     // the weights stream. The paper model's FC1, 18 MB, went from 0.231 to 0.212 ms
     // (bench/x86, docs/results.md).
     const bool huge = external && offset >= 2 * kHugePage;
-    const std::string page = std::to_string(kHugePage);
     s << file_header(g, opt, P + ".c", target_label);
     if (huge) s << "#if defined(__linux__) && !defined(_DEFAULT_SOURCE)\n#define _DEFAULT_SOURCE /* madvise */\n#endif\n";
     s << "#include \"" << P << ".h\"\n\n";
@@ -505,7 +538,7 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
     if (external) {
       s << "#ifndef " << PU << "_WEIGHTS_FILE\n#define " << PU << "_WEIGHTS_FILE \"" << P << "_weights.bin\"\n#endif\n\n"
         << "static int32_t " << P << "_blob[" << std::max<uint64_t>(blob_words, 1) << "] GLIDER_ALIGNED("
-        << (huge ? page : "64") << ");\nstatic int " << P
+        << (huge ? std::to_string(kHugePage) : "64") << ");\nstatic int " << P
         << "_loaded;\n\n";
     } else {
       s << "/* Weights (" << P << "_weights.c) */\n";
@@ -514,27 +547,10 @@ EmitResult emit(const ir::Graph& g, const EmitOptions& opt) {
       }
       s << "\n";
     }
-    s << "/* Activations */\n" << buffers.str() << "\n/* Kernel parameters */\n" << c.params.str() << "\n";
+    s << "/* Activations */\n" << buffers << "\n/* Kernel parameters */\n" << c.params.str() << "\n";
     s << api_tables(g, P);
     if (external) {
-      s << "static uint64_t " << P << "_le64(const unsigned char *p) {\n  uint64_t v = 0;\n  int i;\n"
-        << "  for (i = 7; i >= 0; --i) v = (v << 8) | p[i];\n  return v;\n}\n\n"
-        << "int " << P << "_init_from_file(const char *path) {\n"
-        << "  unsigned char head[24];\n  FILE *f;\n  uint64_t hash = 0xcbf29ce484222325ULL;\n  size_t i;\n"
-        << "  const unsigned char *bytes = (const unsigned char *)" << P << "_blob;\n"
-        << "  const size_t size = " << offset << ";\n"
-        << "  " << P << "_loaded = 0;\n"
-        << "  if (path == NULL || (f = fopen(path, \"rb\")) == NULL) return -1;\n"
-        << (huge ? "#if defined(__linux__) && defined(MADV_HUGEPAGE)\n  (void)madvise(" + P + "_blob, sizeof " + P +
-                       "_blob / " + page + " * " + page + ", MADV_HUGEPAGE); /* 2 MiB pages, if the kernel has them */\n#endif\n"
-                 : "")
-        << "  if (fread(head, 1, sizeof head, f) != sizeof head || memcmp(head, \"GLIDERW1\", 8) != 0 ||\n"
-        << "      " << P << "_le64(head + 8) != (uint64_t)size || fread(" << P << "_blob, 1, size, f) != size) {\n"
-        << "    fclose(f);\n    return -1;\n  }\n  fclose(f);\n"
-        << "  for (i = 0; i < size; ++i) {\n    hash ^= bytes[i];\n    hash *= 0x100000001b3ULL;\n  }\n"
-        << "  if (hash != " << P << "_le64(head + 16)) return -1;\n"
-        << "  " << P << "_loaded = 1;\n  return 0;\n}\n\n"
-        << "int " << P << "_init(void) { return " << P << "_init_from_file(" << PU << "_WEIGHTS_FILE); }\n\n";
+      s << blob_loader(P, PU, offset, huge);
     } else {
       s << "int " << P << "_init(void) { return 0; }\n\n";
     }

@@ -53,7 +53,6 @@ for ((i = 0; i < ${#targets[@]}; i += 2)); do
   wait
 done
 
-status=0
 {
   echo "fuzzing: ${seconds} s per target, $(date -u +%Y-%m-%d), $(clang --version | head -1)"
   printf '%-12s %14s %10s %8s %9s\n' target executions exec/s corpus findings
@@ -63,8 +62,12 @@ status=0
     rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
     n=$(ls "build-fuzz/corpus/$t" | wc -l)
     found=$(ls "build-fuzz/findings/$t" | wc -l)
-    [ "$found" -eq 0 ] || status=1
     printf '%-12s %14s %10s %8s %9s\n' "$t" "$execs" "$rate" "$n" "$found"
   done
 } | tee build-fuzz/summary.txt
+# Any finding fails the run (counted outside the pipeline, whose subshell cannot set it).
+status=0
+for t in "${targets[@]}"; do
+  [ -z "$(ls "build-fuzz/findings/$t")" ] || status=1
+done
 exit "$status"

@@ -109,9 +109,11 @@ struct Ctx {
     std::snprintf(buf, sizeof buf, "%.9g", x);
     return buf;
   }
-  // An integer result checked against the type it is stored as.
-  int64_t fits(IntType t, int64_t v, const std::string& what) const {
-    if (!int_fits(t, v)) error(what + " = " + std::to_string(v) + " overflows " + int_type_name(t));
+  // An integer result checked against the type it is stored as; `what` (a callable giving
+  // the operation's text) runs only for the error, not once per element of a large result.
+  template <class What>
+  int64_t fits(IntType t, int64_t v, const What& what) const {
+    if (!int_fits(t, v)) error(what() + " = " + std::to_string(v) + " overflows " + int_type_name(t));
     return v;
   }
   int64_t axis(int64_t a, size_t rank) const {
@@ -238,7 +240,7 @@ std::vector<Const> cast(const Ctx& c) {
       continue;
     }
     const int64_t v = x.is_int ? x.i[k] : c.to_int(x.f[k], "the input");
-    out.i[k] = c.fits(*to, v, "Cast of element " + std::to_string(k));
+    out.i[k] = c.fits(*to, v, [&] { return "Cast of element " + std::to_string(k); });
   }
   return {out};
 }
@@ -525,7 +527,8 @@ std::vector<Const> range(const Ctx& c) {
     Const out = c.make({static_cast<int64_t>(count)}, true, s.int_type);
     // Every value lies between start and limit, so it fits an int64.
     for (int64_t k = 0; k < static_cast<int64_t>(count); ++k)
-      out.i[static_cast<size_t>(k)] = c.fits(s.int_type, static_cast<int64_t>(start + k * delta), "Range element " + std::to_string(k));
+      out.i[static_cast<size_t>(k)] =
+          c.fits(s.int_type, static_cast<int64_t>(start + k * delta), [&] { return "Range element " + std::to_string(k); });
     return {out};
   }
   const double start = get(s, 0), limit = get(l, 0), delta = get(d, 0);
@@ -569,8 +572,8 @@ std::vector<Const> binary(const Ctx& c, Bin op) {
                       : op == Bin::Sub ? checked::sub(x, y, &r)
                       : op == Bin::Mul ? checked::mul(x, y, &r)
                                        : checked::div(x, y, &r);  // ONNX integer Div truncates, as C does
-      const std::string what = std::to_string(x) + " " + kSymbol[static_cast<int>(op)] + " " + std::to_string(y);
-      if (!ok) c.error(what + " overflows int64");
+      auto what = [&] { return std::to_string(x) + " " + kSymbol[static_cast<int>(op)] + " " + std::to_string(y); };
+      if (!ok) c.error(what() + " overflows int64");
       out.i[e] = c.fits(type, r, what);
     } else {
       const float x = a.f[ia], y = b.f[ib];
@@ -609,8 +612,9 @@ std::vector<Const> logical_not(const Ctx& c) {
 std::vector<Const> neg(const Ctx& c) {
   Const x = c.input(0, "the input");
   for (auto& v : x.i) {
-    const std::string what = "-(" + std::to_string(v) + ")";
-    if (!checked::neg(v, &v)) c.error(what + " overflows int64");
+    const int64_t before = v;
+    auto what = [&] { return "-(" + std::to_string(before) + ")"; };
+    if (!checked::neg(before, &v)) c.error(what() + " overflows int64");
     c.fits(x.int_type, v, what);
   }
   for (auto& v : x.f) v = -v;
