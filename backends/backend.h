@@ -1,4 +1,4 @@
-// The interface every backend implements (STYLE.md item 8): a deployed graph in, a set
+// The interface every backend implements: a deployed graph in, a set
 // of files out. Backends never see model files; the reference interpreter is their oracle.
 #pragma once
 

@@ -31,8 +31,8 @@ struct ArchOptions {
 
 ir::Graph make_model(const ArchOptions& options);
 
-// The default instruction set for an architecture (DESIGN.md section 7, the paper's
-// Table 1 extended): "minigrid" -> Mini-Grid go-to-door; "paper" -> the drone's.
+// The default instruction set for an architecture (the seed paper's
+// Table 1, extended with paraphrases): "minigrid" -> Mini-Grid go-to-door; "paper" -> the drone's.
 std::vector<std::string> default_instructions(const std::string& arch);
 
 // Reads an instruction file: one per line; blank lines and lines starting with '#' skipped.

@@ -1,4 +1,4 @@
-// glider's graph IR: plain structs with public fields (STYLE.md item 4).
+// glider's graph IR: plain structs with public fields.
 //
 // Layout and semantics (docs/model-format.md is the full statement):
 //  - activations are HWC, row-major; a 1-D vector is [N];

@@ -1,5 +1,5 @@
-// The reference interpreter: the oracle every backend is tested against (STYLE.md
-// item 8). Written for clarity; it evaluates each node with the registry's reference
+// The reference interpreter: the oracle every backend is tested against
+// (tests/unit/differential_test.cpp). Written for clarity; it evaluates each node with the registry's reference
 // evaluator (ir/ops.h), in graph order: the float one for float nodes, the integer one
 // (bit-exact int8 semantics, docs/quantisation.md) for quantised nodes.
 #pragma once

@@ -1,4 +1,4 @@
-// The op registry: one table row per OpKind (STYLE.md item 5) holding the op's name,
+// The op registry: one table row per OpKind (never a switch per op) holding the op's name,
 // arity, attributes (and which pass writes each), type inference, float and integer
 // reference evaluators, MAC count and traits (tiled kind, view/copy, requantising, fused
 // ReLU). Backends

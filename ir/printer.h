@@ -1,4 +1,5 @@
-// Deterministic text form of the graph IR (STYLE.md item 3), read back by ir/parser.h.
+// Deterministic text form of the graph IR, read back by ir/parser.h (pass tests are IR text
+// in, IR text out).
 //
 //   graph "name"
 //   input image : u8[12,16,3] image scale=0.003921569

@@ -1,6 +1,6 @@
 // Errors, file I/O and hashing shared by every layer of the compiler.
 //
-// Two kinds of failure (STYLE.md item 7): UserError for bad models, files and options
+// Two kinds of failure: UserError for bad models, files and options
 // (the message names the file, node or field and the fix); InternalError for compiler
 // bugs, raised through GLIDER_INTERNAL_CHECK.
 #pragma once

@@ -1,4 +1,4 @@
-// The IR verifier (STYLE.md item 6): names, definitions before uses, arity, attributes,
+// The IR verifier, run after every pass: names, definitions before uses, arity, attributes,
 // dtypes and shapes, constants' data, the instruction set and the outputs.
 #pragma once
 

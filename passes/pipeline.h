@@ -1,4 +1,4 @@
-// The pass pipeline (DESIGN.md section 3), in one place: each pass runs in order, the
+// The pass pipeline (docs/architecture.md), in one place: each pass runs in order, the
 // verifier checks its result, and the IR is logged after each pass that changed it
 // when asked (--print-after-all, --print-after=NAME). With a target (tile.target) the
 // graph is finally lowered (passes/lower.h); `lowered` receives that form.

@@ -1,4 +1,4 @@
-// Pass tests, two kinds (STYLE.md item 3):
+// Pass tests, two kinds:
 //  - IR text in, IR text out: tests/passes/tiny*.ir, run through one pass each and
 //    compared with the expected file (GLIDER_UPDATE_EXPECTED=1 rewrites them; review the
 //    diff before committing);
