@@ -168,15 +168,15 @@ int64_t macs_gru(const Node&, const std::vector<ValueType>& in, const ValueType&
 
 // ---- conv2d: x [H, W, Cin], weight [Cout, Kh, Kw, Cin], bias [Cout] -> [Ho, Wo, Cout] ----
 
-struct Window {
-  int64_t kh, kw, sh, sw, pt, pl, pb, pr;
-};
+}  // namespace
 
 Window conv_window(const Node& node, const Shape& weight) {
   const auto stride = attr_or(node, "stride", {1, 1});
   const auto pad = attr_or(node, "pad", {0, 0, 0, 0});
   return {weight[1], weight[2], stride[0], stride[1], pad[0], pad[1], pad[2], pad[3]};
 }
+
+namespace {
 
 ValueType infer_conv2d(const Node& node, const std::vector<ValueType>& in) {
   expect(node, in, 0, act(node), 3, "input [H, W, Cin]");
@@ -241,12 +241,16 @@ void eval_relu(const Node&, const std::vector<const Tensor*>& in, Tensor& out) {
 
 // ---- maxpool2d: x [H, W, C] -> [Ho, Wo, C] ----
 
+}  // namespace
+
 Window pool_window(const Node& node) {
   const auto kernel = attr_or(node, "kernel", {});
   const auto stride = attr_or(node, "stride", kernel);
   const auto pad = attr_or(node, "pad", {0, 0, 0, 0});
   return {kernel[0], kernel[1], stride[0], stride[1], pad[0], pad[1], pad[2], pad[3]};
 }
+
+namespace {
 
 ValueType infer_maxpool2d(const Node& node, const std::vector<ValueType>& in) {
   if (in[0].shape.size() != 3) fail(node, "input must be [H, W, C], got " + type_str(in[0]));

@@ -76,6 +76,15 @@ const char* attr_writer(OpKind kind, std::string_view attr);
 // says that pass writes it.
 void set_pass_attr(Node& node, const char* attr, std::vector<int64_t> value, const char* pass);
 
+// A window op's geometry with its defaults applied: kernel, stride, padding (top, left,
+// bottom, right). Conv2d takes its kernel from the weight [Cout, Kh, Kw, Cin] and strides
+// 1; max pooling's stride defaults to its kernel. The one place those defaults live.
+struct Window {
+  int64_t kh, kw, sh, sw, pt, pl, pb, pr;
+};
+Window conv_window(const Node& node, const Shape& weight);
+Window pool_window(const Node& node);
+
 // Attribute value with a default, for ops whose attributes are optional.
 std::vector<int64_t> attr_or(const Node& node, const char* name, std::vector<int64_t> fallback);
 // True if the node carries a fused ReLU (attribute relu=[1], set by the fuse pass).

@@ -38,8 +38,7 @@ int64_t LayerShape::macs() const {
 
 int64_t LayerShape::weight_bytes() const {
   if (kind == LayerKind::Pool) return 0;
-  const int64_t per_channel = kind == LayerKind::Dense ? in_c : kh * kw * in_c;
-  return out_c * channel_bytes + std::llround(static_cast<double>(out_c * per_channel * weight_elem) * weight_fraction);
+  return out_c * channel_bytes + std::llround(static_cast<double>(out_c * weights_per_channel() * weight_elem) * weight_fraction);
 }
 
 const char* LayerCost::bound() const {
@@ -75,12 +74,11 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
         l.sh = stride[0];
         l.sw = stride[1];
       } else {
-        const std::vector<int64_t> kernel = ir::attr_or(n, "kernel", {1, 1});
-        const std::vector<int64_t> stride = ir::attr_or(n, "stride", kernel);
-        l.kh = kernel[0];
-        l.kw = kernel[1];
-        l.sh = stride[0];
-        l.sw = stride[1];
+        const ir::Window w = ir::pool_window(n);
+        l.kh = w.kh;
+        l.kw = w.kw;
+        l.sh = w.sh;
+        l.sw = w.sw;
       }
       l.pt = pad[0];
       l.pl = pad[1];
@@ -223,7 +221,7 @@ double window_compute_cycles(const LoweredLayer& y, const LayerShape& l, const i
   const double fork = std::ceil(k.fork_cycles);
   double cycles = 0;
   const bool conv = l.kind == LayerKind::Conv;
-  const int32_t K = static_cast<int32_t>(l.kh * l.kw * l.in_c), taps = static_cast<int32_t>(l.kh * l.kw);
+  const int32_t K = static_cast<int32_t>(l.weights_per_channel()), taps = static_cast<int32_t>(l.kh * l.kw);
   const int32_t im2col_rows = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
                                                        static_cast<int32_t>(l.in_c)) != 0
                                   ? static_cast<int32_t>(l.kh)
@@ -302,7 +300,7 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   // weights stay within dma.l3_l2.chunk_bytes (or one output channel's, if larger), so the
   // staging buffer the memory plan reserved before tiling (two chunks) is enough.
   if (l.weights_in_l3) {
-    const int64_t one_channel = l.kind == LayerKind::Dense ? 1 : l.kh * l.kw * l.in_c * l.weight_elem;
+    const int64_t one_channel = l.kind == LayerKind::Dense ? 1 : l.weights_per_channel() * l.weight_elem;
     for (const Transfer& x : y.transfers) {
       if (x.from != Level::L3 || x.chunked) continue;
       Transfer dense_size = x;

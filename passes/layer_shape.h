@@ -48,6 +48,9 @@ struct LayerShape {
   double mac_fraction = 1.0, weight_fraction = 1.0;
 
   int64_t macs() const;
+  // Weights of one output channel (elements): a conv's kh * kw * in_c, a dense layer's
+  // row of in_c (pooling has none, and its window counts as a conv's would).
+  int64_t weights_per_channel() const { return kind == LayerKind::Dense ? in_c : kh * kw * in_c; }
   int64_t weight_bytes() const;  // weights + per-channel bytes
   int64_t input_bytes() const { return in_h * in_w * in_c * in_elem; }
   int64_t output_bytes() const { return out_h * out_w * out_c * out_elem; }

@@ -161,7 +161,7 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
         l.output_in_l3, false);
   } else {
     if (conv) {
-      const int64_t per = l.kh * l.kw * l.in_c * l.weight_elem;
+      const int64_t per = l.weights_per_channel() * l.weight_elem;
       add(transfer("weights", "weights", Level::L2, Level::L1, c, Issue::Changed, per, {C}), l.weights_in_l3, true);
       for (int i = 0; i < per_channel; ++i) {
         add(transfer(arrays[i], arrays[i], Level::L2, Level::L1, c, Issue::Changed, 4, {C}), false, false);

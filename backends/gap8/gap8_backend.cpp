@@ -312,7 +312,7 @@ void Emitter::emit_window_layer(const Layer& y) {
       << ind << "const int32_t spatial = ty * " << ntx << " + tx;\n"
       << ind << "GLIDER_TILE(\"" << n.name << "\", tile);\n";
   if (conv) {
-    const int64_t kw_bytes = l.kh * l.kw * l.in_c;
+    const int64_t kw_bytes = l.weights_per_channel();
     const std::string w = weight_ref(n.inputs[1]);
     fn_ << ind << "if (ct != loaded_w) {\n";
     if (y.l3_offset >= 0) {
@@ -565,7 +565,7 @@ void Emitter::emit_window_layer_overlapped(const Layer& y) {
   const bool conv = l.kind == LayerKind::Conv, ext = y.l3_offset >= 0;
   const std::string id = ident_.at(n.name), L1 = P + "_L1", F = P + "_" + id;
   const int64_t nty = ceil_div(l.out_h, t.rows), ntx = ceil_div(l.out_w, t.cols), ntc = ceil_div(l.out_c, t.channels);
-  const int64_t tiles = nty * ntx * ntc, kw_bytes = l.kh * l.kw * l.in_c;
+  const int64_t tiles = nty * ntx * ntc, kw_bytes = l.weights_per_channel();
   const std::string in = l2(n.inputs[0]), out = l2(n.name);
   const std::string in_size = str(l.in_h * l.in_w * l.in_c), out_size = str(l.out_h * l.out_w * l.out_c);
   const int32_t in_zp = ir::value_quant(g_, n.inputs[0])->zero_point;
@@ -1043,7 +1043,7 @@ Emitter::WeightImages Emitter::build_layers() {
       } else {
         const ir::Tensor& w = *g_.find_constant(n.inputs[1]);
         image.append(reinterpret_cast<const char*>(w.i8.data()), w.i8.size());
-        const int64_t channel = shape->kh * shape->kw * shape->in_c;
+        const int64_t channel = shape->weights_per_channel();
         for (int64_t c0 = y.t.channels; c0 < shape->out_c; c0 += y.t.channels) im.cuts.push_back(c0 * channel);
         im.cuts.push_back(static_cast<int64_t>(image.size()));
       }
