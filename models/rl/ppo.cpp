@@ -296,118 +296,201 @@ void compute_gae(const std::vector<float>& rewards, const std::vector<float>& va
   }
 }
 
-TrainResult train(const PpoConfig& cfg) {
-  check_config(cfg);
-  torch::set_num_threads(cfg.threads);
-  keep_freed_memory();
-  const envs::EnvOptions eo = env_options(cfg);
-  const int N = cfg.num_envs, S = cfg.num_steps, B = N * S, M = B / cfg.num_minibatches;
+namespace {
+
+// ---- the run's fixed facts ----
+
+// The run's sizes: N environments x S steps a rollout (B samples, minibatches of M), this
+// rank's share of the environments, [e0, e0 + n) (all N in one process), and the
+// observations' shape, which the environments decide.
+struct Sizes {
+  int N, S, B, M;
+  int n, e0;
+  int Bl;  // this rank's samples of a rollout: S x n
+  int64_t num_updates;
+  int H, W, C;
+  size_t obs_bytes;  // of one observation
+};
+
+Sizes run_sizes(const PpoConfig& cfg, const envs::EnvInfo& info) {
+  Sizes z;
+  z.N = cfg.num_envs;
+  z.S = cfg.num_steps;
+  z.B = z.N * z.S;
+  z.M = z.B / cfg.num_minibatches;
   // Whole rollouts only, rounded up: at least the steps asked for (the minibatches need the
   // full B samples, so a short last rollout would change the update).
-  const int64_t num_updates = (cfg.total_steps + B - 1) / B;
-  const std::string dir = cfg.out_dir;
-  // Data-parallel: this rank steps environments [e0, e0 + n) of the N; rank 0 (the lead)
-  // alone writes the run directory.
-  std::unique_ptr<ProcessGroup> group;
-  int pinned_cpu = -1;
-  if (cfg.world_size > 1) {
-    pinned_cpu = pin_rank_to_cpu(cfg.store, cfg.rank, cfg.world_size);  // before gloo starts its threads
-    group = ProcessGroup::connect(cfg.store, cfg.rank, cfg.world_size);
-  }
-  const bool lead = cfg.rank == 0;
-  const int n = N / cfg.world_size, e0 = cfg.rank * n;
-  if (lead) make_dir(dir);
+  z.num_updates = (cfg.total_steps + z.B - 1) / z.B;
+  z.n = z.N / cfg.world_size;
+  z.e0 = cfg.rank * z.n;
+  z.Bl = z.S * z.n;
+  z.H = info.obs_height;
+  z.W = info.obs_width;
+  z.C = info.obs_channels;
+  z.obs_bytes = static_cast<size_t>(info.obs_width) * info.obs_height * info.obs_channels;
+  return z;
+}
 
-  // The environments decide the network's input and output sizes.
-  auto probe = envs::make_env(cfg.env, eo);
-  const envs::EnvInfo info = probe->info();
+// What every phase of the run reads and none changes, so that the helpers below need not
+// take them one by one.
+struct Run {
+  const PpoConfig& cfg;
+  Sizes z;
+  envs::EnvOptions eo;
+  ProcessGroup* group;  // data-parallel: the other ranks; null in one process
+  bool lead;            // rank 0: the one that writes the run directory
+  std::string dir, ckpt;
+  json identity;  // identity_json(cfg): what a checkpoint must have been written by
+};
+
+// ---- the network ----
+
+// The network's sizes: the environments decide its input and output.
+NetConfig net_config(const PpoConfig& cfg, const envs::EnvInfo& info) {
   const envs::InstructionSet& ins = *info.instructions;
-  const int T = ins.max_tokens();
-  const size_t obs_bytes = static_cast<size_t>(info.obs_width) * info.obs_height * info.obs_channels;
   NetConfig nc = default_net(cfg.env, info.obs_width, info.obs_height, info.obs_channels,
                              static_cast<int>(ins.vocabulary().size()), static_cast<int>(info.action_names.size()),
                              cfg.text_dim);
   nc.word_dim = cfg.word_dim;
   nc.language = cfg.language;
   nc.previous_action = cfg.previous_action;
+  return nc;
+}
+
+// --init-from MODEL.json: the weights the caller read from an exported model.
+void load_model_weights(PolicyNet& net, const PpoConfig& cfg) {
+  if (cfg.init_weights.empty())
+    throw std::invalid_argument("--init-from " + cfg.init_from + ": a model.json's weights must be read by the caller "
+                                "(glider-rl train does)");
+  std::map<std::string, torch::Tensor> t;
+  for (const auto& [name, w] : cfg.init_weights) {
+    int64_t n = 1;
+    for (int64_t d : w.shape) n *= d;
+    if (n != static_cast<int64_t>(w.values.size()))
+      throw std::invalid_argument("--init-from " + cfg.init_from + ": tensor \"" + name + "\" has " +
+                                  std::to_string(w.values.size()) + " values for its shape");
+    t[name] = torch::from_blob(const_cast<float*>(w.values.data()), w.shape, torch::kFloat32).clone();
+  }
+  import_weights(net, t, "--init-from " + cfg.init_from);
+}
+
+// --init-from RUN: that run's checkpointed network, of this shape or (for a previous-action
+// network) of this shape without the previous-action columns.
+void load_run_weights(PolicyNet& net, const NetConfig& nc, const PpoConfig& cfg) {
+  const std::string from = cfg.init_from + "/checkpoint/net.pt";
+  if (!exists(from)) throw std::invalid_argument("--init-from " + cfg.init_from + ": no checkpoint/net.pt there");
+  // torch::load replaces the parameters whatever their shapes: compare them after.
+  auto shapes = [](PolicyNet& m) {
+    std::map<std::string, std::vector<int64_t>> out;
+    for (const auto& p : m->named_parameters()) out[p.key()] = p.value().sizes().vec();
+    return out;
+  };
+  const auto want = shapes(net);
+  auto load_into = [&](PolicyNet& m) {
+    try {
+      torch::load(m, from);
+      return true;
+    } catch (const c10::Error&) {
+      return false;
+    }
+  };
+  bool ok = load_into(net) && shapes(net) == want;
+  if (!ok && nc.previous_action) {
+    // A previous-action network may start from one without: load that, widen FC1.
+    NetConfig plain = nc;
+    plain.previous_action = false;
+    PolicyNet src(plain);
+    const auto want_plain = shapes(src);
+    if (load_into(src) && shapes(src) == want_plain) {
+      PolicyNet fresh(nc);  // net's parameters may have been replaced by the failed load
+      net = fresh;
+      copy_widening_fc1(net, src);
+      ok = true;
+    }
+  }
+  if (!ok)
+    throw std::invalid_argument("--init-from " + from + ": not a network of this shape (same --env, --image, "
+                                "--text-dim, --word-dim, --previous-action needed)");
+}
+
+// The network as the run starts it: seeded, orthogonally initialised, then --init-from.
+PolicyNet make_network(const PpoConfig& cfg, const NetConfig& nc) {
   torch::manual_seed(cfg.seed);
   PolicyNet net(nc);
   orthogonal_init(net, cfg.seed);
   if (init_from_model(cfg)) {
-    if (cfg.init_weights.empty())
-      throw std::invalid_argument("--init-from " + cfg.init_from + ": a model.json's weights must be read by the caller "
-                                  "(glider-rl train does)");
-    std::map<std::string, torch::Tensor> t;
-    for (const auto& [name, w] : cfg.init_weights) {
-      int64_t n = 1;
-      for (int64_t d : w.shape) n *= d;
-      if (n != static_cast<int64_t>(w.values.size()))
-        throw std::invalid_argument("--init-from " + cfg.init_from + ": tensor \"" + name + "\" has " +
-                                    std::to_string(w.values.size()) + " values for its shape");
-      t[name] = torch::from_blob(const_cast<float*>(w.values.data()), w.shape, torch::kFloat32).clone();
-    }
-    import_weights(net, t, "--init-from " + cfg.init_from);
+    load_model_weights(net, cfg);
   } else if (!cfg.init_from.empty()) {
-    const std::string from = cfg.init_from + "/checkpoint/net.pt";
-    if (!exists(from)) throw std::invalid_argument("--init-from " + cfg.init_from + ": no checkpoint/net.pt there");
-    // torch::load replaces the parameters whatever their shapes: compare them after.
-    auto shapes = [](PolicyNet& m) {
-      std::map<std::string, std::vector<int64_t>> out;
-      for (const auto& p : m->named_parameters()) out[p.key()] = p.value().sizes().vec();
-      return out;
-    };
-    const auto want = shapes(net);
-    auto load_into = [&](PolicyNet& m) {
-      try {
-        torch::load(m, from);
-        return true;
-      } catch (const c10::Error&) {
-        return false;
-      }
-    };
-    bool ok = load_into(net) && shapes(net) == want;
-    if (!ok && nc.previous_action) {
-      // A previous-action network may start from one without: load that, widen FC1.
-      NetConfig plain = nc;
-      plain.previous_action = false;
-      PolicyNet src(plain);
-      const auto want_plain = shapes(src);
-      if (load_into(src) && shapes(src) == want_plain) {
-        PolicyNet fresh(nc);  // net's parameters may have been replaced by the failed load
-        net = fresh;
-        copy_widening_fc1(net, src);
-        ok = true;
-      }
-    }
-    if (!ok)
-      throw std::invalid_argument("--init-from " + from + ": not a network of this shape (same --env, --image, "
-                                  "--text-dim, --word-dim, --previous-action needed)");
+    load_run_weights(net, nc, cfg);
   }
-  // Pruning FC1's image columns (the part glider's sparsify prunes after folding the text
-  // branch): the mask keeps the largest magnitudes and is re-applied after every step.
-  torch::Tensor fc1_mask;
-  auto make_mask = [&] {
+  return net;
+}
+
+// --fc-density: FC1's image columns (the part glider's sparsify prunes after folding the
+// text branch) pruned; the mask keeps the largest magnitudes and is re-applied after every
+// step.
+struct Fc1Mask {
+  torch::Tensor mask;  // undefined when nothing is pruned
+
+  // The mask of net's current weights, applied to them.
+  void make(PolicyNet& net, double density) {
     torch::NoGradGuard g;
     const torch::Tensor img = net->fc1->weight.narrow(1, 0, net->image_features());
-    const int64_t keep = std::max<int64_t>(1, std::llround(cfg.fc_density * static_cast<double>(img.numel())));
+    const int64_t keep = std::max<int64_t>(1, std::llround(density * static_cast<double>(img.numel())));
     const torch::Tensor flat = img.abs().flatten();
     const torch::Tensor idx = std::get<1>(flat.topk(keep));
     torch::Tensor m = torch::zeros_like(flat);
     m.index_fill_(0, idx, 1.0);
-    fc1_mask = torch::ones_like(net->fc1->weight);
-    fc1_mask.narrow(1, 0, net->image_features()).copy_(m.view_as(img));
-    net->fc1->weight.mul_(fc1_mask);
-  };
-  if (group) {  // every rank starts from rank 0's weights (the same seed gives the same, --init-from too)
-    torch::NoGradGuard g;
-    for (torch::Tensor& p : net->parameters()) {
-      torch::Tensor d = p.detach();
-      group->broadcast(d);
+    mask = torch::ones_like(net->fc1->weight);
+    mask.narrow(1, 0, net->image_features()).copy_(m.view_as(img));
+    net->fc1->weight.mul_(mask);
+  }
+
+  // After an optimiser step: the pruned weights back to zero.
+  void apply(PolicyNet& net) const {
+    if (mask.defined()) {
+      torch::NoGradGuard g;
+      net->fc1->weight.mul_(mask);
     }
   }
-  if (cfg.fc_density < 1.0) make_mask();
-  torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(cfg.learning_rate).eps(cfg.adam_eps));
+};
 
+// The network and what trains it, kept together because the update, a resume and a
+// checkpoint all need them.
+struct Learner {
+  NetConfig nc;
+  PolicyNet net;
+  Fc1Mask mask;
+  std::unique_ptr<torch::optim::Adam> optimizer;
+  // Data-parallel: the gradients are summed over the ranks while backward runs. Declared
+  // last, so destroyed first: its hooks are on net's parameters.
+  std::unique_ptr<GradientSum> grad_sum;
+};
+
+// Every rank starts from rank 0's weights (the same seed gives the same, --init-from too).
+void broadcast_parameters(ProcessGroup& group, PolicyNet& net) {
+  torch::NoGradGuard g;
+  for (torch::Tensor& p : net->parameters()) {
+    torch::Tensor d = p.detach();
+    group.broadcast(d);
+  }
+}
+
+// The network the run starts from, the same on every rank, pruned for --fc-density, and its
+// optimiser.
+Learner make_learner(const PpoConfig& cfg, const envs::EnvInfo& info, ProcessGroup* group) {
+  const NetConfig nc = net_config(cfg, info);
+  Learner l{nc, make_network(cfg, nc), {}, nullptr, nullptr};
+  if (group) broadcast_parameters(*group, l.net);
+  if (cfg.fc_density < 1.0) l.mask.make(l.net, cfg.fc_density);
+  l.optimizer = std::make_unique<torch::optim::Adam>(l.net->parameters(),
+                                                     torch::optim::AdamOptions(cfg.learning_rate).eps(cfg.adam_eps));
+  return l;
+}
+
+// What the exported model says about itself: its name, vocabulary, instructions, actions.
+ExportInfo export_info(const PpoConfig& cfg, const envs::EnvInfo& info) {
+  const envs::InstructionSet& ins = *info.instructions;
   ExportInfo ex;
   ex.name = cfg.env + (cfg.language ? "" : "-nolang") + (cfg.fc_density < 1 ? "-pruned" : "") + "-" + std::to_string(info.obs_width) + "x" +
             std::to_string(info.obs_height) + "-t" + std::to_string(cfg.text_dim);
@@ -415,103 +498,36 @@ TrainResult train(const PpoConfig& cfg) {
   ex.instructions = ins.enumerate(envs::InstructionSplit::Train);
   for (const std::string& h : ins.enumerate(envs::InstructionSplit::Heldout)) ex.instructions.push_back(h);
   ex.actions = info.action_names;
+  return ex;
+}
 
-  // Resume from a checkpoint of the same configuration, if there is one.
-  const json cfg_json = identity_json(cfg);
-  const std::string ckpt = dir + "/checkpoint";
-  if (lead && !exists(ckpt) && exists(ckpt + ".old")) std::rename((ckpt + ".old").c_str(), ckpt.c_str());
-  int64_t update = 0, global_step = 0;
-  double seconds_before = 0;
-  std::vector<LogRow> rows;
-  std::deque<std::pair<bool, float>> window;  // the last 100 episodes: success, return
-  std::deque<int> window_length;
-  // The environments and the action sampler run on through the whole run; a checkpoint
-  // holds where they are (VecEnvPosition, the sampler's state), and a resume replays the
-  // environments to that point instead of resetting them.
-  std::unique_ptr<envs::VecEnv> vec;
-  envs::Rng sampler;
-  auto fresh_envs = [&](int64_t at_update) {  // at_update > 0 only for checkpoints older than positions
-    vec = std::make_unique<envs::VecEnv>(cfg.env, n, eo, envs::derive_seed(cfg.seed, 0xE5, at_update), e0,
-                                           cfg.randomized_fraction);
-    sampler.reseed(envs::derive_seed(cfg.seed, 0x5A, at_update));
-  };
-  if (group) {  // every rank must run the same configuration, or the collectives would not match
-    const std::vector<std::string> all =
-        group->all_gather_bytes(cfg_json.dump() + " stop_after " + std::to_string(cfg.stop_after));
-    for (int r = 0; r < cfg.world_size; ++r)
-      if (all[r] != all[cfg.rank])
-        throw std::invalid_argument("data-parallel: rank " + std::to_string(r) + " runs a different configuration from rank " +
-                                    std::to_string(cfg.rank) + "'s; give every rank the same options but --rank and -o");
-  }
-  // The lead reads the checkpoint and sends it to the other ranks (which need no access to
-  // the run directory): every rank resumes from the same bytes.
-  std::string state_text, net_bytes, optim_bytes;
-  if (lead && exists(ckpt + "/state.json")) {
-    state_text = read_bytes(ckpt + "/state.json");
-    net_bytes = read_bytes(ckpt + "/net.pt");
-    optim_bytes = read_bytes(ckpt + "/optim.pt");
-  }
-  if (group) {
-    state_text = group->broadcast_bytes(state_text);
-    net_bytes = group->broadcast_bytes(net_bytes);
-    optim_bytes = group->broadcast_bytes(optim_bytes);
-  }
-  if (!state_text.empty()) {
-    const json st = json::parse(state_text);
-    if (st.at("config") != cfg_json)
-      throw std::invalid_argument((lead ? dir : "rank 0's run directory") +
-                                  std::string(": holds a checkpoint of a different configuration; use a new directory"));
-    std::istringstream net_in(net_bytes), optim_in(optim_bytes);
-    torch::load(net, net_in);
-    torch::load(optimizer, optim_in);
-    if (cfg.fc_density < 1.0) make_mask();  // the pruned weights are the zeros: the same mask
-    update = st.at("update");
-    global_step = st.at("steps");
-    seconds_before = st.at("seconds");
-    for (const auto& e : st.at("window")) {
-      window.push_back({e.at(0).get<bool>(), e.at(1).get<float>()});
-      window_length.push_back(e.at(2).get<int>());
-    }
-    if (lead) rows = read_csv(dir + "/log.csv", update);
-    if (st.contains("envs")) {
-      // The checkpoint holds all N environments (whatever the world size that wrote it):
-      // this rank's share.
-      const auto episode = st.at("envs").at("episode").get<std::vector<uint64_t>>();
-      const auto actions = st.at("envs").at("actions").get<std::vector<std::vector<int>>>();
-      if (episode.size() != static_cast<size_t>(N) || actions.size() != static_cast<size_t>(N))
-        throw std::invalid_argument(ckpt + ": holds " + std::to_string(episode.size()) + " environments, the run " +
-                                    std::to_string(N));
-      envs::VecEnvPosition pos;
-      pos.episode.assign(episode.begin() + e0, episode.begin() + e0 + n);
-      pos.actions.assign(actions.begin() + e0, actions.begin() + e0 + n);
-      fresh_envs(0);
-      try {
-        vec->restore(pos);
-      } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument(ckpt + ": its environments cannot be replayed (" + e.what() +
-                                    "); has the environment changed since?");
-      }
-      sampler.set_state(st.at("sampler").get<std::array<uint64_t, 4>>());
-    } else {
-      // A checkpoint from before positions were saved: the environments were reset at every
-      // checkpoint, seeded from (seed, update); start them there as that code did.
-      fresh_envs(update);
-    }
-    if (!cfg.quiet && lead)
-      std::cout << "resuming " << dir << " at update " << update << " (" << global_step << " steps)"
-                << (st.contains("envs") ? "" : "; an older checkpoint: the environments start new episodes") << "\n";
-  } else if (lead) {
-    write_file_atomic(dir + "/config.json", cfg_json.dump(2) + "\n");
-  }
-  if (!cfg.quiet && lead && group)
-    std::cout << "data-parallel: " << cfg.world_size << " ranks of " << n << " environments each (store " << cfg.store
-              << (pinned_cpu >= 0 ? "; one CPU per rank, rank 0 on CPU " + std::to_string(pinned_cpu) : std::string())
-              << ")\n";
-  if (!cfg.quiet && lead && num_updates * B != cfg.total_steps)
-    std::cout << "training " << num_updates * B << " steps: " << cfg.total_steps << " rounded up to " << num_updates
-              << " whole rollouts of " << N << " environments x " << S << " steps\n";
+// ---- the instructions the network reads ----
 
-  // Every training instruction, tokenised: the GRU encodes this table once per batch.
+// Every training instruction, tokenised: the GRU encodes this table once per batch.
+// --instruction-noise: the table also holds kVariants corrupted copies of each instruction
+// (id i + I * (1 + k)); an episode reads one of them with probability instruction_noise,
+// drawn from the run seed, the environment's batch index and its episode number, so the
+// same on a resume and whatever the data-parallel split.
+struct InstructionTable {
+  static constexpr int kVariants = 16;
+  torch::Tensor tokens, lengths;
+  int I = 0;  // training instructions
+  uint64_t noise_seed = 0;
+  double noise = 0;  // --instruction-noise
+
+  // The id environment e of vec (the batch's e0 + e) reads in its current episode.
+  int64_t read(const envs::VecEnv& vec, int e, int e0) const {
+    const int64_t id = vec.instruction_index()[e];
+    if (noise <= 0) return id;
+    envs::Rng r(envs::derive_seed(noise_seed, static_cast<uint64_t>(e0 + e), vec.episode(e)));
+    if (r.uniform(0.0f, 1.0f) >= noise) return id;
+    return id + I * (1 + r.uniform_int(0, kVariants));
+  }
+};
+
+InstructionTable instruction_table(const envs::InstructionSet& ins, const PpoConfig& cfg) {
+  constexpr int kVariants = InstructionTable::kVariants;
+  const int T = ins.max_tokens();
   const auto train_text = ins.enumerate(envs::InstructionSplit::Train);
   const int I = static_cast<int>(train_text.size());
   torch::Tensor all_tokens = torch::zeros({I, T}, torch::kInt64), all_lengths = torch::empty({I}, torch::kInt64);
@@ -520,12 +536,6 @@ TrainResult train(const PpoConfig& cfg) {
     for (size_t k = 0; k < tk.size(); ++k) all_tokens[i][k] = tk[k];
     all_lengths[i] = static_cast<int64_t>(tk.size());
   }
-  // --instruction-noise: the table also holds kVariants corrupted copies of each instruction
-  // (id i + I * (1 + k)); an episode reads one of them with probability instruction_noise,
-  // drawn from the run seed, the environment's batch index and its episode number, so the
-  // same on a resume and whatever the data-parallel split.
-  constexpr int kVariants = 16;
-  const uint64_t noise_seed = envs::derive_seed(cfg.seed, 0x7E47, 1);
   if (cfg.instruction_noise > 0) {
     const auto variants = instruction_variants(ins, cfg.seed, kVariants);
     torch::Tensor t = torch::zeros({I * (1 + kVariants), T}, torch::kInt64);
@@ -541,318 +551,641 @@ TrainResult train(const PpoConfig& cfg) {
     all_tokens = t;
     all_lengths = l;
   }
-  auto read_instruction = [&](int e) -> int64_t {
-    const int64_t id = vec->instruction_index()[e];
-    if (cfg.instruction_noise <= 0) return id;
-    envs::Rng r(envs::derive_seed(noise_seed, static_cast<uint64_t>(e0 + e), vec->episode(e)));
-    if (r.uniform(0.0f, 1.0f) >= cfg.instruction_noise) return id;
-    return id + I * (1 + r.uniform_int(0, kVariants));
-  };
+  InstructionTable table;
+  table.tokens = all_tokens;
+  table.lengths = all_lengths;
+  table.I = I;
+  table.noise_seed = envs::derive_seed(cfg.seed, 0x7E47, 1);
+  table.noise = cfg.instruction_noise;
+  return table;
+}
 
-  if (!vec) fresh_envs(0);
-  // This rank's share of the rollout: S steps x n environments (all N in one process).
-  const int Bl = S * n;
-  torch::Tensor obs_buf = torch::empty({S, n, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
-  torch::Tensor id_buf = torch::empty({S, n}, torch::kInt64);  // instruction ids into the table
-  torch::Tensor prev_buf = torch::zeros({S, n}, torch::kInt64);  // --previous-action: the action before each step's
-  std::vector<float> rewards(Bl), values(Bl), dones(Bl), logprobs(Bl), next_done(n), next_value(n);
-  std::vector<int64_t> actions(Bl);
-  std::vector<int> step_actions(n);
-  // Data-parallel: the gradients are summed over the ranks while backward runs.
-  std::unique_ptr<GradientSum> grad_sum;
-  if (group) grad_sum = std::make_unique<GradientSum>(*group, net->parameters());
+// ---- progress ----
 
+// An episode that ended in a rollout: at step t, in environment env (of all N).
+struct Ended {
+  int t, env;
+  envs::EpisodeStats stats;
+};
+
+// Where the run is, besides the network, the optimiser, the environments and the sampler:
+// what a checkpoint holds of it and the log is made of.
+struct Progress {
+  int64_t update = 0, global_step = 0;
+  double seconds_before = 0;  // trained before this invocation (resumed runs)
+  std::vector<LogRow> rows;
+  std::deque<std::pair<bool, float>> window;  // the last 100 episodes: success, return
+  std::deque<int> window_length;
+};
+
+// The rollout's finished episodes into the last-100 window.
+void add_to_window(Progress& p, const std::vector<Ended>& ended) {
+  for (const Ended& x : ended) {
+    p.window.push_back({x.stats.success, x.stats.episode_return});
+    p.window_length.push_back(x.stats.length);
+    if (p.window.size() > 100) {
+      p.window.pop_front();
+      p.window_length.pop_front();
+    }
+  }
+}
+
+// The environments and the action sampler run on through the whole run; a checkpoint
+// holds where they are (VecEnvPosition, the sampler's state), and a resume replays the
+// environments to that point instead of resetting them.
+struct Actors {
+  std::unique_ptr<envs::VecEnv> vec;
+  envs::Rng sampler;
+
+  // New environments and sampler; at_update > 0 only for checkpoints older than positions.
+  void fresh(const Run& run, int64_t at_update) {
+    vec = std::make_unique<envs::VecEnv>(run.cfg.env, run.z.n, run.eo, envs::derive_seed(run.cfg.seed, 0xE5, at_update),
+                                         run.z.e0, run.cfg.randomized_fraction);
+    sampler.reseed(envs::derive_seed(run.cfg.seed, 0x5A, at_update));
+  }
+};
+
+// ---- data-parallel: the rank split ----
+
+// Data-parallel: this rank joins the others (null in one process); pinned_cpu, the CPU
+// rank 0 is pinned to, for the notes.
+std::unique_ptr<ProcessGroup> connect_ranks(const PpoConfig& cfg, int& pinned_cpu) {
+  std::unique_ptr<ProcessGroup> group;
+  pinned_cpu = -1;
+  if (cfg.world_size > 1) {
+    pinned_cpu = pin_rank_to_cpu(cfg.store, cfg.rank, cfg.world_size);  // before gloo starts its threads
+    group = ProcessGroup::connect(cfg.store, cfg.rank, cfg.world_size);
+  }
+  return group;
+}
+
+// Every rank must run the same configuration, or the collectives would not match.
+void check_same_configuration(ProcessGroup& group, const PpoConfig& cfg, const json& identity) {
+  const std::vector<std::string> all =
+      group.all_gather_bytes(identity.dump() + " stop_after " + std::to_string(cfg.stop_after));
+  for (int r = 0; r < cfg.world_size; ++r)
+    if (all[r] != all[cfg.rank])
+      throw std::invalid_argument("data-parallel: rank " + std::to_string(r) + " runs a different configuration from rank " +
+                                  std::to_string(cfg.rank) + "'s; give every rank the same options but --rank and -o");
+}
+
+// Every rank's finished episodes, in the single process's order (step, then environment),
+// so that every rank holds the same last-100 window. One slot per step and environment (at
+// most one episode ends there): flag, success, return, length; a sum with zeros is exact.
+void gather_episodes(ProcessGroup& group, std::vector<Ended>& ended, int S, int N) {
+  torch::Tensor slots = torch::zeros({S, N, 4}, torch::kFloat64);
+  auto sl = slots.accessor<double, 3>();
+  for (const Ended& x : ended) {
+    sl[x.t][x.env][0] = 1;
+    sl[x.t][x.env][1] = x.stats.success;
+    sl[x.t][x.env][2] = x.stats.episode_return;
+    sl[x.t][x.env][3] = x.stats.length;
+  }
+  group.all_reduce_sum(slots);
+  ended.clear();
+  for (int t = 0; t < S; ++t)
+    for (int e = 0; e < N; ++e)
+      if (sl[t][e][0] > 0) {
+        envs::EpisodeStats st;
+        st.env = e;
+        st.success = sl[t][e][1] > 0;
+        st.episode_return = static_cast<float>(sl[t][e][2]);
+        st.length = static_cast<int>(sl[t][e][3]);
+        ended.push_back({t, e, st});
+      }
+}
+
+// Data-parallel: every rank holds all B advantages (index t N + e, zeros from the other
+// ranks: the sum is exact), so that it normalises a minibatch's with the mean and standard
+// deviation one process computes, on the same values in the same order, without a
+// collective per minibatch.
+torch::Tensor gather_advantages(ProcessGroup& group, const std::vector<float>& advantages, const Sizes& z) {
+  torch::Tensor all_adv = torch::zeros({z.B}, torch::kFloat32);
+  float* a = all_adv.data_ptr<float>();
+  for (int t = 0; t < z.S; ++t)
+    for (int e = 0; e < z.n; ++e) a[t * z.N + z.e0 + e] = advantages[t * z.n + e];
+  group.all_reduce_sum(all_adv);
+  return all_adv;
+}
+
+// The lead checkpoints all N environments, in order: every rank's position, after a check
+// that the ranks' weights are still bit-identical (at update + 1, just trained).
+envs::VecEnvPosition gather_positions(ProcessGroup& group, const PpoConfig& cfg, const PolicyNet& net,
+                                      const envs::VecEnvPosition& mine, int64_t update) {
+  const json mine_json = {{"episode", mine.episode}, {"actions", mine.actions},
+                          {"weights", std::to_string(parameter_hash(net))}};
+  const std::vector<std::string> all = group.all_gather_bytes(mine_json.dump());
+  envs::VecEnvPosition pos;
+  for (int r = 0; r < cfg.world_size; ++r) {
+    const json p = json::parse(all[r]);
+    if (p.at("weights") != mine_json.at("weights"))
+      throw std::runtime_error("data-parallel: rank " + std::to_string(r) + "'s weights differ from rank " +
+                               std::to_string(cfg.rank) + "'s at update " + std::to_string(update + 1));
+    for (const auto& e : p.at("episode")) pos.episode.push_back(e.get<uint64_t>());
+    for (const auto& a : p.at("actions")) pos.actions.push_back(a.get<std::vector<int>>());
+  }
+  return pos;
+}
+
+// ---- checkpoints and resume ----
+
+// A checkpoint's files. The lead reads them and sends them to the other ranks (which need
+// no access to the run directory): every rank resumes from the same bytes. Empty without a
+// checkpoint.
+struct CheckpointBytes {
+  std::string state, net, optim;
+};
+
+CheckpointBytes read_checkpoint(const Run& run) {
+  CheckpointBytes b;
+  if (run.lead && exists(run.ckpt + "/state.json")) {
+    b.state = read_bytes(run.ckpt + "/state.json");
+    b.net = read_bytes(run.ckpt + "/net.pt");
+    b.optim = read_bytes(run.ckpt + "/optim.pt");
+  }
+  if (run.group) {
+    b.state = run.group->broadcast_bytes(b.state);
+    b.net = run.group->broadcast_bytes(b.net);
+    b.optim = run.group->broadcast_bytes(b.optim);
+  }
+  return b;
+}
+
+// The environments of a checkpoint that saved their position: this rank's share of the N
+// it holds (whatever the world size that wrote it), replayed to where they were, and the
+// sampler's state.
+void restore_actors(const Run& run, const json& st, Actors& actors) {
+  const int N = run.z.N, n = run.z.n, e0 = run.z.e0;
+  const auto episode = st.at("envs").at("episode").get<std::vector<uint64_t>>();
+  const auto actions = st.at("envs").at("actions").get<std::vector<std::vector<int>>>();
+  if (episode.size() != static_cast<size_t>(N) || actions.size() != static_cast<size_t>(N))
+    throw std::invalid_argument(run.ckpt + ": holds " + std::to_string(episode.size()) + " environments, the run " +
+                                std::to_string(N));
+  envs::VecEnvPosition pos;
+  pos.episode.assign(episode.begin() + e0, episode.begin() + e0 + n);
+  pos.actions.assign(actions.begin() + e0, actions.begin() + e0 + n);
+  actors.fresh(run, 0);
+  try {
+    actors.vec->restore(pos);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(run.ckpt + ": its environments cannot be replayed (" + e.what() +
+                                "); has the environment changed since?");
+  }
+  actors.sampler.set_state(st.at("sampler").get<std::array<uint64_t, 4>>());
+}
+
+// Continues from a checkpoint of this configuration: the network, the optimiser, the mask,
+// the progress, the environments and the sampler as they were.
+void resume(const Run& run, const CheckpointBytes& saved, Learner& learner, Progress& p, Actors& actors) {
+  const PpoConfig& cfg = run.cfg;
+  const json st = json::parse(saved.state);
+  if (st.at("config") != run.identity)
+    throw std::invalid_argument((run.lead ? run.dir : "rank 0's run directory") +
+                                std::string(": holds a checkpoint of a different configuration; use a new directory"));
+  std::istringstream net_in(saved.net), optim_in(saved.optim);
+  torch::load(learner.net, net_in);
+  torch::load(*learner.optimizer, optim_in);
+  if (cfg.fc_density < 1.0) learner.mask.make(learner.net, cfg.fc_density);  // the pruned weights are the zeros: the same mask
+  p.update = st.at("update");
+  p.global_step = st.at("steps");
+  p.seconds_before = st.at("seconds");
+  for (const auto& e : st.at("window")) {
+    p.window.push_back({e.at(0).get<bool>(), e.at(1).get<float>()});
+    p.window_length.push_back(e.at(2).get<int>());
+  }
+  if (run.lead) p.rows = read_csv(run.dir + "/log.csv", p.update);
+  if (st.contains("envs")) {
+    restore_actors(run, st, actors);
+  } else {
+    // A checkpoint from before positions were saved: the environments were reset at every
+    // checkpoint, seeded from (seed, update); start them there as that code did.
+    actors.fresh(run, p.update);
+  }
+  if (!cfg.quiet && run.lead)
+    std::cout << "resuming " << run.dir << " at update " << p.update << " (" << p.global_step << " steps)"
+              << (st.contains("envs") ? "" : "; an older checkpoint: the environments start new episodes") << "\n";
+}
+
+// The lead's checkpoint after update p.update (written as checkpoint.new, then swapped in
+// through checkpoint.old, so that a kill leaves a whole checkpoint to resume from), then the
+// model and the curves.
+void save_checkpoint(const Run& run, Learner& learner, const Progress& p, const envs::VecEnvPosition& pos,
+                     const envs::Rng& sampler, double seconds, const ExportInfo& ex) {
+  const std::string& ckpt = run.ckpt;
+  const std::string fresh = ckpt + ".new";
+  remove_tree(fresh);
+  make_dir(fresh);
+  torch::save(learner.net, fresh + "/net.pt");
+  torch::save(*learner.optimizer, fresh + "/optim.pt");
+  json win = json::array();
+  for (size_t i = 0; i < p.window.size(); ++i) win.push_back({p.window[i].first, p.window[i].second, p.window_length[i]});
+  const json st = {{"config", run.identity},
+                   {"update", p.update + 1},
+                   {"steps", p.global_step},
+                   {"seconds", seconds},
+                   {"window", win},
+                   {"envs", {{"episode", pos.episode}, {"actions", pos.actions}}},
+                   {"sampler", sampler.state()}};
+  write_file_atomic(fresh + "/state.json", st.dump(2) + "\n");
+  remove_tree(ckpt + ".old");
+  if (exists(ckpt)) std::rename(ckpt.c_str(), (ckpt + ".old").c_str());
+  std::rename(fresh.c_str(), ckpt.c_str());
+  remove_tree(ckpt + ".old");
+  make_dir(run.dir + "/model");
+  export_model(learner.net, ex, run.dir + "/model");
+  plot_curves(run.dir, ex.name);
+}
+
+// ---- logging ----
+
+// The loss terms summed over an update's minibatches (and over the ranks), for the log.
+struct UpdateStats {
+  double v_loss_sum = 0, pg_loss_sum = 0, ent_sum = 0, kl_sum = 0, clip_sum = 0;
+  double reduce_seconds = 0;  // data-parallel: in the gradient all-reduces (waiting for the other ranks included)
+  int batches = 0;
+};
+
+// The lines at the start of a run: the rank split, and the steps rounded up to rollouts.
+void print_run_notes(const Run& run, int pinned_cpu) {
+  const PpoConfig& cfg = run.cfg;
+  const int N = run.z.N, S = run.z.S, B = run.z.B, n = run.z.n;
+  const int64_t num_updates = run.z.num_updates;
+  if (!cfg.quiet && run.lead && run.group)
+    std::cout << "data-parallel: " << cfg.world_size << " ranks of " << n << " environments each (store " << cfg.store
+              << (pinned_cpu >= 0 ? "; one CPU per rank, rank 0 on CPU " + std::to_string(pinned_cpu) : std::string())
+              << ")\n";
+  if (!cfg.quiet && run.lead && num_updates * B != cfg.total_steps)
+    std::cout << "training " << num_updates * B << " steps: " << cfg.total_steps << " rounded up to " << num_updates
+              << " whole rollouts of " << N << " environments x " << S << " steps\n";
+}
+
+// GLIDER_RL_PROFILE: wall-clock seconds of each phase, CPU seconds of both (bench/rl_speed.sh).
+void print_phase_times(std::chrono::steady_clock::time_point t_rollout, std::chrono::steady_clock::time_point t_update,
+                       std::chrono::steady_clock::time_point t_done, std::clock_t cpu_rollout, bool data_parallel,
+                       double reduce_seconds) {
+  std::cerr << "rollout " << std::chrono::duration<double>(t_update - t_rollout).count() << " s, update "
+            << std::chrono::duration<double>(t_done - t_update).count() << " s, cpu "
+            << static_cast<double>(std::clock() - cpu_rollout) / CLOCKS_PER_SEC << " s"
+            << (data_parallel ? ", gradient all-reduce " + std::to_string(reduce_seconds) + " s" : std::string()) << "\n";
+}
+
+// log.csv's row for the update just done: the last-100 window's means and the loss terms'
+// means over the minibatches.
+LogRow log_row(const Progress& p, const UpdateStats& s, double seconds, int64_t first_update, int B, float lr,
+               int64_t episodes_this_update) {
+  LogRow row;
+  row.update = p.update + 1;
+  row.steps = p.global_step;
+  row.seconds = seconds;
+  row.steps_per_second = (p.global_step - first_update * B) / std::max(1e-9, row.seconds - p.seconds_before);
+  row.episodes = episodes_this_update;
+  double succ = 0, ret = 0, len = 0;
+  for (size_t i = 0; i < p.window.size(); ++i) {
+    succ += p.window[i].first;
+    ret += p.window[i].second;
+    len += p.window_length[i];
+  }
+  const double w = std::max<size_t>(1, p.window.size());
+  row.success_rate = succ / w;
+  row.mean_return = ret / w;
+  row.mean_length = len / w;
+  row.learning_rate = lr;
+  row.value_loss = s.v_loss_sum / s.batches;
+  row.policy_loss = s.pg_loss_sum / s.batches;
+  row.entropy = s.ent_sum / s.batches;
+  row.approx_kl = s.kl_sum / s.batches;
+  row.clip_fraction = s.clip_sum / s.batches;
+  return row;
+}
+
+// The progress line after an update.
+void print_progress(const Run& run, const Progress& p, const LogRow& row) {
+  const PpoConfig& cfg = run.cfg;
+  const int B = run.z.B;
+  const int64_t num_updates = run.z.num_updates;
+  const double eta = (num_updates - p.update - 1) * B / std::max(1.0, row.steps_per_second);
+  std::cout << "[" << cfg.env << "] step " << p.global_step << "/" << num_updates * B << "  " << std::fixed
+            << std::setprecision(0) << row.steps_per_second << " steps/s  success " << std::setprecision(2)
+            << row.success_rate << "  return " << row.mean_return << "  value loss " << std::setprecision(4)
+            << row.value_loss << "  ETA " << format_duration(eta) << std::defaultfloat << "\n"
+            << std::flush;
+}
+
+// ---- the algorithm: rollout, GAE (compute_gae above), PPO update ----
+
+// This rank's share of a rollout, S steps x n environments, time-major (index t n + e),
+// and what GAE makes of it.
+struct Rollout {
+  torch::Tensor obs, ids, prev;  // observations, instruction ids into the table, --previous-action: the action before each step's
+  std::vector<float> rewards, values, dones, logprobs, next_done, next_value;
+  std::vector<int64_t> actions;
+  std::vector<int> step_actions;
+  std::vector<float> advantages, returns;
+  torch::Tensor all_adv;  // data-parallel with norm_adv: all B advantages (gather_advantages)
+
+  explicit Rollout(const Sizes& z)
+      : obs(torch::empty({z.S, z.n, z.H, z.W, z.C}, torch::kUInt8)),
+        ids(torch::empty({z.S, z.n}, torch::kInt64)),
+        prev(torch::zeros({z.S, z.n}, torch::kInt64)),
+        rewards(z.Bl), values(z.Bl), dones(z.Bl), logprobs(z.Bl), next_done(z.n), next_value(z.n),
+        actions(z.Bl), step_actions(z.n) {}
+};
+
+// The network's previous-action input (an undefined tensor when it has none).
+torch::Tensor previous_input(const PpoConfig& cfg, const torch::Tensor& p) {
+  return cfg.previous_action ? p : torch::Tensor();
+}
+
+// S steps of this rank's environments under the current policy, into ro; returns the
+// episodes that ended (of this rank's environments).
+std::vector<Ended> collect_rollout(const Run& run, Learner& learner, const InstructionTable& instructions, Actors& actors,
+                                   Rollout& ro) {
+  const PpoConfig& cfg = run.cfg;
+  const int N = run.z.N, S = run.z.S, n = run.z.n, e0 = run.z.e0;
+  PolicyNet& net = learner.net;
+  envs::VecEnv& vec = *actors.vec;
+  std::vector<Ended> ended;
   auto load_obs = [&](uint8_t* obs, int64_t* ids, int64_t* prev) {
-    std::memcpy(obs, vec->observations(), obs_bytes * n);
-    for (int e = 0; e < n; ++e) ids[e] = read_instruction(e);
-    for (int e = 0; e < n; ++e) prev[e] = vec->previous_action(e);
+    std::memcpy(obs, vec.observations(), run.z.obs_bytes * n);
+    for (int e = 0; e < n; ++e) ids[e] = instructions.read(vec, e, e0);
+    for (int e = 0; e < n; ++e) prev[e] = vec.previous_action(e);
   };
   // --greedy-fraction: environment g of the batch acts greedily (spread evenly, as
   // --randomized-fraction spreads the randomised ones).
   auto greedy_env = [&](int g) { return cfg.greedy_fraction > 0 && envs::in_batch_share(g, cfg.greedy_fraction); };
-  // The network's previous-action input (an undefined tensor when it has none).
-  auto previous = [&](const torch::Tensor& p) { return cfg.previous_action ? p : torch::Tensor(); };
-  // An episode that ended in this rollout: at step t, in environment env (of all N).
-  struct Ended {
-    int t, env;
-    envs::EpisodeStats stats;
-  };
+  RECORD_USER_SCOPE("ppo::rollout");  // phases named for bench/rl/profile_training.cpp; free when not profiling
+  torch::NoGradGuard no_grad;
+  const torch::Tensor table = net->encode_text(instructions.tokens, instructions.lengths);  // fixed during the rollout
+  for (int t = 0; t < S; ++t) {
+    torch::Tensor o = ro.obs[t], k = ro.ids[t], p = ro.prev[t];
+    load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
+    for (int e = 0; e < n; ++e) ro.dones[t * n + e] = ro.next_done[e];
+    const auto out = net->forward_encoded(o, table.index_select(0, k), previous_input(cfg, p));
+    const torch::Tensor logp = torch::log_softmax(out.logits, 1).contiguous();
+    const float* lp = logp.data_ptr<float>();
+    const torch::Tensor v = out.value.contiguous();
+    const int A = learner.nc.actions;
+    for (int g = 0; g < N; ++g) {
+      // Inverse-CDF sampling with the run's own generator (reproducible, checkpointed).
+      // Every rank draws every environment's number, so the stream (and the minibatch
+      // shuffle drawn from it) is the single-process one.
+      const double u = actors.sampler.uniform01();
+      const int e = g - e0;
+      if (e < 0 || e >= n) continue;
+      double acc = 0;
+      int a = A - 1;
+      if (greedy_env(g)) {  // --greedy-fraction: the deployed policy's action (the first of equal maxima)
+        a = 0;
+        for (int j = 1; j < A; ++j)
+          if (lp[e * A + j] > lp[e * A + a]) a = j;
+      } else {
+        for (int j = 0; j < A; ++j) {
+          acc += std::exp(static_cast<double>(lp[e * A + j]));
+          if (u < acc) {
+            a = j;
+            break;
+          }
+        }
+      }
+      ro.step_actions[e] = a;
+      ro.actions[t * n + e] = a;
+      ro.logprobs[t * n + e] = lp[e * A + a];
+      ro.values[t * n + e] = v.data_ptr<float>()[e];
+    }
+    vec.step(ro.step_actions.data());
+    for (int e = 0; e < n; ++e) {
+      ro.rewards[t * n + e] = vec.rewards()[e];
+      ro.next_done[e] = (vec.terminated()[e] || vec.truncated()[e]) ? 1.0f : 0.0f;
+    }
+    for (const envs::EpisodeStats& ep : vec.finished()) ended.push_back({t, e0 + ep.env, ep});
+    vec.clear_finished();
+  }
+  torch::Tensor o = torch::empty({n, run.z.H, run.z.W, run.z.C}, torch::kUInt8);
+  torch::Tensor k = torch::empty({n}, torch::kInt64), p = torch::empty({n}, torch::kInt64);
+  load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
+  const torch::Tensor v = net->forward_encoded(o, table.index_select(0, k), previous_input(cfg, p)).value.contiguous();
+  for (int e = 0; e < n; ++e) ro.next_value[e] = v.data_ptr<float>()[e];
+  return ended;
+}
+
+// The rollout as the minibatches read it: this rank's Bl samples (local index t n + e).
+struct Samples {
+  const uint8_t* obs;  // Bl observations of obs_bytes each
+  torch::Tensor ids, prev, act, logp, adv, ret, val;
+  torch::Tensor all_adv;  // Rollout::all_adv
+};
+
+// This rank's loss terms for its samples `mine` of the minibatch `drawn` (M indices over
+// all B samples); fills stats (value loss, policy loss, entropy, approx KL, clip fraction).
+torch::Tensor minibatch_loss(const Run& run, PolicyNet& net, const InstructionTable& instructions, const Samples& b,
+                             std::vector<int64_t>& mine, int64_t* drawn, std::array<double, 5>& stats) {
+  const PpoConfig& cfg = run.cfg;
+  const int M = run.z.M;
+  const size_t obs_bytes = run.z.obs_bytes;
+  ProcessGroup* group = run.group;
+  const int m = static_cast<int>(mine.size());
+  // One process: the minibatch mean. Data-parallel: this rank's share of the minibatch's
+  // sum over its M samples, divided by M: the ranks' shares add up to the mean.
+  auto batch_mean = [&](const torch::Tensor& x) { return group ? x.sum() / static_cast<double>(M) : x.mean(); };
+  const torch::Tensor idx = torch::from_blob(mine.data(), {m}, torch::kInt64);
+  const torch::Tensor text =
+      net->encode_text(instructions.tokens, instructions.lengths).index_select(0, b.ids.index_select(0, idx));
+  // The minibatch's images by memcpy: index_select on a uint8 [B, H, W, C] tensor takes
+  // ~40 ms at 129x97 on this machine for what a copy does in ~1 ms.
+  torch::Tensor mb_obs = torch::empty({m, run.z.H, run.z.W, run.z.C}, torch::kUInt8);
+  for (int i = 0; i < m; ++i)
+    std::memcpy(mb_obs.data_ptr<uint8_t>() + i * obs_bytes, b.obs + mine[i] * obs_bytes, obs_bytes);
+  const PolicyNetImpl::Output out = net->forward_encoded(mb_obs, text, previous_input(cfg, b.prev.index_select(0, idx)));
+  const torch::Tensor logp_all = torch::log_softmax(out.logits, 1);
+  const torch::Tensor act = b.act.index_select(0, idx);
+  const torch::Tensor new_logp = logp_all.gather(1, act.unsqueeze(1)).squeeze(1);
+  const torch::Tensor entropy = batch_mean(-(logp_all.exp() * logp_all).sum(1));
+  const torch::Tensor logratio = new_logp - b.logp.index_select(0, idx);
+  const torch::Tensor ratio = logratio.exp();
+  {
+    torch::NoGradGuard no_grad;
+    stats[3] = batch_mean((ratio - 1) - logratio).item<double>();  // the k3 estimator
+    stats[4] = batch_mean(((ratio - 1).abs() > cfg.clip_coef).to(torch::kFloat32)).item<double>();
+  }
+  torch::Tensor adv = b.adv.index_select(0, idx);
+  if (cfg.norm_adv) {
+    // Over the whole minibatch: in one process adv is it; data-parallel, all_adv holds it.
+    const torch::Tensor whole =
+        group ? b.all_adv.index_select(0, torch::from_blob(drawn, {M}, torch::kInt64)) : adv;
+    adv = (adv - whole.mean()) / (whole.std() + 1e-8);
+  }
+  const torch::Tensor pg_loss =
+      batch_mean(torch::max(-adv * ratio, -adv * torch::clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)));
+  const torch::Tensor ret = b.ret.index_select(0, idx);
+  torch::Tensor v_loss;
+  if (cfg.clip_vloss) {
+    const torch::Tensor old_v = b.val.index_select(0, idx);
+    const torch::Tensor v_clipped = old_v + torch::clamp(out.value - old_v, -cfg.clip_coef, cfg.clip_coef);
+    v_loss = 0.5 * batch_mean(torch::max((out.value - ret).pow(2), (v_clipped - ret).pow(2)));
+  } else {
+    v_loss = 0.5 * batch_mean((out.value - ret).pow(2));
+  }
+  const torch::Tensor loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss;
+  stats[0] = v_loss.item<double>();
+  stats[1] = pg_loss.item<double>();
+  stats[2] = entropy.item<double>();
+  return loss;
+}
+
+// update_epochs passes over the rollout in minibatches shuffled from the sampler: for each,
+// the loss, backward (the gradients summed over the ranks, data-parallel), the gradient-norm
+// clip and an Adam step.
+UpdateStats ppo_update(const Run& run, Learner& learner, const InstructionTable& instructions, Rollout& ro,
+                       envs::Rng& sampler) {
+  const PpoConfig& cfg = run.cfg;
+  const int N = run.z.N, B = run.z.B, M = run.z.M, n = run.z.n, e0 = run.z.e0, Bl = run.z.Bl;
+  PolicyNet& net = learner.net;
+  GradientSum* grad_sum = learner.grad_sum.get();
+  // Minibatch indices are drawn over all B = S x N samples (index t N + e), the same on
+  // every rank; a rank trains on those of its environments (local index t n + e - e0).
+  Samples b;
+  b.obs = ro.obs.data_ptr<uint8_t>();
+  b.ids = ro.ids.view({Bl});
+  b.prev = ro.prev.view({Bl});
+  b.act = torch::from_blob(ro.actions.data(), {Bl}, torch::kInt64);
+  b.logp = torch::from_blob(ro.logprobs.data(), {Bl}, torch::kFloat32);
+  b.adv = torch::from_blob(ro.advantages.data(), {Bl}, torch::kFloat32);
+  b.ret = torch::from_blob(ro.returns.data(), {Bl}, torch::kFloat32);
+  b.val = torch::from_blob(ro.values.data(), {Bl}, torch::kFloat32);
+  b.all_adv = ro.all_adv;
+  std::vector<int64_t> order(B), mine;
+  mine.reserve(M);
+  UpdateStats s;
+  for (int epoch = 0; epoch < cfg.update_epochs; ++epoch) {
+    for (int i = 0; i < B; ++i) order[i] = i;
+    for (int i = B - 1; i > 0; --i) std::swap(order[i], order[sampler.uniform_int(0, i + 1)]);  // Fisher-Yates
+    for (int mb = 0; mb < B; mb += M) {
+      RECORD_USER_SCOPE("ppo::minibatch");
+      mine.clear();
+      for (int i = mb; i < mb + M; ++i) {
+        const int64_t t = order[i] / N, e = order[i] % N - e0;
+        if (e >= 0 && e < n) mine.push_back(t * n + e);  // one process: mine is order[mb, mb + M)
+      }
+      const int m = static_cast<int>(mine.size());
+      // This rank's loss terms; a rank may have no samples in a minibatch, and then only
+      // takes part in the sums.
+      std::array<double, 5> stats{};  // value loss, policy loss, entropy, approx KL, clip fraction
+      torch::Tensor loss;
+      if (m > 0) loss = minibatch_loss(run, net, instructions, b, mine, order.data() + mb, stats);
+      if (grad_sum) grad_sum->begin();  // also clears the gradients (its last sums)
+      else learner.optimizer->zero_grad();
+      if (m > 0) {
+        RECORD_USER_SCOPE("ppo::backward");
+        loss.backward();
+      }
+      if (grad_sum) {
+        RECORD_USER_SCOPE("ppo::all_reduce");
+        torch::Tensor st = torch::from_blob(stats.data(), {5}, torch::kFloat64).clone();
+        grad_sum->finish(&st);  // the statistics are summed in the same round
+        s.reduce_seconds += grad_sum->take_wait_seconds();
+        for (int j = 0; j < 5; ++j) stats[j] = st[j].item<double>();
+      }
+      {
+        RECORD_USER_SCOPE("ppo::optimizer");
+        torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
+        learner.optimizer->step();
+        learner.mask.apply(net);
+      }
+      s.v_loss_sum += stats[0];
+      s.pg_loss_sum += stats[1];
+      s.ent_sum += stats[2];
+      s.kl_sum += stats[3];
+      s.clip_sum += stats[4];
+      ++s.batches;
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+// cleanrl's loop: a rollout, GAE, the PPO update, then the log row and (at intervals) a
+// checkpoint; the data-parallel collectives sit where the ranks must agree.
+TrainResult train(const PpoConfig& cfg) {
+  check_config(cfg);
+  torch::set_num_threads(cfg.threads);
+  keep_freed_memory();
+  const envs::EnvOptions eo = env_options(cfg);
+  // Data-parallel: this rank steps environments [e0, e0 + n) of the N; rank 0 (the lead)
+  // alone writes the run directory.
+  int pinned_cpu = -1;
+  const std::unique_ptr<ProcessGroup> group = connect_ranks(cfg, pinned_cpu);
+  const bool lead = cfg.rank == 0;
+  if (lead) make_dir(cfg.out_dir);
+
+  // The environments decide the network's input and output sizes.
+  auto probe = envs::make_env(cfg.env, eo);
+  const envs::EnvInfo info = probe->info();
+  const Run run{cfg, run_sizes(cfg, info), eo, group.get(), lead, cfg.out_dir, cfg.out_dir + "/checkpoint",
+                identity_json(cfg)};
+  const int N = run.z.N, S = run.z.S, B = run.z.B, n = run.z.n;
+  const int64_t num_updates = run.z.num_updates;
+  Learner learner = make_learner(cfg, info, group.get());
+  const ExportInfo ex = export_info(cfg, info);
+
+  // Resume from a checkpoint of the same configuration, if there is one.
+  if (lead && !exists(run.ckpt) && exists(run.ckpt + ".old")) std::rename((run.ckpt + ".old").c_str(), run.ckpt.c_str());
+  Progress progress;
+  Actors actors;
+  if (group) check_same_configuration(*group, cfg, run.identity);
+  const CheckpointBytes saved = read_checkpoint(run);
+  if (!saved.state.empty()) {
+    resume(run, saved, learner, progress, actors);
+  } else if (lead) {
+    write_file_atomic(run.dir + "/config.json", run.identity.dump(2) + "\n");
+  }
+  print_run_notes(run, pinned_cpu);
+
+  const InstructionTable instructions = instruction_table(*info.instructions, cfg);
+  if (!actors.vec) actors.fresh(run, 0);
+  Rollout ro(run.z);
+  if (group) learner.grad_sum = std::make_unique<GradientSum>(*group, learner.net->parameters());
 
   const auto start = std::chrono::steady_clock::now();
   auto elapsed = [&] {
-    return seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return progress.seconds_before + std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
-  const int64_t first_update = update;
+  const int64_t first_update = progress.update;
   TrainResult result;
   // next_done starts at 0, after a resume too: a rollout's first done flags are never read
   // (GAE reads dones[t + 1]), so they need no checkpointing.
-  for (; update < num_updates; ++update) {
+  for (; progress.update < num_updates; ++progress.update) {
+    const int64_t update = progress.update;
     const float lr = cfg.anneal_lr ? cfg.learning_rate * (1.0f - static_cast<float>(update) / num_updates)
                                    : cfg.learning_rate;
-    for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    for (auto& g : learner.optimizer->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
 
     // ---- rollout ----
-    std::vector<Ended> ended;
     const auto t_rollout = std::chrono::steady_clock::now();
     const std::clock_t cpu_rollout = std::clock();  // process CPU time, all threads
-    {
-      RECORD_USER_SCOPE("ppo::rollout");  // phases named for bench/rl/profile_training.cpp; free when not profiling
-      torch::NoGradGuard no_grad;
-      const torch::Tensor table = net->encode_text(all_tokens, all_lengths);  // fixed during the rollout
-      for (int t = 0; t < S; ++t) {
-        torch::Tensor o = obs_buf[t], k = id_buf[t], p = prev_buf[t];
-        load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
-        for (int e = 0; e < n; ++e) dones[t * n + e] = next_done[e];
-        const auto out = net->forward_encoded(o, table.index_select(0, k), previous(p));
-        const torch::Tensor logp = torch::log_softmax(out.logits, 1).contiguous();
-        const float* lp = logp.data_ptr<float>();
-        const torch::Tensor v = out.value.contiguous();
-        const int A = nc.actions;
-        for (int g = 0; g < N; ++g) {
-          // Inverse-CDF sampling with the run's own generator (reproducible, checkpointed).
-          // Every rank draws every environment's number, so the stream (and the minibatch
-          // shuffle drawn from it) is the single-process one.
-          const double u = sampler.uniform01();
-          const int e = g - e0;
-          if (e < 0 || e >= n) continue;
-          double acc = 0;
-          int a = A - 1;
-          if (greedy_env(g)) {  // --greedy-fraction: the deployed policy's action (the first of equal maxima)
-            a = 0;
-            for (int j = 1; j < A; ++j)
-              if (lp[e * A + j] > lp[e * A + a]) a = j;
-          } else {
-            for (int j = 0; j < A; ++j) {
-              acc += std::exp(static_cast<double>(lp[e * A + j]));
-              if (u < acc) {
-                a = j;
-                break;
-              }
-            }
-          }
-          step_actions[e] = a;
-          actions[t * n + e] = a;
-          logprobs[t * n + e] = lp[e * A + a];
-          values[t * n + e] = v.data_ptr<float>()[e];
-        }
-        vec->step(step_actions.data());
-        for (int e = 0; e < n; ++e) {
-          rewards[t * n + e] = vec->rewards()[e];
-          next_done[e] = (vec->terminated()[e] || vec->truncated()[e]) ? 1.0f : 0.0f;
-        }
-        for (const envs::EpisodeStats& ep : vec->finished()) ended.push_back({t, e0 + ep.env, ep});
-        vec->clear_finished();
-      }
-      torch::Tensor o = torch::empty({n, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
-      torch::Tensor k = torch::empty({n}, torch::kInt64), p = torch::empty({n}, torch::kInt64);
-      load_obs(o.data_ptr<uint8_t>(), k.data_ptr<int64_t>(), p.data_ptr<int64_t>());
-      const torch::Tensor v = net->forward_encoded(o, table.index_select(0, k), previous(p)).value.contiguous();
-      for (int e = 0; e < n; ++e) next_value[e] = v.data_ptr<float>()[e];
-    }
-    if (group) {
-      // Every rank's finished episodes, in the single process's order (step, then
-      // environment), so that every rank holds the same last-100 window. One slot per step
-      // and environment (at most one episode ends there): flag, success, return, length;
-      // a sum with zeros is exact.
-      torch::Tensor slots = torch::zeros({S, N, 4}, torch::kFloat64);
-      auto sl = slots.accessor<double, 3>();
-      for (const Ended& x : ended) {
-        sl[x.t][x.env][0] = 1;
-        sl[x.t][x.env][1] = x.stats.success;
-        sl[x.t][x.env][2] = x.stats.episode_return;
-        sl[x.t][x.env][3] = x.stats.length;
-      }
-      group->all_reduce_sum(slots);
-      ended.clear();
-      for (int t = 0; t < S; ++t)
-        for (int e = 0; e < N; ++e)
-          if (sl[t][e][0] > 0) {
-            envs::EpisodeStats st;
-            st.env = e;
-            st.success = sl[t][e][1] > 0;
-            st.episode_return = static_cast<float>(sl[t][e][2]);
-            st.length = static_cast<int>(sl[t][e][3]);
-            ended.push_back({t, e, st});
-          }
-    }
-    for (const Ended& x : ended) {
-      window.push_back({x.stats.success, x.stats.episode_return});
-      window_length.push_back(x.stats.length);
-      if (window.size() > 100) {
-        window.pop_front();
-        window_length.pop_front();
-      }
-    }
+    std::vector<Ended> ended = collect_rollout(run, learner, instructions, actors, ro);
+    if (group) gather_episodes(*group, ended, S, N);
+    add_to_window(progress, ended);
     const int64_t episodes_this_update = static_cast<int64_t>(ended.size());
-    global_step += B;
+    progress.global_step += B;
     const auto t_update = std::chrono::steady_clock::now();
 
     // ---- GAE ----
-    std::vector<float> advantages, returns;
-    compute_gae(rewards, values, dones, next_value, next_done, S, n, cfg.gamma, cfg.gae_lambda, advantages, returns);
-    // Data-parallel: every rank holds all B advantages (index t N + e, zeros from the other
-    // ranks: the sum is exact), so that it normalises a minibatch's with the mean and
-    // standard deviation one process computes, on the same values in the same order,
-    // without a collective per minibatch.
-    torch::Tensor all_adv;
-    if (group && cfg.norm_adv) {
-      all_adv = torch::zeros({B}, torch::kFloat32);
-      float* a = all_adv.data_ptr<float>();
-      for (int t = 0; t < S; ++t)
-        for (int e = 0; e < n; ++e) a[t * N + e0 + e] = advantages[t * n + e];
-      group->all_reduce_sum(all_adv);
-    }
+    compute_gae(ro.rewards, ro.values, ro.dones, ro.next_value, ro.next_done, S, n, cfg.gamma, cfg.gae_lambda,
+                ro.advantages, ro.returns);
+    if (group && cfg.norm_adv) ro.all_adv = gather_advantages(*group, ro.advantages, run.z);
 
     // ---- update ----
-    // Minibatch indices are drawn over all B = S x N samples (index t N + e), the same on
-    // every rank; a rank trains on those of its environments (local index t n + e - e0).
-    const uint8_t* b_obs = obs_buf.data_ptr<uint8_t>();  // Bl observations of obs_bytes each
-    const torch::Tensor b_ids = id_buf.view({Bl});
-    const torch::Tensor b_prev = prev_buf.view({Bl});
-    const torch::Tensor b_act = torch::from_blob(actions.data(), {Bl}, torch::kInt64);
-    const torch::Tensor b_logp = torch::from_blob(logprobs.data(), {Bl}, torch::kFloat32);
-    const torch::Tensor b_adv = torch::from_blob(advantages.data(), {Bl}, torch::kFloat32);
-    const torch::Tensor b_ret = torch::from_blob(returns.data(), {Bl}, torch::kFloat32);
-    const torch::Tensor b_val = torch::from_blob(values.data(), {Bl}, torch::kFloat32);
-    std::vector<int64_t> order(B), mine;
-    mine.reserve(M);
-    // One process: the minibatch mean. Data-parallel: this rank's share of the minibatch's
-    // sum over its M samples, divided by M: the ranks' shares add up to the mean.
-    auto batch_mean = [&](const torch::Tensor& x) { return group ? x.sum() / static_cast<double>(M) : x.mean(); };
-    double v_loss_sum = 0, pg_loss_sum = 0, ent_sum = 0, kl_sum = 0, clip_sum = 0;
-    double reduce_seconds = 0;  // data-parallel: in the gradient all-reduces (waiting for the other ranks included)
-    int batches = 0;
-    for (int epoch = 0; epoch < cfg.update_epochs; ++epoch) {
-      for (int i = 0; i < B; ++i) order[i] = i;
-      for (int i = B - 1; i > 0; --i) std::swap(order[i], order[sampler.uniform_int(0, i + 1)]);  // Fisher-Yates
-      for (int mb = 0; mb < B; mb += M) {
-        RECORD_USER_SCOPE("ppo::minibatch");
-        mine.clear();
-        for (int i = mb; i < mb + M; ++i) {
-          const int64_t t = order[i] / N, e = order[i] % N - e0;
-          if (e >= 0 && e < n) mine.push_back(t * n + e);  // one process: mine is order[mb, mb + M)
-        }
-        const int m = static_cast<int>(mine.size());
-        // This rank's loss terms; a rank may have no samples in a minibatch, and then only
-        // takes part in the sums.
-        std::array<double, 5> stats{};  // value loss, policy loss, entropy, approx KL, clip fraction
-        torch::Tensor loss;
-        torch::Tensor idx, ratio, entropy, logratio, adv;
-        PolicyNetImpl::Output out;
-        if (m > 0) {
-          idx = torch::from_blob(mine.data(), {m}, torch::kInt64);
-          const torch::Tensor text =
-              net->encode_text(all_tokens, all_lengths).index_select(0, b_ids.index_select(0, idx));
-          // The minibatch's images by memcpy: index_select on a uint8 [B, H, W, C] tensor takes
-          // ~40 ms at 129x97 on this machine for what a copy does in ~1 ms.
-          torch::Tensor mb_obs = torch::empty({m, info.obs_height, info.obs_width, info.obs_channels}, torch::kUInt8);
-          for (int i = 0; i < m; ++i)
-            std::memcpy(mb_obs.data_ptr<uint8_t>() + i * obs_bytes, b_obs + mine[i] * obs_bytes, obs_bytes);
-          out = net->forward_encoded(mb_obs, text, previous(b_prev.index_select(0, idx)));
-          const torch::Tensor logp_all = torch::log_softmax(out.logits, 1);
-          const torch::Tensor act = b_act.index_select(0, idx);
-          const torch::Tensor new_logp = logp_all.gather(1, act.unsqueeze(1)).squeeze(1);
-          entropy = batch_mean(-(logp_all.exp() * logp_all).sum(1));
-          logratio = new_logp - b_logp.index_select(0, idx);
-          ratio = logratio.exp();
-          {
-            torch::NoGradGuard no_grad;
-            stats[3] = batch_mean((ratio - 1) - logratio).item<double>();  // the k3 estimator
-            stats[4] = batch_mean(((ratio - 1).abs() > cfg.clip_coef).to(torch::kFloat32)).item<double>();
-          }
-          adv = b_adv.index_select(0, idx);
-          if (cfg.norm_adv) {
-            // Over the whole minibatch: in one process adv is it; data-parallel, all_adv holds it.
-            const torch::Tensor whole =
-                group ? all_adv.index_select(0, torch::from_blob(order.data() + mb, {M}, torch::kInt64)) : adv;
-            adv = (adv - whole.mean()) / (whole.std() + 1e-8);
-          }
-          const torch::Tensor pg_loss =
-              batch_mean(torch::max(-adv * ratio, -adv * torch::clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)));
-          const torch::Tensor ret = b_ret.index_select(0, idx);
-          torch::Tensor v_loss;
-          if (cfg.clip_vloss) {
-            const torch::Tensor old_v = b_val.index_select(0, idx);
-            const torch::Tensor v_clipped = old_v + torch::clamp(out.value - old_v, -cfg.clip_coef, cfg.clip_coef);
-            v_loss = 0.5 * batch_mean(torch::max((out.value - ret).pow(2), (v_clipped - ret).pow(2)));
-          } else {
-            v_loss = 0.5 * batch_mean((out.value - ret).pow(2));
-          }
-          loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss;
-          stats[0] = v_loss.item<double>();
-          stats[1] = pg_loss.item<double>();
-          stats[2] = entropy.item<double>();
-        }
-        if (grad_sum) grad_sum->begin();  // also clears the gradients (its last sums)
-        else optimizer.zero_grad();
-        if (m > 0) {
-          RECORD_USER_SCOPE("ppo::backward");
-          loss.backward();
-        }
-        if (grad_sum) {
-          RECORD_USER_SCOPE("ppo::all_reduce");
-          torch::Tensor st = torch::from_blob(stats.data(), {5}, torch::kFloat64).clone();
-          grad_sum->finish(&st);  // the statistics are summed in the same round
-          reduce_seconds += grad_sum->take_wait_seconds();
-          for (int j = 0; j < 5; ++j) stats[j] = st[j].item<double>();
-        }
-        {
-          RECORD_USER_SCOPE("ppo::optimizer");
-          torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.max_grad_norm);
-          optimizer.step();
-          if (fc1_mask.defined()) {
-            torch::NoGradGuard g;
-            net->fc1->weight.mul_(fc1_mask);
-          }
-        }
-        v_loss_sum += stats[0];
-        pg_loss_sum += stats[1];
-        ent_sum += stats[2];
-        kl_sum += stats[3];
-        clip_sum += stats[4];
-        ++batches;
-      }
-    }
+    const UpdateStats stats = ppo_update(run, learner, instructions, ro, actors.sampler);
 
     // ---- logging ----
     const auto t_done = std::chrono::steady_clock::now();
-    if (std::getenv("GLIDER_RL_PROFILE"))  // wall-clock seconds of each phase, CPU seconds of both (bench/rl_speed.sh)
-      std::cerr << "rollout " << std::chrono::duration<double>(t_update - t_rollout).count() << " s, update "
-                << std::chrono::duration<double>(t_done - t_update).count() << " s, cpu "
-                << static_cast<double>(std::clock() - cpu_rollout) / CLOCKS_PER_SEC << " s"
-                << (group ? ", gradient all-reduce " + std::to_string(reduce_seconds) + " s" : std::string()) << "\n";
-    LogRow row;
-    row.update = update + 1;
-    row.steps = global_step;
-    row.seconds = elapsed();
-    row.steps_per_second = (global_step - first_update * B) / std::max(1e-9, row.seconds - seconds_before);
-    row.episodes = episodes_this_update;
-    double succ = 0, ret = 0, len = 0;
-    for (size_t i = 0; i < window.size(); ++i) {
-      succ += window[i].first;
-      ret += window[i].second;
-      len += window_length[i];
-    }
-    const double w = std::max<size_t>(1, window.size());
-    row.success_rate = succ / w;
-    row.mean_return = ret / w;
-    row.mean_length = len / w;
-    row.learning_rate = lr;
-    row.value_loss = v_loss_sum / batches;
-    row.policy_loss = pg_loss_sum / batches;
-    row.entropy = ent_sum / batches;
-    row.approx_kl = kl_sum / batches;
-    row.clip_fraction = clip_sum / batches;
-    rows.push_back(row);
-    if (lead) write_file_atomic(dir + "/log.csv", csv_of(rows));
-    if (!cfg.quiet && lead) {
-      const double eta = (num_updates - update - 1) * B / std::max(1.0, row.steps_per_second);
-      std::cout << "[" << cfg.env << "] step " << global_step << "/" << num_updates * B << "  " << std::fixed
-                << std::setprecision(0) << row.steps_per_second << " steps/s  success " << std::setprecision(2)
-                << row.success_rate << "  return " << row.mean_return << "  value loss " << std::setprecision(4)
-                << row.value_loss << "  ETA " << format_duration(eta) << std::defaultfloat << "\n"
-                << std::flush;
-    }
+    if (std::getenv("GLIDER_RL_PROFILE"))
+      print_phase_times(t_rollout, t_update, t_done, cpu_rollout, group != nullptr, stats.reduce_seconds);
+    const LogRow row = log_row(progress, stats, elapsed(), first_update, B, lr, episodes_this_update);
+    progress.rows.push_back(row);
+    if (lead) write_file_atomic(run.dir + "/log.csv", csv_of(progress.rows));
+    if (!cfg.quiet && lead) print_progress(run, progress, row);
 
     // ---- checkpoint ----
     // At the regular interval, at the end, and where --stop-after stops this call (or the
@@ -862,62 +1195,24 @@ TrainResult train(const PpoConfig& cfg) {
     const bool checkpoint = (update + 1) % cfg.checkpoint_every == 0 || last || stopping;
     envs::VecEnvPosition pos;
     if (checkpoint) {
-      pos = vec->position();
-      if (group) {
-        // The lead checkpoints all N environments, in order, and checks that the ranks'
-        // weights are still bit-identical.
-        const json mine_json = {{"episode", pos.episode}, {"actions", pos.actions},
-                                {"weights", std::to_string(parameter_hash(net))}};
-        const std::vector<std::string> all = group->all_gather_bytes(mine_json.dump());
-        pos = {};
-        for (int r = 0; r < cfg.world_size; ++r) {
-          const json p = json::parse(all[r]);
-          if (p.at("weights") != mine_json.at("weights"))
-            throw std::runtime_error("data-parallel: rank " + std::to_string(r) + "'s weights differ from rank " +
-                                     std::to_string(cfg.rank) + "'s at update " + std::to_string(update + 1));
-          for (const auto& e : p.at("episode")) pos.episode.push_back(e.get<uint64_t>());
-          for (const auto& a : p.at("actions")) pos.actions.push_back(a.get<std::vector<int>>());
-        }
-      }
+      pos = actors.vec->position();
+      if (group) pos = gather_positions(*group, cfg, learner.net, pos, update);
     }
-    if (lead && checkpoint) {
-      const std::string fresh = ckpt + ".new";
-      remove_tree(fresh);
-      make_dir(fresh);
-      torch::save(net, fresh + "/net.pt");
-      torch::save(optimizer, fresh + "/optim.pt");
-      json win = json::array();
-      for (size_t i = 0; i < window.size(); ++i) win.push_back({window[i].first, window[i].second, window_length[i]});
-      const json st = {{"config", cfg_json},
-                       {"update", update + 1},
-                       {"steps", global_step},
-                       {"seconds", row.seconds},
-                       {"window", win},
-                       {"envs", {{"episode", pos.episode}, {"actions", pos.actions}}},
-                       {"sampler", sampler.state()}};
-      write_file_atomic(fresh + "/state.json", st.dump(2) + "\n");
-      remove_tree(ckpt + ".old");
-      if (exists(ckpt)) std::rename(ckpt.c_str(), (ckpt + ".old").c_str());
-      std::rename(fresh.c_str(), ckpt.c_str());
-      remove_tree(ckpt + ".old");
-      make_dir(dir + "/model");
-      export_model(net, ex, dir + "/model");
-      plot_curves(dir, ex.name);
-    }
+    if (lead && checkpoint) save_checkpoint(run, learner, progress, pos, actors.sampler, row.seconds, ex);
     result.success_rate = row.success_rate;
     if (stopping) {
-      ++update;
+      ++progress.update;
       break;
     }
   }
-  result.steps = global_step;
+  result.steps = progress.global_step;
   result.seconds = elapsed();
-  result.updates = static_cast<int>(update);
-  if (lead && (rows.empty() || update == first_update)) {  // nothing left to do: the run was complete
-    make_dir(dir + "/model");
-    export_model(net, ex, dir + "/model");
-    if (!rows.empty()) plot_curves(dir, ex.name);
-    if (!rows.empty()) result.success_rate = rows.back().success_rate;
+  result.updates = static_cast<int>(progress.update);
+  if (lead && (progress.rows.empty() || progress.update == first_update)) {  // nothing left to do: the run was complete
+    make_dir(run.dir + "/model");
+    export_model(learner.net, ex, run.dir + "/model");
+    if (!progress.rows.empty()) plot_curves(run.dir, ex.name);
+    if (!progress.rows.empty()) result.success_rate = progress.rows.back().success_rate;
   }
   return result;
 }
