@@ -138,17 +138,260 @@ int check_checksums(const ir::Graph& q, const std::vector<std::vector<uint8_t>>&
   return failures;
 }
 
+// Where a golden run builds and runs the emitted code, and how: fixed once the code is
+// emitted, read by every step after.
+struct GoldenBuild {
+  fs::path dir, work;       // the emitted code; the harness, inputs and outputs (dir/.golden)
+  std::string prefix;       // the emitted files' and symbols' prefix
+  bool external = false;    // the weights are in PREFIX_weights.bin
+  bool tiled = false;       // a backend that needs a target description
+  bool pmsis = false;       // linked with glider's host PMSIS (everything but a native host build)
+  bool qemu = false, sim = false;
+  std::string inputs, outputs;  // absolute paths of inputs.bin and outputs.bin
+  std::string exe;
+};
+
+// Inputs: `inputs` seeded random frames, written back to back to b.inputs (and the last
+// run's outputs removed).
+std::vector<std::vector<uint8_t>> write_inputs(const GoldenBuild& b, const ir::Input& image_in, const GoldenOptions& opt) {
+  std::vector<std::vector<uint8_t>> images;
+  std::string raw;
+  for (int i = 0; i < opt.inputs; ++i) {
+    images.push_back(frontend::random_image(image_in, opt.seed * 1000003ULL + static_cast<uint64_t>(i)));
+    raw.append(reinterpret_cast<const char*>(images.back().data()), images.back().size());
+  }
+  write_file_atomic(b.inputs, raw);
+  std::error_code ec;
+  fs::remove(b.outputs, ec);
+  return images;
+}
+
+// Writes the harness (and the host PMSIS and the simulator when the build needs them);
+// returns what to compile: every .c in the directory plus those.
+std::vector<std::string> write_sources(const GoldenBuild& b, const GoldenOptions& opt) {
+  const fs::path& dir = b.dir;
+  const fs::path& work = b.work;
+  write_file_atomic((work / "golden_main.c").string(), harness_source(b.prefix, b.external));
+  std::vector<std::string> sources;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    const std::string ext = entry.path().extension().string();
+    if (ext == ".c") sources.push_back(entry.path().string());
+  }
+  std::sort(sources.begin(), sources.end());
+  sources.push_back((work / "golden_main.c").string());
+  if (b.pmsis) {
+    for (const char* f : {"pmsis.h", "pmsis_host.c"}) {
+      write_file_atomic((work / "pmsis_host" / f).string(), std::string(runtime::embedded_file(f)));
+    }
+    sources.push_back((work / "pmsis_host" / "pmsis_host.c").string());
+  }
+  if (b.sim) {
+    for (const char* f : {"glider_sim.h", "glider_sim.c"}) {
+      write_file_atomic((work / "simulator" / f).string(), std::string(runtime::embedded_file(f)));
+    }
+    const fs::path report = fs::path(opt.sim_report).is_absolute() ? fs::path(opt.sim_report) : work / opt.sim_report;
+    write_file_atomic((work / "simulator" / "glider_sim_config.h").string(),
+                      sim_config(*opt.emit.target, fs::absolute(report).string(),
+                                 opt.sim_trace.empty() ? "" : fs::absolute(opt.sim_trace).string()));
+    sources.push_back((work / "simulator" / "glider_sim.c").string());
+  }
+  return sources;
+}
+
+// The compiler command line, as strictly as DESIGN.md promises: rv32 with picolibc for
+// QEMU, else the host compiler; the tiled targets' memories and DMA limits as defines.
+std::vector<std::string> build_command(const GoldenBuild& b, const GoldenOptions& opt,
+                                       const std::vector<std::string>& sources) {
+  const fs::path& dir = b.dir;
+  const fs::path& work = b.work;
+  std::vector<std::string> build;
+  if (b.qemu) {
+    if (!opt.cflags.empty()) user_error("golden --cflags applies to host builds (x86, gap8, sim); rv32 builds use fixed flags");
+    // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000:
+    // 64 MB of "flash" (code, L2 weights), then 128 MB of RAM (the emulated 8 MB HyperRAM
+    // and L1 among the rest); the weights file is read through semihosting.
+    build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
+             "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DGOLDEN_INPUTS=\"" + b.inputs + "\"",
+             "-DGOLDEN_OUTPUTS=\"" + b.outputs + "\"", "-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x04000000",
+             "-Wl,--defsym=__ram=0x84000000", "-Wl,--defsym=__ram_size=0x08000000"};  // of -m 256M
+  } else {
+    std::string cc = opt.cc;
+    if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
+    build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"};
+    // GAP8 addresses are 32-bit: the host build keeps its static buffers below 4 GB.
+    if (b.pmsis) build.push_back("-no-pie");
+    if (opt.sanitize) build.insert(build.end(), {"-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g"});
+    std::istringstream flags(opt.cflags);
+    for (std::string flag; flags >> flag;) build.push_back(flag);
+  }
+  build.insert(build.end(), {"-I", dir.string()});
+  if (b.pmsis) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
+  if (b.sim) build.insert(build.end(), {"-I", (work / "simulator").string(), "-DGLIDER_SIM"});
+  if (b.pmsis && opt.emit.target) {
+    // The host PMSIS emulates the target's real memories: its HyperRAM and L1 sizes, its
+    // DMA limits; the read-only file system reads the weights file from the emitted
+    // directory (on the board: from HyperFlash).
+    const ir::Target& t = *opt.emit.target;
+    build.push_back("-DGLIDER_HOST_RAM_BYTES=" + std::to_string(std::max<int64_t>(4, t.l3_bytes)) + "u");
+    build.push_back("-DGLIDER_HOST_L1_BYTES=" + std::to_string(t.l1_bytes - t.l1_reserved_bytes) + "u");
+    build.push_back("-DGLIDER_HOST_DMA_MAX_1D=" + std::to_string(t.dma_max_1d_bytes) + "u");
+    build.push_back("-DGLIDER_HOST_DMA_MAX_2D_FIELD=" + std::to_string(t.dma_max_2d_field) + "u");
+    build.push_back("-DGLIDER_HOST_FS_DIR=\"" + fs::absolute(dir).string() + "\"");
+  }
+  if (opt.max_instructions > 0) build.push_back("-DGOLDEN_INSTRUCTIONS=" + std::to_string(opt.max_instructions));
+  if (opt.checksums) {
+    if (!b.tiled) user_error("golden --checksums checks the tiled code's per-layer checksums: use a tiled target (" + backends::golden_target_list() + ")");
+    build.push_back("-DGLIDER_DEBUG_CHECKSUMS");
+  }
+  build.insert(build.end(), sources.begin(), sources.end());
+  build.insert(build.end(), {"-o", b.exe});
+  if (!b.qemu) build.push_back("-lm");
+  return build;
+}
+
+// Runs the built program (under QEMU for rv32, after printing its sizes); returns the
+// file its console went to. UserError, after the console's tail, when it fails.
+std::string run_emitted(const GoldenBuild& b, std::ostream& out) {
+  std::vector<std::string> run;
+  if (b.qemu) {
+    std::vector<std::string> size = {"riscv64-unknown-elf-size", b.exe};
+    out << "golden: rv32 build sizes (bytes):\n" << std::flush;
+    run_process(size);
+    run = {"qemu-system-riscv32", "-machine", "virt", "-bios", "none", "-m", "256M", "-nographic", "-monitor", "none",
+           "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", b.exe};
+  } else {
+    run = {b.exe, b.inputs, b.outputs};
+    if (b.external) run.push_back((b.dir / (b.prefix + "_weights.bin")).string());
+  }
+  const std::string printed = (b.work / "stdout.txt").string();
+  // QEMU's semihosting console is its stderr; a host program prints to stdout.
+  const int status = run_process(run, printed, b.qemu ? 2 : 1);
+  if (status != 0) {
+    const std::string text = read_text_file(printed, uint64_t{1} << 24);
+    std::cerr << text.substr(text.size() > 4000 ? text.size() - 4000 : 0);
+  }
+  if (status != 0) {
+    user_error("golden: the emitted program failed (" +
+               (status < 0 ? std::string("killed by a signal or could not start") : "exit status " + std::to_string(status)) +
+               "): " + join_command(run));
+  }
+  return printed;
+}
+
+// One case's verdict against the reference.
+struct CaseCheck {
+  bool pass = false;
+  double diff = 0, tol = 0;  // the largest logit difference; float: the tolerance it had
+  int ref_action = 0;
+};
+
+// int8: bit-exact against the integer reference interpreter. rec: the program's record
+// (action, then the logits).
+CaseCheck check_int8_case(const ir::Graph& deployed, const std::vector<uint8_t>& image, size_t i, size_t k,
+                          size_t num_instr, const uint8_t* rec, size_t actions, int32_t action) {
+  CaseCheck c;
+  const std::string name = deployed.outputs[0].name;
+  const std::vector<int32_t> ref =
+      ir::evaluate(deployed,
+                   ir::make_feeds(deployed, image, static_cast<int>(k), golden_previous(deployed, i, k, num_instr)),
+                   {name})
+          .at(name)
+          .i32;
+  std::vector<int32_t> logits(actions);
+  std::memcpy(logits.data(), rec + 4, 4 * actions);
+  c.ref_action = static_cast<int>(std::max_element(ref.begin(), ref.end()) - ref.begin());
+  for (size_t a = 0; a < actions; ++a) c.diff = std::max(c.diff, std::fabs(double(logits[a]) - double(ref[a])));
+  c.pass = logits == ref && action == c.ref_action;
+  return c;
+}
+
+// Float: within the tolerance, scaled by the largest reference logit, of the float
+// reference; the action must match unless the reference's top two logits are within it.
+CaseCheck check_float_case(const ir::Graph& source, const ir::Graph& deployed, const GoldenOptions& opt,
+                           const ir::Output& logits_out, const std::vector<uint8_t>& image, size_t i, size_t k,
+                           size_t num_instr, const uint8_t* rec, size_t actions, int32_t action) {
+  CaseCheck c;
+  // A pruned model (--fc-density) computes a different function by design: its
+  // reference is the pruned float graph the passes produced.
+  const bool pruned = opt.pipeline.sparsify.density < 1.0 || !opt.pipeline.sparsify.layers.empty();
+  const ir::Graph& ref_graph = pruned ? deployed : source;
+  const std::string ref_name = pruned ? deployed.outputs[0].name : logits_out.name;
+  const ir::Values ref_values =
+      ir::evaluate(ref_graph,
+                   ir::make_feeds(ref_graph, image, static_cast<int>(k), golden_previous(ref_graph, i, k, num_instr)),
+                   {ref_name});
+  const std::vector<float>& ref = ref_values.at(ref_name).f32;
+  std::vector<float> logits(actions);
+  std::memcpy(logits.data(), rec + 4, 4 * actions);
+  double scale = 1;
+  for (size_t a = 0; a < actions; ++a) {
+    c.diff = std::max(c.diff, std::fabs(static_cast<double>(logits[a]) - ref[a]));
+    scale = std::max(scale, std::fabs(static_cast<double>(ref[a])));
+  }
+  c.tol = opt.tolerance * scale;
+  // The action must match unless the reference's top two logits are within tolerance.
+  c.ref_action = ir::argmax(ref);
+  std::vector<float> sorted = ref;
+  std::sort(sorted.begin(), sorted.end(), std::greater<float>());
+  const bool near_tie = sorted.size() > 1 && sorted[0] - sorted[1] <= c.tol;
+  c.pass = c.diff <= c.tol && (action == c.ref_action || near_tie) && !std::isnan(c.diff);
+  return c;
+}
+
+// Reads the program's outputs and checks every case (image i, instruction k) against the
+// reference, into result; prints one line per case (failures only unless verbose).
+void compare_outputs(const ir::Graph& source, const ir::Graph& deployed, const GoldenOptions& opt, const GoldenBuild& b,
+                     const std::vector<std::vector<uint8_t>>& images, size_t num_instr, GoldenResult& result,
+                     std::ostream& out) {
+  const ir::Output* logits_out = nullptr;
+  for (const ir::Output& o : source.outputs) {
+    if (o.role == "action_logits") logits_out = &o;
+  }
+  if (!logits_out) user_error("golden: the model has no action_logits output");
+  const size_t actions = static_cast<size_t>(ir::num_elements(ir::value_type(source, logits_out->name)->shape));
+  const size_t record = 4 * (1 + actions);
+  const std::vector<uint8_t> got = read_file((b.work / "outputs.bin").string(), uint64_t{1} << 32);
+  if (got.size() != record * num_instr * images.size()) {
+    user_error("golden: the emitted program wrote " + std::to_string(got.size()) + " bytes, expected " +
+               std::to_string(record * num_instr * images.size()) + " (instruction or action count mismatch)");
+  }
+
+  const bool q8 = ir::is_quantized(deployed);
+  for (size_t i = 0; i < images.size(); ++i) {
+    for (size_t k = 0; k < num_instr; ++k) {
+      const uint8_t* rec = got.data() + (i * num_instr + k) * record;
+      int32_t action = 0;
+      std::memcpy(&action, rec, 4);
+      const CaseCheck c = q8 ? check_int8_case(deployed, images[i], i, k, num_instr, rec, actions, action)
+                             : check_float_case(source, deployed, opt, *logits_out, images[i], i, k, num_instr, rec,
+                                                actions, action);
+      result.cases++;
+      result.failures += !c.pass;
+      result.max_diff = std::max(result.max_diff, std::isnan(c.diff) ? INFINITY : c.diff);
+      if (opt.verbose || !c.pass) {
+        char line[160];
+        std::snprintf(line, sizeof line, "%s image %zu instruction %zu: action %d (reference %d) max|diff| %.3g (%s) ",
+                      c.pass ? "PASS" : "FAIL", i, k, action, c.ref_action, c.diff,
+                      q8 ? "bit-exact required" : ("tolerance " + std::to_string(c.tol)).c_str());
+        out << line << quote(source.instructions[k]) << "\n";
+      }
+    }
+  }
+}
+
 }  // namespace
 
 GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::ostream& out) {
   if (opt.inputs < 1 || opt.inputs > 100000) user_error("--inputs must be in 1..100000");
   const backends::GoldenTarget target = backends::find_golden_target(opt.target);
   const backends::RunMode mode = target.run->mode;
-  const bool tiled = target.backend->needs_target;
+  GoldenBuild b;
+  b.tiled = target.backend->needs_target;
   // Everything but a native host build links glider's host PMSIS (runtime/pmsis_host).
-  const bool pmsis = mode != backends::RunMode::Host;
-  const bool qemu = mode == backends::RunMode::Rv32Qemu, sim = mode == backends::RunMode::Simulator;
-  if (tiled && !opt.emit.target) user_error("golden --target " + std::string(target.run->name) + " needs --target-desc (targets/gap8.json)");
+  b.pmsis = mode != backends::RunMode::Host;
+  b.qemu = mode == backends::RunMode::Rv32Qemu;
+  b.sim = mode == backends::RunMode::Simulator;
+  if (b.tiled && !opt.emit.target) user_error("golden --target " + std::string(target.run->name) + " needs --target-desc (targets/gap8.json)");
   if (opt.no_emit && opt.dir.empty()) user_error("golden: --no-emit needs --dir DIR holding emitted code");
   const ir::Input* image_in = source.find_input_of_kind(ir::InputKind::Image);
   if (!image_in) user_error("golden: the model has no image input");
@@ -156,7 +399,8 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
 
   GoldenResult result;
   result.dir = opt.dir.empty() ? make_temp_dir("glider-golden") : opt.dir;
-  const fs::path dir(result.dir);
+  b.dir = fs::path(result.dir);
+  const fs::path& dir = b.dir;
   passes::LoweredGraph lowered;
   passes::PipelineOptions pipeline = opt.pipeline;
   pipeline.lowered = &lowered;
@@ -171,194 +415,28 @@ GoldenResult run_golden(const ir::Graph& source, const GoldenOptions& opt, std::
   } else {
     emitted = backends::read_manifest(result.dir, target.backend->name);
   }
-  const std::string P = opt.emit.prefix;
-  const bool external = !emitted.external_weights.empty();
+  b.prefix = opt.emit.prefix;
+  const std::string& P = b.prefix;
+  b.external = !emitted.external_weights.empty();
   if (!fs::exists(dir / (P + ".h"))) user_error("golden: " + (dir / (P + ".h")).string() + " does not exist");
 
-  // Inputs: `inputs` seeded random frames.
-  const fs::path work = dir / ".golden";
-  std::vector<std::vector<uint8_t>> images;
-  std::string raw;
-  for (int i = 0; i < opt.inputs; ++i) {
-    images.push_back(frontend::random_image(*image_in, opt.seed * 1000003ULL + static_cast<uint64_t>(i)));
-    raw.append(reinterpret_cast<const char*>(images.back().data()), images.back().size());
-  }
-  const std::string inputs = fs::absolute(work / "inputs.bin").string(), outputs = fs::absolute(work / "outputs.bin").string();
-  write_file_atomic(inputs, raw);
-  std::error_code ec;
-  fs::remove(outputs, ec);
+  b.work = dir / ".golden";
+  b.inputs = fs::absolute(b.work / "inputs.bin").string();
+  b.outputs = fs::absolute(b.work / "outputs.bin").string();
+  const std::vector<std::vector<uint8_t>> images = write_inputs(b, *image_in, opt);
 
-  // Build: every .c in the directory plus the harness, as strictly as DESIGN.md promises;
-  // the tiled targets also get glider's host PMSIS.
-  write_file_atomic((work / "golden_main.c").string(), harness_source(P, external));
-  std::vector<std::string> sources;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    const std::string ext = entry.path().extension().string();
-    if (ext == ".c") sources.push_back(entry.path().string());
-  }
-  std::sort(sources.begin(), sources.end());
-  sources.push_back((work / "golden_main.c").string());
-  if (pmsis) {
-    for (const char* f : {"pmsis.h", "pmsis_host.c"}) {
-      write_file_atomic((work / "pmsis_host" / f).string(), std::string(runtime::embedded_file(f)));
-    }
-    sources.push_back((work / "pmsis_host" / "pmsis_host.c").string());
-  }
-  if (sim) {
-    for (const char* f : {"glider_sim.h", "glider_sim.c"}) {
-      write_file_atomic((work / "simulator" / f).string(), std::string(runtime::embedded_file(f)));
-    }
-    const fs::path report = fs::path(opt.sim_report).is_absolute() ? fs::path(opt.sim_report) : work / opt.sim_report;
-    write_file_atomic((work / "simulator" / "glider_sim_config.h").string(),
-                      sim_config(*opt.emit.target, fs::absolute(report).string(),
-                                 opt.sim_trace.empty() ? "" : fs::absolute(opt.sim_trace).string()));
-    sources.push_back((work / "simulator" / "glider_sim.c").string());
-  }
-  const std::string exe = (work / (qemu ? "golden.elf" : "golden")).string();
-  std::vector<std::string> build;
-  if (qemu) {
-    if (!opt.cflags.empty()) user_error("golden --cflags applies to host builds (x86, gap8, sim); rv32 builds use fixed flags");
-    // 32-bit RISC-V without an FPU, picolibc with semihosting; QEMU virt's RAM at 0x80000000:
-    // 64 MB of "flash" (code, L2 weights), then 128 MB of RAM (the emulated 8 MB HyperRAM
-    // and L1 among the rest); the weights file is read through semihosting.
-    build = {"riscv64-unknown-elf-gcc", "-march=rv32imac", "-mabi=ilp32", "-specs=picolibc.specs", "--oslib=semihost",
-             "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DGOLDEN_INPUTS=\"" + inputs + "\"",
-             "-DGOLDEN_OUTPUTS=\"" + outputs + "\"", "-Wl,--defsym=__flash=0x80000000", "-Wl,--defsym=__flash_size=0x04000000",
-             "-Wl,--defsym=__ram=0x84000000", "-Wl,--defsym=__ram_size=0x08000000"};  // of -m 256M
-  } else {
-    std::string cc = opt.cc;
-    if (cc.empty()) cc = std::getenv("CC") && *std::getenv("CC") ? std::getenv("CC") : "cc";
-    build = {cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"};
-    // GAP8 addresses are 32-bit: the host build keeps its static buffers below 4 GB.
-    if (pmsis) build.push_back("-no-pie");
-    if (opt.sanitize) build.insert(build.end(), {"-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g"});
-    std::istringstream flags(opt.cflags);
-    for (std::string flag; flags >> flag;) build.push_back(flag);
-  }
-  build.insert(build.end(), {"-I", dir.string()});
-  if (pmsis) build.insert(build.end(), {"-I", (work / "pmsis_host").string()});
-  if (sim) build.insert(build.end(), {"-I", (work / "simulator").string(), "-DGLIDER_SIM"});
-  if (pmsis && opt.emit.target) {
-    // The host PMSIS emulates the target's real memories: its HyperRAM and L1 sizes, its
-    // DMA limits; the read-only file system reads the weights file from the emitted
-    // directory (on the board: from HyperFlash).
-    const ir::Target& t = *opt.emit.target;
-    build.push_back("-DGLIDER_HOST_RAM_BYTES=" + std::to_string(std::max<int64_t>(4, t.l3_bytes)) + "u");
-    build.push_back("-DGLIDER_HOST_L1_BYTES=" + std::to_string(t.l1_bytes - t.l1_reserved_bytes) + "u");
-    build.push_back("-DGLIDER_HOST_DMA_MAX_1D=" + std::to_string(t.dma_max_1d_bytes) + "u");
-    build.push_back("-DGLIDER_HOST_DMA_MAX_2D_FIELD=" + std::to_string(t.dma_max_2d_field) + "u");
-    build.push_back("-DGLIDER_HOST_FS_DIR=\"" + fs::absolute(dir).string() + "\"");
-  }
-  if (opt.max_instructions > 0) build.push_back("-DGOLDEN_INSTRUCTIONS=" + std::to_string(opt.max_instructions));
-  if (opt.checksums) {
-    if (!tiled) user_error("golden --checksums checks the tiled code's per-layer checksums: use a tiled target (" + backends::golden_target_list() + ")");
-    build.push_back("-DGLIDER_DEBUG_CHECKSUMS");
-  }
-  build.insert(build.end(), sources.begin(), sources.end());
-  build.insert(build.end(), {"-o", exe});
-  if (!qemu) build.push_back("-lm");
+  // Build: every .c in the directory plus the harness; the tiled targets also get glider's
+  // host PMSIS.
+  const std::vector<std::string> sources = write_sources(b, opt);
+  b.exe = (b.work / (b.qemu ? "golden.elf" : "golden")).string();
+  const std::vector<std::string> build = build_command(b, opt, sources);
   if (run_process(build) != 0) user_error("golden: building the emitted code failed: " + join_command(build));
-
-  std::vector<std::string> run;
-  if (qemu) {
-    std::vector<std::string> size = {"riscv64-unknown-elf-size", exe};
-    out << "golden: rv32 build sizes (bytes):\n" << std::flush;
-    run_process(size);
-    run = {"qemu-system-riscv32", "-machine", "virt", "-bios", "none", "-m", "256M", "-nographic", "-monitor", "none",
-           "-serial", "none", "-semihosting-config", "enable=on,target=native", "-kernel", exe};
-  } else {
-    run = {exe, inputs, outputs};
-    if (external) run.push_back((dir / (P + "_weights.bin")).string());
-  }
-  const std::string printed = (work / "stdout.txt").string();
-  // QEMU's semihosting console is its stderr; a host program prints to stdout.
-  const int status = run_process(run, printed, qemu ? 2 : 1);
-  if (status != 0) {
-    const std::string text = read_text_file(printed, uint64_t{1} << 24);
-    std::cerr << text.substr(text.size() > 4000 ? text.size() - 4000 : 0);
-  }
-  if (status != 0) {
-    user_error("golden: the emitted program failed (" +
-               (status < 0 ? std::string("killed by a signal or could not start") : "exit status " + std::to_string(status)) +
-               "): " + join_command(run));
-  }
+  const std::string printed = run_emitted(b, out);
 
   const size_t num_instr = opt.max_instructions > 0 ? std::min<size_t>(source.instructions.size(), static_cast<size_t>(opt.max_instructions))
                                                     : source.instructions.size();
-  const ir::Output* logits_out = nullptr;
-  for (const ir::Output& o : source.outputs) {
-    if (o.role == "action_logits") logits_out = &o;
-  }
-  if (!logits_out) user_error("golden: the model has no action_logits output");
-  const size_t actions = static_cast<size_t>(ir::num_elements(ir::value_type(source, logits_out->name)->shape));
-  const size_t record = 4 * (1 + actions);
-  const std::vector<uint8_t> got = read_file((work / "outputs.bin").string(), uint64_t{1} << 32);
-  if (got.size() != record * num_instr * images.size()) {
-    user_error("golden: the emitted program wrote " + std::to_string(got.size()) + " bytes, expected " +
-               std::to_string(record * num_instr * images.size()) + " (instruction or action count mismatch)");
-  }
-
+  compare_outputs(source, deployed, opt, b, images, num_instr, result, out);
   const bool q8 = ir::is_quantized(deployed);
-  for (size_t i = 0; i < images.size(); ++i) {
-    for (size_t k = 0; k < num_instr; ++k) {
-      const uint8_t* rec = got.data() + (i * num_instr + k) * record;
-      int32_t action = 0;
-      std::memcpy(&action, rec, 4);
-      bool pass = false;
-      double diff = 0, tol = 0;
-      int ref_action = 0;
-      if (q8) {
-        // Bit-exact against the integer reference interpreter.
-        const std::string name = deployed.outputs[0].name;
-        const std::vector<int32_t> ref =
-            ir::evaluate(deployed,
-                         ir::make_feeds(deployed, images[i], static_cast<int>(k), golden_previous(deployed, i, k, num_instr)),
-                         {name})
-                .at(name)
-                .i32;
-        std::vector<int32_t> logits(actions);
-        std::memcpy(logits.data(), rec + 4, 4 * actions);
-        ref_action = static_cast<int>(std::max_element(ref.begin(), ref.end()) - ref.begin());
-        for (size_t a = 0; a < actions; ++a) diff = std::max(diff, std::fabs(double(logits[a]) - double(ref[a])));
-        pass = logits == ref && action == ref_action;
-      } else {
-        // A pruned model (--fc-density) computes a different function by design: its
-        // reference is the pruned float graph the passes produced.
-        const bool pruned = opt.pipeline.sparsify.density < 1.0 || !opt.pipeline.sparsify.layers.empty();
-        const ir::Graph& ref_graph = pruned ? deployed : source;
-        const std::string ref_name = pruned ? deployed.outputs[0].name : logits_out->name;
-        const ir::Values ref_values =
-            ir::evaluate(ref_graph,
-                         ir::make_feeds(ref_graph, images[i], static_cast<int>(k), golden_previous(ref_graph, i, k, num_instr)),
-                         {ref_name});
-        const std::vector<float>& ref = ref_values.at(ref_name).f32;
-        std::vector<float> logits(actions);
-        std::memcpy(logits.data(), rec + 4, 4 * actions);
-        double scale = 1;
-        for (size_t a = 0; a < actions; ++a) {
-          diff = std::max(diff, std::fabs(static_cast<double>(logits[a]) - ref[a]));
-          scale = std::max(scale, std::fabs(static_cast<double>(ref[a])));
-        }
-        tol = opt.tolerance * scale;
-        // The action must match unless the reference's top two logits are within tolerance.
-        ref_action = ir::argmax(ref);
-        std::vector<float> sorted = ref;
-        std::sort(sorted.begin(), sorted.end(), std::greater<float>());
-        const bool near_tie = sorted.size() > 1 && sorted[0] - sorted[1] <= tol;
-        pass = diff <= tol && (action == ref_action || near_tie) && !std::isnan(diff);
-      }
-      result.cases++;
-      result.failures += !pass;
-      result.max_diff = std::max(result.max_diff, std::isnan(diff) ? INFINITY : diff);
-      if (opt.verbose || !pass) {
-        char line[160];
-        std::snprintf(line, sizeof line, "%s image %zu instruction %zu: action %d (reference %d) max|diff| %.3g (%s) ",
-                      pass ? "PASS" : "FAIL", i, k, action, ref_action, diff,
-                      q8 ? "bit-exact required" : ("tolerance " + std::to_string(tol)).c_str());
-        out << line << quote(source.instructions[k]) << "\n";
-      }
-    }
-  }
   if (opt.checksums) result.failures += check_checksums(deployed, images, num_instr, printed, out);
   if (q8 && opt.compare_float) {
     passes::PipelineOptions float_only = opt.pipeline;
