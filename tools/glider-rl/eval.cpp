@@ -132,13 +132,189 @@ void attach_calibration(const std::string& model_json, const std::string& env, i
   frontend::load_model(model_json, &info);  // the model still reads, and names the frames
   log << "export: " << model_json << " now names its calibration frames (" << info.calibration << ")\n";
 }
+namespace {
 
-EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
+// What evaluate_policy refuses before it loads anything.
+void check_eval_options(const EvalOptions& o) {
   if (o.policy != "float" && o.policy != "int8" && o.policy != "compiled")
     throw std::invalid_argument("--policy \"" + o.policy + "\": expected float, int8 or compiled");
   if (o.episodes < 1 || o.episodes > 1000000) throw std::invalid_argument("--episodes must be in 1..1000000");
   if (!(o.temperature >= 0.01 && o.temperature <= 100)) throw std::invalid_argument("--temperature must be in 0.01..100");
   if (o.temperature != 1.0 && !o.sample) throw std::invalid_argument("--temperature needs --sample (greedy takes the argmax)");
+}
+
+// The policy under evaluation, one of three: the float model with its GRU (instructions
+// outside the declared set), the emitted code, or the deployed graph (float, or the int8
+// reference); act() hides which.
+struct EvalPolicy {
+  const ir::Graph* source = nullptr;
+  const ir::Input* tokens_in = nullptr;
+  bool run_gru = false;
+  ir::Graph deployed;
+  std::string out_name;
+  float logit_scale = 1.0f;  // int8 logits are integers in units of the output's scale
+  std::unique_ptr<CompiledPolicy> compiled;
+  std::string scratch;  // a temporary directory (calibration frames, compiled code), or empty
+  std::vector<int32_t> ilogits;
+
+  // The policy's action for one observation (its argmax) and its logits: ids are the
+  // GRU's tokens (run_gru), id the declared instruction's index otherwise.
+  int act(const std::vector<uint8_t>& img, int id, int previous, const std::vector<int32_t>& ids,
+          std::vector<float>& logits) {
+    int action;
+    if (run_gru) {
+      ir::Values feeds = ir::make_feeds_text(*source, img, source->instructions.at(0), previous);
+      feeds[tokens_in->name] = ir::Tensor::from_i32({static_cast<int64_t>(ids.size())}, ids);
+      const std::string& logits_name = source->outputs.at(0).name;
+      logits = ir::evaluate(*source, feeds, {logits_name}).at(logits_name).f32;
+      action = ir::argmax(logits);
+    } else if (compiled) {
+      action = compiled->act(img.data(), id, ilogits);  // the emitted code's own argmax
+      logits.assign(ilogits.begin(), ilogits.end());
+      for (float& v : logits) v *= logit_scale;
+    } else {
+      const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, img, id, previous), {out_name}).at(out_name);
+      logits = t.f32;
+      if (logits.empty())
+        for (int32_t v : t.i32) logits.push_back(static_cast<float>(v) * logit_scale);
+      action = ir::argmax(logits);
+    }
+    return action;
+  }
+};
+
+// Builds the policy o.policy names: int8 calibrated on the model's frames, o.calib or 512
+// recorded ones; compiled into a temporary directory unless o.code_dir holds the code.
+EvalPolicy prepare_policy(const EvalOptions& o, const frontend::ModelInfo& model_info, const envs::EnvOptions& eo,
+                          std::ostream& log) {
+  EvalPolicy p;
+  const bool prebuilt = o.policy == "compiled" && !o.code_dir.empty();
+  tools::CommonOptions common;
+  common.model = o.model;
+  common.quant = o.policy == "float" ? "float" : "int8";
+  common.fc_density = o.fc_density;
+  std::string& scratch = p.scratch;
+  if (o.policy != "float" && !prebuilt) {
+    common.calib = o.calib;
+    if (common.calib.empty() && !model_info.calibration.empty()) {
+      log << "eval: int8 calibrated on the model's own frames (" << model_info.calibration << ")\n";
+    } else if (common.calib.empty()) {
+      scratch = tools::make_temp_dir("glider-rl-eval");
+      RecordOptions r;
+      r.env = o.env;
+      r.env_options = eo;
+      r.episodes = 256;
+      r.max_frames = 512;
+      r.seed = 7;  // not the evaluation's seeds
+      r.out_file = scratch + "/calib.npy";
+      record(r, log);
+      common.calib = r.out_file;
+    }
+  }
+  if (!prebuilt) {
+    p.deployed = tools::deploy_graph(common, log);
+    p.out_name = p.deployed.outputs.at(0).name;
+    if (const ir::QuantInfo* q = ir::value_quant(p.deployed, p.out_name)) p.logit_scale = q->scale;
+  }
+
+  if (o.policy == "compiled") {
+    std::string dir = o.code_dir;
+    if (prebuilt) {
+      // The code's own logit scale, from the manifest glider compile wrote beside it.
+      const backends::EmitResult meta = backends::read_manifest(dir, backends::native_backend().name);
+      if (meta.logit_scale <= 0) throw std::invalid_argument(dir + ": not int8 code (its manifest has no logit scale)");
+      p.logit_scale = static_cast<float>(meta.logit_scale);
+    } else {
+      if (scratch.empty()) scratch = tools::make_temp_dir("glider-rl-eval");
+      dir = scratch + "/code";
+      backends::EmitOptions emit;
+      std::ostringstream quiet;
+      tools::cmd_compile(common, backends::native_backend().name, dir, emit, quiet);
+    }
+    p.compiled = std::make_unique<CompiledPolicy>(dir);
+    log << "eval: running the emitted x86 int8 code" << (prebuilt ? " from " + dir : std::string(" (compiled for this run)"))
+        << "\n";
+  }
+  return p;
+}
+
+// The episode's instruction as the GRU reads it: its words (scrambled, or with the colour
+// rotated, for --probe) as vocabulary ids, 0 for unknown words, padded to a fixed-length
+// token input.
+std::vector<int32_t> gru_tokens(const EvalOptions& o, const ir::Graph& source, const ir::Input& tokens_in,
+                                const std::vector<std::string>& colors, const std::string& text, int ep) {
+  std::vector<int32_t> ids;
+  std::vector<std::string> words;
+  {
+    std::istringstream is(text);
+    for (std::string w; is >> w;) words.push_back(w);
+  }
+  envs::Rng scramble(envs::derive_seed(o.seed, 2, static_cast<uint64_t>(ep)));
+  std::vector<std::string> pool;  // scramble: vocabulary words that name no colour
+  for (size_t k = 1; k < source.vocabulary.size(); ++k)
+    if (std::find(colors.begin(), colors.end(), source.vocabulary[k]) == colors.end()) pool.push_back(source.vocabulary[k]);
+  for (std::string& w : words) {
+    for (char& ch : w) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    const bool color = std::find(colors.begin(), colors.end(), w) != colors.end();
+    if (o.probe == "scramble" && !color && !pool.empty())
+      w = pool[static_cast<size_t>(scramble.uniform_int(0, static_cast<int>(pool.size())))];
+    if (o.probe == "rotate-colors" && color)  // the control: name the next colour instead
+      w = colors[static_cast<size_t>((std::find(colors.begin(), colors.end(), w) - colors.begin() + 1) % colors.size())];
+    const auto it = std::find(source.vocabulary.begin(), source.vocabulary.end(), w);
+    ids.push_back(it == source.vocabulary.end() ? 0 : static_cast<int32_t>(it - source.vocabulary.begin()));
+  }
+  if (tokens_in.shape.size() == 1 && tokens_in.shape[0] != ir::kDynamic) ids.resize(static_cast<size_t>(tokens_in.shape[0]), tokens_in.pad_id);
+  return ids;
+}
+
+// --sample: an action drawn from softmax(logits / temperature).
+int sample_action(const std::vector<float>& logits, double temperature, envs::Rng& sampler) {
+  const float top = logits[static_cast<size_t>(ir::argmax(logits))];
+  double total = 0;
+  const double inv_t = 1.0 / temperature;
+  for (float v : logits) total += std::exp(static_cast<double>(v - top) * inv_t);
+  double u = sampler.uniform01() * total;
+  int action = static_cast<int>(logits.size()) - 1;
+  for (size_t a = 0; a < logits.size(); ++a) {
+    u -= std::exp(static_cast<double>(logits[a] - top) * inv_t);
+    if (u < 0) {
+      action = static_cast<int>(a);
+      break;
+    }
+  }
+  return action;
+}
+
+// An ended episode into the result: its success (per target word too), what ended a
+// failure (the rules, or the step limit and the actions it ended on) and its length.
+void count_episode(EvalResult& res, const envs::StepResult& r, const envs::Env& env, const std::vector<int>& taken) {
+  res.successes += r.success;
+  const int named = env.instruction().target;
+  if (named >= 0 && named < static_cast<int>(res.by_target.size())) {
+    ++res.by_target[static_cast<size_t>(named)].second.first;
+    res.by_target[static_cast<size_t>(named)].second.second += r.success;
+  }
+  if (!r.success && r.terminated) {
+    ++res.ended_early;
+    ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
+  } else if (!r.success) {
+    ++res.timed_out;
+    const size_t from = taken.size() > EvalResult::kTailActions ? taken.size() - EvalResult::kTailActions : 0;
+    bool one = true;
+    for (size_t k = from; k < taken.size(); ++k) {
+      if (taken[k] >= 0 && taken[k] < static_cast<int>(res.timeout_tail_actions.size()))
+        ++res.timeout_tail_actions[static_cast<size_t>(taken[k])];
+      one = one && taken[k] == taken[from];
+    }
+    res.timeouts_stuck += one && from < taken.size();
+  }
+  res.mean_length += env.step_count();
+}
+
+}  // namespace
+
+EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
+  check_eval_options(o);
   frontend::ModelInfo model_info;
   const ir::Graph source = frontend::load_model(o.model, &model_info);
   envs::EnvOptions eo = options_for(source, o.env, o.model);
@@ -160,64 +336,17 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   if (run_gru && !tokens_in)
     throw std::invalid_argument(o.model + ": no token input (a --no-language model or a deployed graph): novel instructions need the GRU");
   const std::vector<std::string> colors = env->info().instructions->colors();
-  const bool prebuilt = o.policy == "compiled" && !o.code_dir.empty();
-  tools::CommonOptions common;
-  common.model = o.model;
-  common.quant = o.policy == "float" ? "float" : "int8";
-  common.fc_density = o.fc_density;
-  std::string scratch;
-  if (o.policy != "float" && !prebuilt) {
-    common.calib = o.calib;
-    if (common.calib.empty() && !model_info.calibration.empty()) {
-      log << "eval: int8 calibrated on the model's own frames (" << model_info.calibration << ")\n";
-    } else if (common.calib.empty()) {
-      scratch = tools::make_temp_dir("glider-rl-eval");
-      RecordOptions r;
-      r.env = o.env;
-      r.env_options = eo;
-      r.episodes = 256;
-      r.max_frames = 512;
-      r.seed = 7;  // not the evaluation's seeds
-      r.out_file = scratch + "/calib.npy";
-      record(r, log);
-      common.calib = r.out_file;
-    }
-  }
-  ir::Graph deployed;
-  std::string out_name;
-  float logit_scale = 1.0f;  // int8 logits are integers in units of the output's scale
-  if (!prebuilt) {
-    deployed = tools::deploy_graph(common, log);
-    out_name = deployed.outputs.at(0).name;
-    if (const ir::QuantInfo* q = ir::value_quant(deployed, out_name)) logit_scale = q->scale;
-  }
-
-  std::unique_ptr<CompiledPolicy> compiled;
-  if (o.policy == "compiled") {
-    std::string dir = o.code_dir;
-    if (prebuilt) {
-      // The code's own logit scale, from the manifest glider compile wrote beside it.
-      const backends::EmitResult meta = backends::read_manifest(dir, backends::native_backend().name);
-      if (meta.logit_scale <= 0) throw std::invalid_argument(dir + ": not int8 code (its manifest has no logit scale)");
-      logit_scale = static_cast<float>(meta.logit_scale);
-    } else {
-      if (scratch.empty()) scratch = tools::make_temp_dir("glider-rl-eval");
-      dir = scratch + "/code";
-      backends::EmitOptions emit;
-      std::ostringstream quiet;
-      tools::cmd_compile(common, backends::native_backend().name, dir, emit, quiet);
-    }
-    compiled = std::make_unique<CompiledPolicy>(dir);
-    log << "eval: running the emitted x86 int8 code" << (prebuilt ? " from " + dir : std::string(" (compiled for this run)"))
-        << "\n";
-  }
+  EvalPolicy policy = prepare_policy(o, model_info, eo, log);
+  policy.source = &source;
+  policy.tokens_in = tokens_in;
+  policy.run_gru = run_gru;
+  policy.ilogits.assign(source.actions.size(), 0);
 
   EvalResult res;
   for (const std::string& c : colors) res.by_target.push_back({c, {0, 0}});
   res.action_names = env->info().action_names;
   res.timeout_tail_actions.assign(res.action_names.size(), 0);
   std::vector<int> taken;  // the episode's actions
-  std::vector<int32_t> ilogits(source.actions.size());
   std::vector<float> logits;
   envs::Rng sampler;
   for (int ep = 0; ep < o.episodes; ++ep) {
@@ -225,94 +354,22 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
     const int id = run_gru ? -1 : ir::instruction_index(source, env->instruction().text);
     sampler.reseed(envs::derive_seed(o.seed, 1, static_cast<uint64_t>(ep)));
     std::vector<int32_t> ids;  // run_gru: the episode's instruction as the GRU sees it
-    if (run_gru) {
-      std::vector<std::string> words;
-      {
-        std::istringstream is(env->instruction().text);
-        for (std::string w; is >> w;) words.push_back(w);
-      }
-      envs::Rng scramble(envs::derive_seed(o.seed, 2, static_cast<uint64_t>(ep)));
-      std::vector<std::string> pool;  // scramble: vocabulary words that name no colour
-      for (size_t k = 1; k < source.vocabulary.size(); ++k)
-        if (std::find(colors.begin(), colors.end(), source.vocabulary[k]) == colors.end()) pool.push_back(source.vocabulary[k]);
-      for (std::string& w : words) {
-        for (char& ch : w) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-        const bool color = std::find(colors.begin(), colors.end(), w) != colors.end();
-        if (o.probe == "scramble" && !color && !pool.empty())
-          w = pool[static_cast<size_t>(scramble.uniform_int(0, static_cast<int>(pool.size())))];
-        if (o.probe == "rotate-colors" && color)  // the control: name the next colour instead
-          w = colors[static_cast<size_t>((std::find(colors.begin(), colors.end(), w) - colors.begin() + 1) % colors.size())];
-        const auto it = std::find(source.vocabulary.begin(), source.vocabulary.end(), w);
-        ids.push_back(it == source.vocabulary.end() ? 0 : static_cast<int32_t>(it - source.vocabulary.begin()));
-      }
-      if (tokens_in->shape.size() == 1 && tokens_in->shape[0] != ir::kDynamic) ids.resize(static_cast<size_t>(tokens_in->shape[0]), tokens_in->pad_id);
-    }
+    if (run_gru) ids = gru_tokens(o, source, *tokens_in, colors, env->instruction().text, ep);
     float ret = 0;
     taken.clear();
     int previous = 0;  // what a previous-action policy reads: 0 at the episode's start
-    if (compiled) compiled->set_previous_action(0);
+    if (policy.compiled) policy.compiled->set_previous_action(0);
     for (;;) {
       const std::vector<uint8_t>& img = env->observation().pixels;
-      int action;
-      if (run_gru) {
-        ir::Values feeds = ir::make_feeds_text(source, img, source.instructions.at(0), previous);
-        feeds[tokens_in->name] = ir::Tensor::from_i32({static_cast<int64_t>(ids.size())}, ids);
-        const std::string& logits_name = source.outputs.at(0).name;
-        logits = ir::evaluate(source, feeds, {logits_name}).at(logits_name).f32;
-        action = ir::argmax(logits);
-      } else if (compiled) {
-        action = compiled->act(img.data(), id, ilogits);  // the emitted code's own argmax
-        logits.assign(ilogits.begin(), ilogits.end());
-        for (float& v : logits) v *= logit_scale;
-      } else {
-        const ir::Tensor t = ir::evaluate(deployed, ir::make_feeds(deployed, img, id, previous), {out_name}).at(out_name);
-        logits = t.f32;
-        if (logits.empty())
-          for (int32_t v : t.i32) logits.push_back(static_cast<float>(v) * logit_scale);
-        action = ir::argmax(logits);
-      }
-      if (o.sample) {
-        const float top = logits[static_cast<size_t>(ir::argmax(logits))];
-        double total = 0;
-        const double inv_t = 1.0 / o.temperature;
-        for (float v : logits) total += std::exp(static_cast<double>(v - top) * inv_t);
-        double u = sampler.uniform01() * total;
-        action = static_cast<int>(logits.size()) - 1;
-        for (size_t a = 0; a < logits.size(); ++a) {
-          u -= std::exp(static_cast<double>(logits[a] - top) * inv_t);
-          if (u < 0) {
-            action = static_cast<int>(a);
-            break;
-          }
-        }
-      }
+      int action = policy.act(img, id, previous, ids, logits);
+      if (o.sample) action = sample_action(logits, o.temperature, sampler);
       const envs::StepResult r = env->step(action);
       taken.push_back(action);
       previous = action;
-      if (compiled && o.sample) compiled->set_previous_action(action);
+      if (policy.compiled && o.sample) policy.compiled->set_previous_action(action);
       ret += r.reward;
       if (r.terminated || r.truncated) {
-        res.successes += r.success;
-        const int named = env->instruction().target;
-        if (named >= 0 && named < static_cast<int>(res.by_target.size())) {
-          ++res.by_target[static_cast<size_t>(named)].second.first;
-          res.by_target[static_cast<size_t>(named)].second.second += r.success;
-        }
-        if (!r.success && r.terminated) {
-          ++res.ended_early;
-          ++res.ended_by[r.ended_by ? r.ended_by : "the rules"];
-        } else if (!r.success) {
-          ++res.timed_out;
-          const size_t from = taken.size() > EvalResult::kTailActions ? taken.size() - EvalResult::kTailActions : 0;
-          bool one = true;
-          for (size_t k = from; k < taken.size(); ++k) {
-            if (taken[k] >= 0 && taken[k] < static_cast<int>(res.timeout_tail_actions.size()))
-              ++res.timeout_tail_actions[static_cast<size_t>(taken[k])];
-            one = one && taken[k] == taken[from];
-          }
-          res.timeouts_stuck += one && from < taken.size();
-        }
-        res.mean_length += env->step_count();
+        count_episode(res, r, *env, taken);
         break;
       }
     }
@@ -321,9 +378,9 @@ EvalResult evaluate_policy(const EvalOptions& o, std::ostream& log) {
   }
   res.mean_reward /= res.episodes;
   res.mean_length /= res.episodes;
-  if (!scratch.empty() && o.code_dir.empty()) {
+  if (!policy.scratch.empty() && o.code_dir.empty()) {
     std::error_code ec;
-    fs::remove_all(scratch, ec);
+    fs::remove_all(policy.scratch, ec);
   }
   return res;
 }
