@@ -92,111 +92,145 @@ bool intersect(const Solid& s, float ox, float oy, float dx, float dy, float& t0
 
 }  // namespace
 
+// A frame's constants, shared by its columns and its spheres: the screen, the focal length
+// in pixels, the horizon row, the camera's forward and right directions, the lit floor and
+// ceiling colours.
+struct Renderer::View {
+  int w, h;
+  float half_w, f, horizon;
+  float fx, fy, rx, ry;  // forward, right
+  Rgb floor_a, floor_b, ceiling;
+  float tan_half, inv_tile;
+};
+
 void Renderer::render(const Scene& scene, const Camera& cam, Image& out) {
-  const int w = out.width, h = out.height;
-  const float half_h = 0.5f * h, half_w = 0.5f * w;
-  const float f = half_h / std::tan(0.5f * cam.fov_y);
+  View view;
+  const int w = view.w = out.width, h = view.h = out.height;
+  const float half_h = 0.5f * h;
+  view.half_w = 0.5f * w;
+  const float f = view.f = half_h / std::tan(0.5f * cam.fov_y);
   depth_.assign(static_cast<size_t>(w) * h, kFar);
   row_slope_.resize(h);
   // A pitched camera as a vertical shear: the horizon moves by f tan(pitch) rows and every
   // ray's slope by tan(pitch); exact for pitch 0, first order in the pitch otherwise.
-  const float horizon = cam.pitch != 0 ? half_h + f * std::tan(cam.pitch) : half_h;
+  const float horizon = view.horizon = cam.pitch != 0 ? half_h + f * std::tan(cam.pitch) : half_h;
   for (int r = 0; r < h; ++r) row_slope_[r] = (horizon - r - 0.5f) / f;
 
-  const float fx = std::cos(cam.yaw), fy = std::sin(cam.yaw);  // forward
-  const float rx = fy, ry = -fx;                                 // right
+  view.fx = std::cos(cam.yaw);
+  view.fy = std::sin(cam.yaw);
+  view.rx = view.fy;
+  view.ry = -view.fx;
   const float floor_k = lambert(scene, 0, 0, 1);
-  const Rgb floor_a = scale(scene.floor_a, floor_k), floor_b = scale(scene.floor_b, floor_k);
-  const Rgb ceiling = scale(scene.ceiling_color, scene.ambient + 0.35f);
-  const float tan_half = std::tan(0.5f * cam.fov_y);
-  const float inv_tile = scene.floor_tile > 0 ? 1.0f / scene.floor_tile : 0.0f;
+  view.floor_a = scale(scene.floor_a, floor_k);
+  view.floor_b = scale(scene.floor_b, floor_k);
+  view.ceiling = scale(scene.ceiling_color, scene.ambient + 0.35f);
+  view.tan_half = std::tan(0.5f * cam.fov_y);
+  view.inv_tile = scene.floor_tile > 0 ? 1.0f / scene.floor_tile : 0.0f;
 
-  for (int c = 0; c < w; ++c) {
-    const float u = (c + 0.5f - half_w) / f;
-    const float dx = fx + rx * u, dy = fy + ry * u;
-    auto put = [&](int r, Rgb col, float t) {
-      uint8_t* p = out.at(c, r);
-      p[0] = col.r;
-      p[1] = col.g;
-      p[2] = col.b;
-      depth_[static_cast<size_t>(r) * w + c] = t;
-    };
+  for (int c = 0; c < w; ++c) paint_column(scene, cam, view, c, out);
+  paint_spheres(scene, cam, view, out);
+}
 
-    // Floor, ceiling or sky.
-    for (int r = 0; r < h; ++r) {
-      const float v = row_slope_[r];
-      if (v < 0 && cam.z > 0) {
-        const float t = -cam.z / v;
-        bool odd = false;
-        if (inv_tile > 0) {
-          const int gx = static_cast<int>(std::floor((cam.x + t * dx) * inv_tile));
-          const int gy = static_cast<int>(std::floor((cam.y + t * dy) * inv_tile));
-          odd = ((gx + gy) & 1) != 0;
-        }
-        put(r, odd ? floor_b : floor_a, t);
-      } else if (scene.ceiling && v > 0) {
-        put(r, ceiling, (scene.wall_height - cam.z) / v);
-      } else {
-        const float s = std::clamp(v / tan_half, 0.0f, 1.0f);
-        const Rgb sky{static_cast<uint8_t>(scene.sky_horizon.r + (scene.sky_top.r - scene.sky_horizon.r) * s),
-                      static_cast<uint8_t>(scene.sky_horizon.g + (scene.sky_top.g - scene.sky_horizon.g) * s),
-                      static_cast<uint8_t>(scene.sky_horizon.b + (scene.sky_top.b - scene.sky_horizon.b) * s)};
-        put(r, sky, kFar);
-      }
-    }
+// Column c: one horizontal ray against the floor, the room and the solids, painted far to
+// near.
+void Renderer::paint_column(const Scene& scene, const Camera& cam, const View& view, int c, Image& out) {
+  const int w = view.w, h = view.h;
+  const float half_w = view.half_w, f = view.f, horizon = view.horizon;
+  const float fx = view.fx, fy = view.fy, rx = view.rx, ry = view.ry;
+  const Rgb floor_a = view.floor_a, floor_b = view.floor_b, ceiling = view.ceiling;
+  const float tan_half = view.tan_half, inv_tile = view.inv_tile;
 
-    // The room's walls: where the ray leaves the room.
-    float tw = kFar, nwx = 0, nwy = 0, along = 0;
-    if (dx > 0 && (scene.x1 - cam.x) / dx < tw) { tw = (scene.x1 - cam.x) / dx; nwx = -1; nwy = 0; }
-    if (dx < 0 && (scene.x0 - cam.x) / dx < tw) { tw = (scene.x0 - cam.x) / dx; nwx = 1; nwy = 0; }
-    if (dy > 0 && (scene.y1 - cam.y) / dy < tw) { tw = (scene.y1 - cam.y) / dy; nwx = 0; nwy = -1; }
-    if (dy < 0 && (scene.y0 - cam.y) / dy < tw) { tw = (scene.y0 - cam.y) / dy; nwx = 0; nwy = 1; }
-    if (tw < kFar && tw > kNear) {
-      along = nwx != 0 ? cam.y + tw * dy : cam.x + tw * dx;
-      const float k = lambert(scene, nwx, nwy, 0);
-      bool stripe = false;
-      if (scene.wall_stripe_every > 0) {
-        const float q = along / scene.wall_stripe_every;
-        stripe = q - std::floor(q) < 0.06f;
-      }
-      const Rgb col = scale(stripe ? scene.wall_stripe : scene.wall, k);
-      int r0, r1;
-      row_span(-cam.z / tw, (scene.wall_height - cam.z) / tw, horizon, f, h, r0, r1);
-      for (int r = r0; r <= r1; ++r) put(r, col, tw);
-    }
+  const float u = (c + 0.5f - half_w) / f;
+  const float dx = fx + rx * u, dy = fy + ry * u;
+  auto put = [&](int r, Rgb col, float t) {
+    uint8_t* p = out.at(c, r);
+    p[0] = col.r;
+    p[1] = col.g;
+    p[2] = col.b;
+    depth_[static_cast<size_t>(r) * w + c] = t;
+  };
 
-    // Solids, far to near.
-    hits_.clear();
-    for (size_t i = 0; i < scene.solids.size(); ++i) {
-      Hit hit;
-      if (!intersect(scene.solids[i], cam.x, cam.y, dx, dy, hit.t0, hit.t1, hit.nx, hit.ny)) continue;
-      if (hit.t1 <= kNear || hit.t0 >= tw) continue;
-      hit.t0 = std::max(hit.t0, kNear);
-      hit.solid = static_cast<int>(i);
-      hits_.push_back(hit);
-    }
-    std::sort(hits_.begin(), hits_.end(), [](const Hit& a, const Hit& b) {
-      return a.t0 != b.t0 ? a.t0 > b.t0 : a.solid < b.solid;
-    });
-    for (const Hit& hit : hits_) {
-      const Solid& s = scene.solids[hit.solid];
-      int r0, r1;
-      if (cam.z > s.z1) {  // the top face, seen from above
-        const Rgb top = scale(s.color, lambert(scene, 0, 0, 1));
-        row_span((s.z1 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t1, horizon, f, h, r0, r1);
-        for (int r = r0; r <= r1; ++r) put(r, top, (s.z1 - cam.z) / row_slope_[r]);
+  // Floor, ceiling or sky.
+  for (int r = 0; r < h; ++r) {
+    const float v = row_slope_[r];
+    if (v < 0 && cam.z > 0) {
+      const float t = -cam.z / v;
+      bool odd = false;
+      if (inv_tile > 0) {
+        const int gx = static_cast<int>(std::floor((cam.x + t * dx) * inv_tile));
+        const int gy = static_cast<int>(std::floor((cam.y + t * dy) * inv_tile));
+        odd = ((gx + gy) & 1) != 0;
       }
-      if (cam.z < s.z0) {  // the bottom face, seen from below
-        const Rgb bottom = scale(s.color, scene.ambient * 0.7f);
-        row_span((s.z0 - cam.z) / hit.t1, (s.z0 - cam.z) / hit.t0, horizon, f, h, r0, r1);
-        for (int r = r0; r <= r1; ++r) put(r, bottom, (s.z0 - cam.z) / row_slope_[r]);
-      }
-      const Rgb side = scale(s.color, lambert(scene, hit.nx, hit.ny, 0));
-      row_span((s.z0 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t0, horizon, f, h, r0, r1);
-      for (int r = r0; r <= r1; ++r) put(r, side, hit.t0);
+      put(r, odd ? floor_b : floor_a, t);
+    } else if (scene.ceiling && v > 0) {
+      put(r, ceiling, (scene.wall_height - cam.z) / v);
+    } else {
+      const float s = std::clamp(v / tan_half, 0.0f, 1.0f);
+      const Rgb sky{static_cast<uint8_t>(scene.sky_horizon.r + (scene.sky_top.r - scene.sky_horizon.r) * s),
+                    static_cast<uint8_t>(scene.sky_horizon.g + (scene.sky_top.g - scene.sky_horizon.g) * s),
+                    static_cast<uint8_t>(scene.sky_horizon.b + (scene.sky_top.b - scene.sky_horizon.b) * s)};
+      put(r, sky, kFar);
     }
   }
 
+  // The room's walls: where the ray leaves the room.
+  float tw = kFar, nwx = 0, nwy = 0, along = 0;
+  if (dx > 0 && (scene.x1 - cam.x) / dx < tw) { tw = (scene.x1 - cam.x) / dx; nwx = -1; nwy = 0; }
+  if (dx < 0 && (scene.x0 - cam.x) / dx < tw) { tw = (scene.x0 - cam.x) / dx; nwx = 1; nwy = 0; }
+  if (dy > 0 && (scene.y1 - cam.y) / dy < tw) { tw = (scene.y1 - cam.y) / dy; nwx = 0; nwy = -1; }
+  if (dy < 0 && (scene.y0 - cam.y) / dy < tw) { tw = (scene.y0 - cam.y) / dy; nwx = 0; nwy = 1; }
+  if (tw < kFar && tw > kNear) {
+    along = nwx != 0 ? cam.y + tw * dy : cam.x + tw * dx;
+    const float k = lambert(scene, nwx, nwy, 0);
+    bool stripe = false;
+    if (scene.wall_stripe_every > 0) {
+      const float q = along / scene.wall_stripe_every;
+      stripe = q - std::floor(q) < 0.06f;
+    }
+    const Rgb col = scale(stripe ? scene.wall_stripe : scene.wall, k);
+    int r0, r1;
+    row_span(-cam.z / tw, (scene.wall_height - cam.z) / tw, horizon, f, h, r0, r1);
+    for (int r = r0; r <= r1; ++r) put(r, col, tw);
+  }
+
+  // Solids, far to near.
+  hits_.clear();
+  for (size_t i = 0; i < scene.solids.size(); ++i) {
+    Hit hit;
+    if (!intersect(scene.solids[i], cam.x, cam.y, dx, dy, hit.t0, hit.t1, hit.nx, hit.ny)) continue;
+    if (hit.t1 <= kNear || hit.t0 >= tw) continue;
+    hit.t0 = std::max(hit.t0, kNear);
+    hit.solid = static_cast<int>(i);
+    hits_.push_back(hit);
+  }
+  std::sort(hits_.begin(), hits_.end(), [](const Hit& a, const Hit& b) {
+    return a.t0 != b.t0 ? a.t0 > b.t0 : a.solid < b.solid;
+  });
+  for (const Hit& hit : hits_) {
+    const Solid& s = scene.solids[hit.solid];
+    int r0, r1;
+    if (cam.z > s.z1) {  // the top face, seen from above
+      const Rgb top = scale(s.color, lambert(scene, 0, 0, 1));
+      row_span((s.z1 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t1, horizon, f, h, r0, r1);
+      for (int r = r0; r <= r1; ++r) put(r, top, (s.z1 - cam.z) / row_slope_[r]);
+    }
+    if (cam.z < s.z0) {  // the bottom face, seen from below
+      const Rgb bottom = scale(s.color, scene.ambient * 0.7f);
+      row_span((s.z0 - cam.z) / hit.t1, (s.z0 - cam.z) / hit.t0, horizon, f, h, r0, r1);
+      for (int r = r0; r <= r1; ++r) put(r, bottom, (s.z0 - cam.z) / row_slope_[r]);
+    }
+    const Rgb side = scale(s.color, lambert(scene, hit.nx, hit.ny, 0));
+    row_span((s.z0 - cam.z) / hit.t0, (s.z1 - cam.z) / hit.t0, horizon, f, h, r0, r1);
+    for (int r = r0; r <= r1; ++r) put(r, side, hit.t0);
+  }
+}
+
+// The spheres over the columns' picture, each pixel depth-tested (they are not vertical
+// solids: a column's ray cannot paint them in closed form).
+void Renderer::paint_spheres(const Scene& scene, const Camera& cam, const View& view, Image& out) {
+  const int w = view.w, h = view.h;
+  const float half_w = view.half_w, f = view.f, horizon = view.horizon;
+  const float fx = view.fx, fy = view.fy, rx = view.rx, ry = view.ry;
   // Spheres: exact column range, exact row range per column, then a per-pixel depth test.
   for (const Sphere& sp : scene.spheres) {
     const float px = sp.x - cam.x, py = sp.y - cam.y, pu = sp.z - cam.z;

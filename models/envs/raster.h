@@ -74,6 +74,10 @@ class Renderer {
   void render(const Scene& scene, const Camera& cam, Image& out);
 
  private:
+  struct View;
+  void paint_column(const Scene& scene, const Camera& cam, const View& view, int c, Image& out);
+  void paint_spheres(const Scene& scene, const Camera& cam, const View& view, Image& out);
+
   struct Hit {
     float t0, t1;  // entry and exit along the column's ray
     float nx, ny;  // entry face normal
