@@ -156,3 +156,12 @@ foreach(case ${GLIDER_LIT_CASES})
                    ${CMAKE_CURRENT_BINARY_DIR}/lit_work/${case_name})
   set_tests_properties(lit.${case_name} PROPERTIES LABELS lit TIMEOUT 300)
 endforeach()
+
+# No function over 150 lines in the compiler and the companion module
+# (scripts/longest_functions.py; `--top 20` lists the longest).
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME lint.function_length
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/longest_functions.py --max 150
+                 backends passes tools frontend ir support models
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(lint.function_length PROPERTIES LABELS unit TIMEOUT 120)

@@ -1,4 +1,4 @@
-# glider_envs: the training environments. Depends on nothing of the compiler (STYLE.md 13);
+# glider_envs: the training environments. Depends on nothing of the compiler;
 # libpng only for the frames people look at.
 add_library(glider_envs STATIC
   boxroom.cpp

@@ -108,7 +108,7 @@ const char* split_name(InstructionSplit split) {
   return "?";
 }
 
-// Train sets are the seed paper's Table 1 wordings (DESIGN.md section 7), each over every
+// Train sets are the seed paper's Table 1 wordings, each over every
 // colour; held-out sets are paraphrases kept out of training; novel sets change verbs,
 // nouns and word order (most of their words are outside the vocabulary). Minigrid spells
 // "grey".

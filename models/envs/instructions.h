@@ -2,7 +2,7 @@
 //
 // Each environment names its target by colour; an instruction is a template with a
 // "{color}" slot. Three disjoint template sets exist per environment: Train (the paper's
-// Table 1 wordings, DESIGN.md section 7), Heldout (paraphrases a policy never sees in
+// Table 1 wordings), Heldout (paraphrases a policy never sees in
 // training, which change only non-colour words within the vocabulary) and Novel
 // (completely different instructions: other verbs, nouns and word order, "the red ball:
 // head there", after the paper's test with unseen instructions). The vocabulary covers

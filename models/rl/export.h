@@ -1,6 +1,6 @@
 // Writes a trained policy in glider's native model format (docs/model-format.md):
 // DIR/model.json + DIR/model.safetensors, atomically and byte-reproducibly. This format is
-// the companion module's only link to the compiler (STYLE.md 13).
+// the companion module's only link to the compiler.
 #pragma once
 
 #include <map>

@@ -1,4 +1,4 @@
-// The policy network, exactly the compiler's architecture (DESIGN.md, docs/model-format.md):
+// The policy network, exactly the compiler's architecture (docs/model-format.md):
 // Embedding + GRU over the instruction's tokens; convolutions (+ ReLU, optional 2x2 max
 // pool) over the HWC image; flatten in HWC order; concat(image features, GRU state);
 // FC + ReLU; an action head and a value head. With previous_action, FC1's input ends with

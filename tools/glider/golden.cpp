@@ -198,8 +198,9 @@ std::vector<std::string> write_sources(const GoldenBuild& b, const GoldenOptions
   return sources;
 }
 
-// The compiler command line, as strictly as DESIGN.md promises: rv32 with picolibc for
-// QEMU, else the host compiler; the tiled targets' memories and DMA limits as defines.
+// The compiler command line, as strict as the emitted code promises to build
+// (-Wall -Wextra -Werror): rv32 with picolibc for QEMU, else the host compiler; the tiled
+// targets' memories and DMA limits as defines.
 std::vector<std::string> build_command(const GoldenBuild& b, const GoldenOptions& opt,
                                        const std::vector<std::string>& sources) {
   const fs::path& dir = b.dir;
