@@ -201,9 +201,16 @@ void for_each_index(const std::vector<int64_t>& shape, F f) {
   }
 }
 
+// A single result, moved (a braced list would copy it: up to 2^24 elements).
+std::vector<Const> one(Const&& c) {
+  std::vector<Const> out;
+  out.push_back(std::move(c));
+  return out;
+}
+
 // ---- the table's entries ----
 
-std::vector<Const> identity(const Ctx& c) { return {c.input(0, "the input")}; }
+std::vector<Const> identity(const Ctx& c) { return one(Const(c.input(0, "the input"))); }
 
 // The integer type of an ONNX data type, or nullopt for a floating-point one.
 std::optional<IntType> int_type_of(const Ctx& c, int64_t onnx_type, const char* what) {
@@ -232,7 +239,7 @@ std::vector<Const> cast(const Ctx& c) {
   Const out = c.make(x.shape, to.has_value(), to.value_or(IntType::I64));
   if (!to) {
     for (size_t k = 0; k < out.f.size(); ++k) out.f[k] = static_cast<float>(get(x, k));
-    return {out};
+    return one(std::move(out));
   }
   for (size_t k = 0; k < out.i.size(); ++k) {
     if (*to == IntType::Bool) {
@@ -242,7 +249,7 @@ std::vector<Const> cast(const Ctx& c) {
     const int64_t v = x.is_int ? x.i[k] : c.to_int(x.f[k], "the input");
     out.i[k] = c.fits(*to, v, [&] { return "Cast of element " + std::to_string(k); });
   }
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> constant_of_shape(const Ctx& c) {
@@ -273,7 +280,7 @@ std::vector<Const> constant_of_shape(const Ctx& c) {
   Const out = c.make(shape, is_int, type);
   if (is_int) std::fill(out.i.begin(), out.i.end(), ifill);
   else std::fill(out.f.begin(), out.f.end(), static_cast<float>(fill));
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> expand(const Ctx& c) {
@@ -283,7 +290,7 @@ std::vector<Const> expand(const Ctx& c) {
   const std::vector<int64_t> shape = broadcast_shape(c, {&x.shape, &target});
   Const out = c.make(shape, x.is_int, x.int_type);
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) { copy_element(x, broadcast_index(x.shape, idx), out, e); });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> tile(const Ctx& c) {
@@ -304,7 +311,7 @@ std::vector<Const> tile(const Ctx& c) {
     for (size_t k = 0; k < idx.size(); ++k) at += static_cast<size_t>((idx[k] % x.shape[k]) * st[k]);
     copy_element(x, at, out, e);
   });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> gather(const Ctx& c) {
@@ -329,7 +336,7 @@ std::vector<Const> gather(const Ctx& c) {
       if (jj < 0 || jj >= s[static_cast<size_t>(axis)]) c.error("Gather index " + std::to_string(j) + " is out of range");
       for (int64_t q = 0; q < inner; ++q) copy_element(data, static_cast<size_t>((o * s[static_cast<size_t>(axis)] + jj) * inner + q), out, e++);
     }
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> slice(const Ctx& c) {
@@ -379,7 +386,7 @@ std::vector<Const> slice(const Ctx& c) {
     for (size_t k = 0; k < rank; ++k) at += static_cast<size_t>((first[k] + idx[k] * step[k]) * str[k]);
     copy_element(x, at, out, e);
   });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<int64_t> axes_input_or_attr(const Ctx& c) {
@@ -404,7 +411,7 @@ std::vector<Const> squeeze(const Ctx& c) {
   for (size_t k = 0; k < rank; ++k)
     if (!drop.count(static_cast<int64_t>(k))) shape.push_back(x.shape[k]);
   x.shape = shape;
-  return {x};
+  return one(std::move(x));
 }
 
 std::vector<Const> unsqueeze(const Ctx& c) {
@@ -417,7 +424,7 @@ std::vector<Const> unsqueeze(const Ctx& c) {
   std::sort(sorted.begin(), sorted.end());
   if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) c.error("an axis appears twice");
   for (int64_t a : sorted) x.shape.insert(x.shape.begin() + a, 1);
-  return {x};
+  return one(std::move(x));
 }
 
 std::vector<Const> reshape(const Ctx& c) {
@@ -449,7 +456,7 @@ std::vector<Const> reshape(const Ctx& c) {
   if (!checked::product(target, &count) || count != total)
     c.error("reshape of " + shape_text(x.shape) + " to " + shape_text(target) + " changes the element count");
   x.shape = target;
-  return {x};
+  return one(std::move(x));
 }
 
 std::vector<Const> concat(const Ctx& c) {
@@ -483,7 +490,7 @@ std::vector<Const> concat(const Ctx& c) {
       const int64_t block = numel(p->shape) / std::max<int64_t>(outer, 1);
       for (int64_t q = 0; q < block; ++q) copy_element(*p, static_cast<size_t>(o * block + q), out, e++);
     }
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> transpose(const Ctx& c) {
@@ -506,7 +513,7 @@ std::vector<Const> transpose(const Ctx& c) {
     for (size_t k = 0; k < rank; ++k) at += static_cast<size_t>(idx[k] * st[static_cast<size_t>(perm[k])]);
     copy_element(x, at, out, e);
   });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> range(const Ctx& c) {
@@ -529,7 +536,7 @@ std::vector<Const> range(const Ctx& c) {
     for (int64_t k = 0; k < static_cast<int64_t>(count); ++k)
       out.i[static_cast<size_t>(k)] =
           c.fits(s.int_type, static_cast<int64_t>(start + k * delta), [&] { return "Range element " + std::to_string(k); });
-    return {out};
+    return one(std::move(out));
   }
   const double start = get(s, 0), limit = get(l, 0), delta = get(d, 0);
   if (!std::isfinite(start) || !std::isfinite(limit) || !std::isfinite(delta))
@@ -540,7 +547,7 @@ std::vector<Const> range(const Ctx& c) {
   Const out = c.make({static_cast<int64_t>(count)}, false);
   for (int64_t k = 0; k < static_cast<int64_t>(count); ++k)
     out.f[static_cast<size_t>(k)] = static_cast<float>(start + static_cast<double>(k) * delta);
-  return {out};
+  return one(std::move(out));
 }
 
 enum class Bin { Add, Sub, Mul, Div, Equal, Less, Greater };
@@ -581,7 +588,7 @@ std::vector<Const> binary(const Ctx& c, Bin op) {
       if (!std::isfinite(out.f[e])) c.error("the result holds a NaN or infinite value");
     }
   });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> where(const Ctx& c) {
@@ -599,14 +606,14 @@ std::vector<Const> where(const Ctx& c) {
     if (pick) copy_element(x, broadcast_index(x.shape, idx), out, e);
     else copy_element(y, broadcast_index(y.shape, idx), out, e);
   });
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> logical_not(const Ctx& c) {
   const Const& x = c.input(0, "the input");
   Const out = c.make(x.shape, true, IntType::Bool);
   for (size_t k = 0; k < out.i.size(); ++k) out.i[k] = get(x, k) == 0.0;
-  return {out};
+  return one(std::move(out));
 }
 
 std::vector<Const> neg(const Ctx& c) {
@@ -618,7 +625,7 @@ std::vector<Const> neg(const Ctx& c) {
     c.fits(x.int_type, v, what);
   }
   for (auto& v : x.f) v = -v;
-  return {x};
+  return one(std::move(x));
 }
 
 using Entry = std::vector<Const> (*)(const Ctx&);

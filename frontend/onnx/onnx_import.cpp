@@ -423,6 +423,10 @@ class Importer {
     std::vector<onnx_fold::Const> out =
         onnx_fold::fold(node, inputs, [&](const std::string& what) { fail(node, what); });
     for (size_t k = 0; k < out.size(); ++k) {
+      folded_elements_ += static_cast<int64_t>(out[k].is_int ? out[k].i.size() : out[k].f.size());
+      if (folded_elements_ > onnx_fold::kMaxFoldedTotal)
+        fail(node, "the model's constant subgraphs fold to more than 2^26 elements in all; glider evaluates shape "
+                   "arithmetic and small constants at import, not large tensors (export them as initializers)");
       Value v;
       static_cast<onnx_fold::Const&>(v) = std::move(out[k]);
       set(node, static_cast<int>(k), std::move(v));
@@ -1020,6 +1024,7 @@ class Importer {
   std::string side_;
   int images_ = 0, tokens_ = 0;
   int index_ = 0;
+  int64_t folded_elements_ = 0;  // produced by fold_node so far (kMaxFoldedTotal)
 };
 
 }  // namespace

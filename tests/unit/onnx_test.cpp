@@ -218,6 +218,7 @@ TEST(OnnxErrors, ExternalDataAndCorruptInitializers) {
 // ---- issue 27: the constant evaluator, padded exports, defaults, calibration ----
 #include "frontend/native/model_io.h"
 #include "frontend/onnx/const_fold.h"
+#include "frontend/onnx/onnx_import.h"
 #include "ir/parser.h"
 #include "ir/printer.h"
 #include "ir/verifier.h"
@@ -488,6 +489,33 @@ TEST(OnnxConstFoldEdges, TheInjectedDivIsAnErrorOfTheCommandLine) {
   const std::string msg = read_text_file(err, 1 << 20);
   EXPECT_NE(msg.find("attack/Div"), std::string::npos) << msg;
   EXPECT_NE(msg.find("-9223372036854775808 / -1 overflows int64"), std::string::npos) << msg;
+}
+
+// Many large folds together are refused too (a fuzz finding: chains of 2^24-element
+// constants took seconds): at most 2^26 folded elements per model.
+TEST(OnnxConstFoldEdges, TheModelsFoldsTogetherAreBounded) {
+  onnx::ModelProto m;
+  const std::vector<uint8_t> bytes = read_file(source_path("tests/onnx/maxtokens_timemajor_ylast_op14.onnx"), 1 << 20);
+  ASSERT_TRUE(m.ParseFromArray(bytes.data(), static_cast<int>(bytes.size())));
+  auto* shape = m.mutable_graph()->add_initializer();
+  shape->set_name("big_shape");
+  shape->set_data_type(onnx::TensorProto::INT64);
+  shape->add_dims(1);
+  shape->add_int64_data(int64_t{1} << 24);
+  const int before = m.graph().node_size();
+  for (int k = 0; k < 5; ++k) {
+    auto* n = m.mutable_graph()->add_node();
+    n->set_op_type("ConstantOfShape");
+    n->set_name("big/" + std::to_string(k));
+    n->add_input("big_shape");
+    n->add_output("big_" + std::to_string(k));
+  }
+  for (int k = 0; k < 5; ++k)  // in front of the policy's own nodes
+    for (int j = before + k; j > k; --j) m.mutable_graph()->mutable_node()->SwapElements(j, j - 1);
+  std::string out;
+  m.SerializeToString(&out);
+  expect_user_error([&] { frontend::parse_onnx(std::vector<uint8_t>(out.begin(), out.end()), "big.onnx"); },
+                    {"big.onnx", "big/4", "more than 2^26 elements in all"});
 }
 
 const char* kStatic = "tests/onnx/static_pad_paper_op13.onnx";
