@@ -31,13 +31,13 @@ Split split(const TileLoop& loop) {
 }  // namespace
 
 int64_t LayerShape::macs() const {
-  if (kind == LayerKind::Dense) return std::llround(static_cast<double>(in_c * out_c) * mac_fraction);
-  const int64_t window = kh * kw * (kind == LayerKind::Conv ? in_c : 1);
+  if (kind == ir::TiledKind::Dense) return std::llround(static_cast<double>(in_c * out_c) * mac_fraction);
+  const int64_t window = kh * kw * (kind == ir::TiledKind::Conv ? in_c : 1);
   return out_h * out_w * out_c * window;
 }
 
 int64_t LayerShape::weight_bytes() const {
-  if (kind == LayerKind::Pool) return 0;
+  if (kind == ir::TiledKind::Pool) return 0;
   return out_c * channel_bytes + std::llround(static_cast<double>(out_c * weights_per_channel() * weight_elem) * weight_fraction);
 }
 
@@ -49,6 +49,7 @@ const char* LayerCost::bound() const {
 std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
   LayerShape l;
   l.name = n.name;
+  l.op = n.op;
   const ir::ValueType in = *ir::value_type(g, n.inputs[0]);
   l.in_elem = static_cast<int64_t>(ir::dtype_size(in.dtype));
   l.out_elem = static_cast<int64_t>(ir::dtype_size(n.dtype));
@@ -56,7 +57,7 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
   switch (tiled) {
     case ir::TiledKind::Conv:
     case ir::TiledKind::Pool: {
-      l.kind = tiled == ir::TiledKind::Conv ? LayerKind::Conv : LayerKind::Pool;
+      l.kind = tiled;
       l.in_h = in.shape[0];
       l.in_w = in.shape[1];
       l.in_c = in.shape[2];
@@ -64,7 +65,7 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
       l.out_w = n.shape[1];
       l.out_c = n.shape[2];
       const std::vector<int64_t> pad = ir::attr_or(n, "pad", {0, 0, 0, 0});
-      if (l.kind == LayerKind::Conv) {
+      if (l.kind == ir::TiledKind::Conv) {
         const ir::Tensor& w = *g.find_constant(n.inputs[1]);
         l.kh = w.shape[1];
         l.kw = w.shape[2];
@@ -85,7 +86,7 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
       return l;
     }
     case ir::TiledKind::Dense: {
-      l.kind = LayerKind::Dense;
+      l.kind = ir::TiledKind::Dense;
       const ir::Tensor& w = *g.find_constant(n.inputs[1]);
       l.in_c = w.shape[1];
       l.out_c = w.shape[0];
@@ -109,7 +110,7 @@ std::optional<LayerShape> layer_shape(const ir::Graph& g, const ir::Node& n) {
 
 Tiling max_tiling(const LayerShape& l) {
   Tiling t;
-  if (l.kind == LayerKind::Dense) {
+  if (l.kind == ir::TiledKind::Dense) {
     t.rows = 1;
     t.cols = l.in_c;
     t.channels = l.out_c;
@@ -220,7 +221,7 @@ double window_compute_cycles(const LoweredLayer& y, const LayerShape& l, const i
   const int32_t P = static_cast<int32_t>(target.cores);
   const double fork = std::ceil(k.fork_cycles);
   double cycles = 0;
-  const bool conv = l.kind == LayerKind::Conv;
+  const bool conv = l.kind == ir::TiledKind::Conv;
   const int32_t K = static_cast<int32_t>(l.weights_per_channel()), taps = static_cast<int32_t>(l.kh * l.kw);
   const int32_t im2col_rows = glider_gap8_im2col_bytes(static_cast<int32_t>(l.kh), static_cast<int32_t>(l.kw),
                                                        static_cast<int32_t>(l.in_c)) != 0
@@ -300,7 +301,7 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   // weights stay within dma.l3_l2.chunk_bytes (or one output channel's, if larger), so the
   // staging buffer the memory plan reserved before tiling (two chunks) is enough.
   if (l.weights_in_l3) {
-    const int64_t one_channel = l.kind == LayerKind::Dense ? 1 : l.weights_per_channel() * l.weight_elem;
+    const int64_t one_channel = l.kind == ir::TiledKind::Dense ? 1 : l.weights_per_channel() * l.weight_elem;
     for (const Transfer& x : y.transfers) {
       if (x.from != Level::L3 || x.chunked) continue;
       Transfer dense_size = x;
@@ -316,7 +317,7 @@ LayerCost layer_cost(const LoweredLayer& y, const LayerShape& l, const ir::Targe
   // size, the slowest core's share, as the simulator charges them ----
   const ir::KernelCosts& k = target.kernels;
   double cycles = 0;
-  if (l.kind == LayerKind::Dense) {
+  if (l.kind == ir::TiledKind::Dense) {
     cycles = dense_compute_cycles(y, l, target);
     c.split = CoreSplit::Channels;
   } else {

@@ -12,10 +12,10 @@
 #include <string>
 
 #include "ir/graph.h"
+#include "ir/ops.h"
 
 namespace glider::passes {
 
-enum class LayerKind { Conv, Pool, Dense };
 enum class LoopOrder : int { WeightsOuter = 0, InputsOuter = 1 };
 // How the cores share a conv or pool tile: by output pixels (Rows, the historical name),
 // by output channels, or as a grid of 2 or 4 channel groups, each group's cores sharing
@@ -33,7 +33,8 @@ inline int32_t channel_groups(CoreSplit s, int64_t cores) {
 
 struct LayerShape {
   std::string name;
-  LayerKind kind = LayerKind::Conv;
+  ir::TiledKind kind = ir::TiledKind::Conv;  // how the layer is cut into tiles (ir/ops.h)
+  ir::OpKind op = ir::OpKind::Conv2d;        // the op itself: kinds that tile alike (max and average pooling) differ here
   int64_t in_h = 1, in_w = 1, in_c = 1;     // dense: in_c = K
   int64_t out_h = 1, out_w = 1, out_c = 1;  // dense: out_c = N
   int64_t kh = 1, kw = 1, sh = 1, sw = 1, pt = 0, pl = 0;
@@ -50,7 +51,7 @@ struct LayerShape {
   int64_t macs() const;
   // Weights of one output channel (elements): a conv's kh * kw * in_c, a dense layer's
   // row of in_c (pooling has none, and its window counts as a conv's would).
-  int64_t weights_per_channel() const { return kind == LayerKind::Dense ? in_c : kh * kw * in_c; }
+  int64_t weights_per_channel() const { return kind == ir::TiledKind::Dense ? in_c : kh * kw * in_c; }
   int64_t weight_bytes() const;  // weights + per-channel bytes
   int64_t input_bytes() const { return in_h * in_w * in_c * in_elem; }
   int64_t output_bytes() const { return out_h * out_w * out_c * out_elem; }

@@ -111,7 +111,7 @@ void lower_layer_into(const LayerShape& l, const Tiling& t, const ir::Target& ta
   y.kind = l.kind;
   y.order = t.order;
   y.split = t.split;
-  const bool dense = l.kind == LayerKind::Dense, conv = l.kind == LayerKind::Conv;
+  const bool dense = l.kind == ir::TiledKind::Dense, conv = l.kind == ir::TiledKind::Conv;
   const Extent C{Axis::C, false}, Y{Axis::Y, false}, X{Axis::X, false}, Yin{Axis::Y, true}, Xin{Axis::X, true};
   const unsigned c = bit(Axis::C), yx = bit(Axis::Y) | bit(Axis::X), k = bit(Axis::X);
 
@@ -282,7 +282,7 @@ LoweredGraph lower(const ir::Graph& g, const ir::Target& target) {
     for (size_t i = 1; i < out.layers.size(); ++i) {
       const LoweredLayer& y = out.layers[i];
       const std::optional<LayerShape> l = placed_layer(g, *g.find_node(y.name), out.plan);
-      if (!l || l->kind != LayerKind::Dense || !l->weights_in_l3 || l->mac_fraction < 1.0) continue;
+      if (!l || l->kind != ir::TiledKind::Dense || !l->weights_in_l3 || l->mac_fraction < 1.0) continue;
       const Tiling t = *tiling_of(*g.find_node(y.name));
       const int64_t slot = align4(std::min(t.channels, l->out_c) * std::min(t.cols, l->in_c) * l->weight_elem);
       const int64_t spare = out.plan.l2_budget - out.plan.l2_total;

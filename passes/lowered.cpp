@@ -71,17 +71,18 @@ const char* level_name(Level level) {
   return "?";
 }
 
-const char* kind_name(LayerKind kind) {
+const char* kind_name(ir::TiledKind kind) {
   switch (kind) {
-    case LayerKind::Conv: return "conv";
-    case LayerKind::Pool: return "pool";
-    case LayerKind::Dense: return "dense";
+    case ir::TiledKind::Conv: return "conv";
+    case ir::TiledKind::Pool: return "pool";
+    case ir::TiledKind::Dense: return "dense";
+    case ir::TiledKind::None: break;
   }
   return "?";
 }
 
-char axis_letter(LayerKind kind, Axis axis) {
-  if (kind == LayerKind::Dense) return axis == Axis::C ? 'n' : axis == Axis::X ? 'k' : '-';
+char axis_letter(ir::TiledKind kind, Axis axis) {
+  if (kind == ir::TiledKind::Dense) return axis == Axis::C ? 'n' : axis == Axis::X ? 'k' : '-';
   return axis == Axis::C ? 'c' : axis == Axis::Y ? 'y' : 'x';
 }
 
@@ -288,7 +289,7 @@ const char* split_name(CoreSplit s) {
   }
 }
 
-std::string extents(LayerKind kind, const Extents& list) {
+std::string extents(ir::TiledKind kind, const Extents& list) {
   std::string s;
   for (const Extent& e : list) {
     if (!s.empty()) s += ',';
@@ -451,9 +452,9 @@ class Parser {
       LoweredLayer y;
       y.name = head.words[1];
       const std::string kind = key(head, "kind");
-      if (kind == "conv") y.kind = LayerKind::Conv;
-      else if (kind == "pool") y.kind = LayerKind::Pool;
-      else if (kind == "dense") y.kind = LayerKind::Dense;
+      if (kind == "conv") y.kind = ir::TiledKind::Conv;
+      else if (kind == "pool") y.kind = ir::TiledKind::Pool;
+      else if (kind == "dense") y.kind = ir::TiledKind::Dense;
       else fail(head, "kind must be conv, pool or dense, not " + quote(kind));
       const std::string order = key(head, "order");
       if (order == "weights_outer") y.order = LoopOrder::WeightsOuter;
@@ -589,13 +590,13 @@ class Parser {
     }
     return out;
   }
-  Axis axis(const Line& l, LayerKind kind, const std::string& letter) const {
+  Axis axis(const Line& l, ir::TiledKind kind, const std::string& letter) const {
     for (int a = 0; a < kAxes; ++a) {
       const char c = axis_letter(kind, static_cast<Axis>(a));
       if (c != '-' && letter.size() == 1 && letter[0] == c) return static_cast<Axis>(a);
     }
     fail(l, "axis " + quote(letter) + " is not one of a " + kind_name(kind) + " layer's (" +
-                (kind == LayerKind::Dense ? "n, k" : "c, y, x") + ")");
+                (kind == ir::TiledKind::Dense ? "n, k" : "c, y, x") + ")");
   }
   Level level(const Line& l, const std::string& name) const {
     if (name == "l1") return Level::L1;
@@ -603,7 +604,7 @@ class Parser {
     if (name == "l3") return Level::L3;
     fail(l, "level " + quote(name) + " is not l1, l2 or l3");
   }
-  Extents extent_list(const Line& l, LayerKind kind, const std::string& k) const {
+  Extents extent_list(const Line& l, ir::TiledKind kind, const std::string& k) const {
     Extents out;
     auto it = l.keys.find(k);
     if (it == l.keys.end()) return out;

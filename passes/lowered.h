@@ -120,7 +120,7 @@ struct KernelCall {
 
 struct LoweredLayer {
   std::string name;  // the node
-  LayerKind kind = LayerKind::Conv;
+  ir::TiledKind kind = ir::TiledKind::Conv;
   LoopOrder order = LoopOrder::WeightsOuter;
   CoreSplit split = CoreSplit::Rows;  // how the cores share a tile
   std::vector<TileLoop> loops;        // outer to inner
@@ -182,8 +182,8 @@ std::string print_lowered(const LoweredGraph& graph);
 LoweredGraph parse_lowered(std::string_view text, const std::string& source = "<lowered>");
 
 const char* level_name(Level level);
-const char* kind_name(LayerKind kind);
+const char* kind_name(ir::TiledKind kind);
 // The axis letter in the text form: c y x for conv/pool, n - k for dense.
-char axis_letter(LayerKind kind, Axis axis);
+char axis_letter(ir::TiledKind kind, Axis axis);
 
 }  // namespace glider::passes

@@ -140,7 +140,7 @@ MemoryPlan plan_memory(const ir::Graph& g, const ir::Target& t) {
     const auto l = layer_shape(g, n);
     const auto tiling = tiling_of(n);
     if (!l || !tiling || l->weight_bytes() <= 0) continue;
-    const int64_t per_channel = l->kind == LayerKind::Dense ? std::min(tiling->cols, l->in_c) : l->kh * l->kw * l->in_c;
+    const int64_t per_channel = l->kind == ir::TiledKind::Dense ? std::min(tiling->cols, l->in_c) : l->kh * l->kw * l->in_c;
     tile_bytes[weights_key(n.name)] = aligned4(std::min(tiling->channels, l->out_c) * per_channel * l->weight_elem);
   }
   auto staging_for = [&] {

@@ -142,7 +142,7 @@ void verify_tiling(const ir::Graph& g, const ir::Target& target) {
       user_error("tiling of " + quote(n.name) + ": its buffers need " + std::to_string(fp) +
                  " bytes of L1 (double buffers included), the budget is " + std::to_string(target.l1_budget()));
     }
-    if (l->kind == LayerKind::Dense) {
+    if (l->kind == ir::TiledKind::Dense) {
       // Output neurons and input chunks: plain partitions (no halo).
       check_dimension(n.name, "outputs", l->out_c, t->channels, l->out_c, 1, 1, 0);
       check_dimension(n.name, "inputs", l->in_c, t->cols, l->in_c, 1, 1, 0);
@@ -172,7 +172,7 @@ std::string format_tuning(const std::vector<LayerTuning>& rows, const ir::Target
     const int64_t l2 = (l.input_in_l3 ? 0 : l.input_bytes()) + (l.output_in_l3 ? 0 : l.output_bytes()) +
                        (l.weights_in_l3 ? 0 : l.weight_bytes());
     std::snprintf(line, sizeof line, "%-10s %-6s %-22s %-7s %9lld %9lld %10lld %10lld %7lld %12.0f %12.0f %12.0f %12.0f  %s\n",
-                  l.name.c_str(), l.kind == LayerKind::Conv ? "conv" : l.kind == LayerKind::Pool ? "pool" : "dense", tile,
+                  l.name.c_str(), l.kind == ir::TiledKind::Conv ? "conv" : l.kind == ir::TiledKind::Pool ? "pool" : "dense", tile,
                   t.order == LoopOrder::WeightsOuter ? "w-outer" : "i-outer", static_cast<long long>(c.l1_bytes),
                   static_cast<long long>(l2), static_cast<long long>(c.l2_to_l1_bytes + c.l1_to_l2_bytes),
                   static_cast<long long>(c.l3_to_l2_bytes + c.l2_to_l3_bytes), static_cast<long long>(c.transfers),

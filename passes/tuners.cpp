@@ -40,12 +40,12 @@ struct Search {
 
 // The tuned variables of a layer: dense tiles (cols = input chunk, channels = outputs);
 // conv/pool tiles (rows, cols, channels).
-int dims(const LayerShape& l) { return l.kind == LayerKind::Dense ? 2 : 3; }
+int dims(const LayerShape& l) { return l.kind == ir::TiledKind::Dense ? 2 : 3; }
 
 Tiling from_vector(const LayerShape& l, const int64_t* v, LoopOrder order) {
   Tiling t;
   t.order = order;
-  if (l.kind == LayerKind::Dense) {
+  if (l.kind == ir::TiledKind::Dense) {
     t.rows = 1;
     t.cols = v[0];
     t.channels = v[1];
@@ -59,7 +59,7 @@ Tiling from_vector(const LayerShape& l, const int64_t* v, LoopOrder order) {
 
 std::vector<int64_t> upper(const LayerShape& l) {
   const Tiling m = max_tiling(l);
-  if (l.kind == LayerKind::Dense) return {m.cols, m.channels};
+  if (l.kind == ir::TiledKind::Dense) return {m.cols, m.channels};
   return {m.rows, m.cols, m.channels};
 }
 
@@ -157,7 +157,7 @@ void run_nlopt(Search& s) {
     const double before = s.best_cost.total_cycles;
     for (LoopOrder order : {LoopOrder::WeightsOuter, LoopOrder::InputsOuter}) {
       const Tiling b = s.best;
-      const std::vector<int64_t> v = s.layer.kind == LayerKind::Dense ? std::vector<int64_t>{b.cols, b.channels}
+      const std::vector<int64_t> v = s.layer.kind == ir::TiledKind::Dense ? std::vector<int64_t>{b.cols, b.channels}
                                                                       : std::vector<int64_t>{b.rows, b.cols, b.channels};
       polish(s, v, order, hi);
     }
@@ -168,7 +168,7 @@ void run_nlopt(Search& s) {
 void run_exhaustive(Search& s) {
   const std::vector<int64_t> hi = upper(s.layer);
   for (LoopOrder order : {LoopOrder::WeightsOuter, LoopOrder::InputsOuter}) {
-    if (s.layer.kind == LayerKind::Dense) {
+    if (s.layer.kind == ir::TiledKind::Dense) {
       for (int64_t n = 1; n <= hi[1]; ++n) {
         for (int64_t k = 1; k <= hi[0]; ++k) {
           const int64_t v[3] = {k, n, 1};
@@ -195,7 +195,7 @@ void run_heuristic(Search& s) {
   const std::vector<int64_t> hi = upper(l);
   // The kernels' granules (runtime/gap8/glider_gap8_model.h): 4 output channels per
   // register block, 4 input bytes per SIMD word.
-  const int64_t channel_block = l.kind == LayerKind::Pool ? 1 : GLIDER_GAP8_CHANNEL_GRANULE, simd_word = 4;
+  const int64_t channel_block = l.kind == ir::TiledKind::Pool ? 1 : GLIDER_GAP8_CHANNEL_GRANULE, simd_word = 4;
   double best_score = -1;
   Tiling chosen;
   auto consider = [&](const Tiling& tile) {
@@ -203,7 +203,7 @@ void run_heuristic(Search& s) {
     if (fp > t.l1_budget() || !layer_cost(l, tile, t).fits) return;
     double score = static_cast<double>(fp) / static_cast<double>(t.l1_budget());
     score += (tile.channels % channel_block == 0 || tile.channels == l.out_c) ? 0.5 : 0.0;
-    if (l.kind != LayerKind::Dense) {
+    if (l.kind != ir::TiledKind::Dense) {
       score += (tile.rows % t.cores == 0 || tile.rows == l.out_h) ? 0.5 : 0.0;
       score += tile.cols == l.out_w ? 0.5 : 0.0;
     } else {
@@ -214,7 +214,7 @@ void run_heuristic(Search& s) {
       chosen = tile;
     }
   };
-  if (l.kind == LayerKind::Dense) {
+  if (l.kind == ir::TiledKind::Dense) {
     // Whole input rows when they fit, else the largest chunk that does; then all the
     // output neurons that fit beside it.
     for (int64_t chunk = hi[0]; chunk >= 1; chunk = chunk > 1 ? (chunk + 1) / 2 : 0) {

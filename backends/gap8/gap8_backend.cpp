@@ -18,7 +18,7 @@ namespace glider::backends::gap8 {
 
 namespace {
 
-using passes::LayerKind;
+using ir::TiledKind;
 using passes::LoopOrder;
 
 int64_t align4(int64_t n) { return (n + 3) & ~int64_t{3}; }
@@ -273,7 +273,7 @@ void Emitter::emit_window_layer(const Layer& y) {
   const passes::LayerShape& l = y.l;
   const passes::Tiling& t = y.t;
   const ir::Node& n = *y.node;
-  const bool conv = l.kind == LayerKind::Conv;
+  const bool conv = l.kind == TiledKind::Conv;
   const std::string id = ident_.at(n.name), L1 = P + "_L1";
   const int64_t nty = ceil_div(l.out_h, t.rows), ntx = ceil_div(l.out_w, t.cols), ntc = ceil_div(l.out_c, t.channels);
   const std::string in = l2(n.inputs[0]), out = l2(n.name);
@@ -381,7 +381,7 @@ void Emitter::correct_biases() {
   for (const ir::Node& n : g_.nodes)
     for (const std::string& in : n.inputs) ++uses[in];
   for (const Layer& y : layers_) {
-    if (y.l.kind == LayerKind::Pool || y.sparse || y.portable) continue;
+    if (y.l.kind == TiledKind::Pool || y.sparse || y.portable) continue;
     const ir::Node& n = *y.node;
     const std::string& name = n.inputs[2];
     GLIDER_INTERNAL_CHECK(uses[name] == 1 && consts_.count(name), "gap8 backend: bias " + name + " of " + n.name +
@@ -562,7 +562,7 @@ void Emitter::emit_window_layer_overlapped(const Layer& y) {
   const passes::LayerShape& l = y.l;
   const passes::Tiling& t = y.t;
   const ir::Node& n = *y.node;
-  const bool conv = l.kind == LayerKind::Conv, ext = y.l3_offset >= 0;
+  const bool conv = l.kind == TiledKind::Conv, ext = y.l3_offset >= 0;
   const std::string id = ident_.at(n.name), L1 = P + "_L1", F = P + "_" + id;
   const int64_t nty = ceil_div(l.out_h, t.rows), ntx = ceil_div(l.out_w, t.cols), ntc = ceil_div(l.out_c, t.channels);
   const int64_t tiles = nty * ntx * ntc, kw_bytes = l.weights_per_channel();
@@ -1019,7 +1019,7 @@ Emitter::WeightImages Emitter::build_layers() {
     const passes::LoweredLayer* lowered = lowered_.find(n.name);
     GLIDER_INTERNAL_CHECK(lowered != nullptr, "gap8 backend: layer " + n.name + " was not lowered");
     Layer y = layout(n, *shape, *passes::tiling_of(n), *lowered);
-    if (shape->kind == LayerKind::Dense && ir::attr_or(n, "sparse", {0})[0] == 1) build_sparse_blob(y);
+    if (shape->kind == TiledKind::Dense && ir::attr_or(n, "sparse", {0})[0] == 1) build_sparse_blob(y);
     if (shape->weights_in_l3) {
       Image im{layers_.size(), {}, {0}, 0};
       std::string& image = im.bytes;
@@ -1027,7 +1027,7 @@ Emitter::WeightImages Emitter::build_layers() {
         image = y.blob;
         for (size_t i = 3; i < y.tiles.size(); i += 3) im.cuts.push_back(y.tiles[i]);
         im.cuts.push_back(static_cast<int64_t>(image.size()));
-      } else if (shape->kind == LayerKind::Dense) {
+      } else if (shape->kind == TiledKind::Dense) {
         const ir::Tensor& w = *g_.find_constant(n.inputs[1]);
         const int64_t K = shape->in_c, N = shape->out_c;
         for (int64_t n0 = 0; n0 < N; n0 += y.t.channels) {
@@ -1206,9 +1206,9 @@ void Emitter::source_declarations(std::ostringstream& s) const {
 
 // The job types, the DMA and L3 helpers, the workers of the kernels used and the layers.
 void Emitter::source_helpers(std::ostringstream& s) const {
-  bool has[3] = {false, false, false};
+  bool has[4] = {false, false, false, false};  // by TiledKind
   for (const Layer& y : layers_) has[static_cast<int>(y.l.kind)] = true;
-  if (has[static_cast<int>(LayerKind::Conv)] || has[static_cast<int>(LayerKind::Pool)]) s << replace_prefix(kWindowShare, P);
+  if (has[static_cast<int>(TiledKind::Conv)] || has[static_cast<int>(TiledKind::Pool)]) s << replace_prefix(kWindowShare, P);
   // The workers of the kernels the layers call, in the kernel table's order, each once.
   bool used[passes::kNumKernels] = {};
   for (const Layer& y : layers_) used[static_cast<int>(worker_kernel(y))] = true;
@@ -1359,7 +1359,7 @@ EmitResult Emitter::run() {
   place_weights_file(build_layers());
   correct_biases();
   for (const Layer& y : layers_) {
-    if (y.l.kind == LayerKind::Dense) {
+    if (y.l.kind == TiledKind::Dense) {
       target_.dma_blocking ? emit_dense_layer(y) : emit_dense_layer_overlapped(y);
     } else {
       target_.dma_blocking ? emit_window_layer(y) : emit_window_layer_overlapped(y);

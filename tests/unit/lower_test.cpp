@@ -263,7 +263,7 @@ TEST(Lower, DoubleBuffersWhatChangesBetweenTiles) {
   ir::Target t = gap8();
   passes::LayerShape l;
   l.name = "c";
-  l.kind = passes::LayerKind::Conv;
+  l.kind = ir::TiledKind::Conv;
   l.in_h = 10, l.in_w = 12, l.in_c = 3, l.out_h = 8, l.out_w = 10, l.out_c = 4, l.kh = 3, l.kw = 3;
   l.channel_bytes = 12;
   passes::Tiling half = passes::max_tiling(l);

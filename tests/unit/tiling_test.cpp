@@ -15,7 +15,7 @@
 namespace glider {
 namespace {
 
-using passes::LayerKind;
+using ir::TiledKind;
 using passes::LayerShape;
 using passes::TunerKind;
 
@@ -73,7 +73,7 @@ TEST(Target, ValidatorNamesTheField) {
 TEST(CostModel, OneTileMovesEachByteOnce) {
   LayerShape l;
   l.name = "c";
-  l.kind = LayerKind::Conv;
+  l.kind = TiledKind::Conv;
   l.in_h = 10, l.in_w = 12, l.in_c = 3, l.out_h = 8, l.out_w = 10, l.out_c = 4, l.kh = 3, l.kw = 3;
   l.channel_bytes = 12;
   const ir::Target t = gap8();
