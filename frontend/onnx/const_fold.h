@@ -24,8 +24,9 @@ namespace glider::frontend::onnx_fold {
 
 constexpr int64_t kMaxFoldedElements = int64_t{1} << 24;
 // The elements all of a model's folds may produce together (the importer counts them), so
-// that many large folds cannot stall an import either.
-constexpr int64_t kMaxFoldedTotal = int64_t{1} << 26;
+// that many large folds cannot stall an import either: one maximal fold, or many of the
+// few-hundred-element shape computations PyTorch exports.
+constexpr int64_t kMaxFoldedTotal = int64_t{1} << 24;
 constexpr size_t kMaxFoldedRank = 16;
 
 // The ONNX integer type an integer constant stands for.

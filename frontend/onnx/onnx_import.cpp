@@ -425,7 +425,7 @@ class Importer {
     for (size_t k = 0; k < out.size(); ++k) {
       folded_elements_ += static_cast<int64_t>(out[k].is_int ? out[k].i.size() : out[k].f.size());
       if (folded_elements_ > onnx_fold::kMaxFoldedTotal)
-        fail(node, "the model's constant subgraphs fold to more than 2^26 elements in all; glider evaluates shape "
+        fail(node, "the model's constant subgraphs fold to more than 2^24 elements in all; glider evaluates shape "
                    "arithmetic and small constants at import, not large tensors (export them as initializers)");
       Value v;
       static_cast<onnx_fold::Const&>(v) = std::move(out[k]);

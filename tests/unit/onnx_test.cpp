@@ -492,7 +492,7 @@ TEST(OnnxConstFoldEdges, TheInjectedDivIsAnErrorOfTheCommandLine) {
 }
 
 // Many large folds together are refused too (a fuzz finding: chains of 2^24-element
-// constants took seconds): at most 2^26 folded elements per model.
+// constants took seconds under ASan): at most 2^24 folded elements per model in all.
 TEST(OnnxConstFoldEdges, TheModelsFoldsTogetherAreBounded) {
   onnx::ModelProto m;
   const std::vector<uint8_t> bytes = read_file(source_path("tests/onnx/maxtokens_timemajor_ylast_op14.onnx"), 1 << 20);
@@ -503,19 +503,19 @@ TEST(OnnxConstFoldEdges, TheModelsFoldsTogetherAreBounded) {
   shape->add_dims(1);
   shape->add_int64_data(int64_t{1} << 24);
   const int before = m.graph().node_size();
-  for (int k = 0; k < 5; ++k) {
+  for (int k = 0; k < 2; ++k) {
     auto* n = m.mutable_graph()->add_node();
     n->set_op_type("ConstantOfShape");
     n->set_name("big/" + std::to_string(k));
     n->add_input("big_shape");
     n->add_output("big_" + std::to_string(k));
   }
-  for (int k = 0; k < 5; ++k)  // in front of the policy's own nodes
+  for (int k = 0; k < 2; ++k)  // in front of the policy's own nodes
     for (int j = before + k; j > k; --j) m.mutable_graph()->mutable_node()->SwapElements(j, j - 1);
   std::string out;
   m.SerializeToString(&out);
   expect_user_error([&] { frontend::parse_onnx(std::vector<uint8_t>(out.begin(), out.end()), "big.onnx"); },
-                    {"big.onnx", "big/4", "more than 2^26 elements in all"});
+                    {"big.onnx", "big/1", "more than 2^24 elements in all"});
 }
 
 const char* kStatic = "tests/onnx/static_pad_paper_op13.onnx";
