@@ -563,8 +563,13 @@ std::vector<Const> binary(const Ctx& c, Bin op) {
   const IntType type = a.int_type == b.int_type ? a.int_type : IntType::I64;
   Const out = c.make(shape, compare || a.is_int, compare ? IntType::Bool : type);
   static const char* const kSymbol[] = {"+", "-", "*", "/"};
+  const bool a_same = a.shape == shape, b_same = b.shape == shape;
+  const bool a_one = numel(a.shape) == 1, b_one = numel(b.shape) == 1;
   for_each_index(shape, [&](size_t e, const std::vector<int64_t>& idx) {
-    const size_t ia = broadcast_index(a.shape, idx), ib = broadcast_index(b.shape, idx);
+    // An operand of the result's shape or a single element needs no index arithmetic: the
+    // common cases, and the large ones.
+    const size_t ia = a_same ? e : a_one ? 0 : broadcast_index(a.shape, idx);
+    const size_t ib = b_same ? e : b_one ? 0 : broadcast_index(b.shape, idx);
     if (compare && a.is_int) {  // exactly: a double cannot tell 2^63 - 1 from 2^63 - 2
       const int64_t x = a.i[ia], y = b.i[ib];
       out.i[e] = op == Bin::Equal ? x == y : op == Bin::Less ? x < y : x > y;
