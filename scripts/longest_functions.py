@@ -54,6 +54,15 @@ def blank(text):
             if out[k] != "\n":
                 out[k] = " "
 
+    def skip_quoted(start, quote):
+        # A string or character literal from its opening quote: blanked, escapes honoured,
+        # ended by its closing quote or the line's end; returns the index after it.
+        j = start + 1
+        while j < n and text[j] != quote and text[j] != "\n":
+            j += 2 if text[j] == "\\" else 1
+        wipe(start + 1, min(j, n))
+        return j + 1
+
     while i < n:
         c = text[i]
         if c == "\n":
@@ -107,11 +116,7 @@ def blank(text):
                     wipe(i + 1, e - 1)
                     i = e
                     continue
-            j = i + 1
-            while j < n and text[j] != '"' and text[j] != "\n":
-                j += 2 if text[j] == "\\" else 1
-            wipe(i + 1, min(j, n))
-            i = j + 1
+            i = skip_quoted(i, '"')
             continue
         if c == "'":
             # A digit separator (1'000'000, 0xFF'FF) when the token it is in began with a digit.
@@ -121,11 +126,7 @@ def blank(text):
             if k < i and text[k].isdigit():
                 i += 1
                 continue
-            j = i + 1
-            while j < n and text[j] != "'" and text[j] != "\n":
-                j += 2 if text[j] == "\\" else 1
-            wipe(i + 1, min(j, n))
-            i = j + 1
+            i = skip_quoted(i, "'")
             continue
         i += 1
     return "".join(out)

@@ -62,10 +62,13 @@ struct Cli {
   CLI::App *r = nullptr, *rc = nullptr, *x = nullptr, *e = nullptr, *t = nullptr;
 };
 
+// The --env help of every command that takes one.
+constexpr const char* kEnvHelp = "gotodoor, boxroom, drone, drone-obstacles or drone-relations";
+
 // render, list and record: the environments themselves.
 void add_env_commands(CLI::App& app, Cli& c) {
   auto* r = c.r = app.add_subcommand("render", "Write PNG frames of an episode: the agent's view and a top-down map");
-  r->add_option("--env", c.render.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
+  r->add_option("--env", c.render.env, kEnvHelp)->required();
   r->add_option("--seed", c.render.seed, "Episode seed (default 0)");
   r->add_option("--steps", c.render.steps, "Steps to take (default 20)");
   r->add_option("--policy", c.render.policy, "oracle (the scripted expert, default) or random");
@@ -75,7 +78,7 @@ void add_env_commands(CLI::App& app, Cli& c) {
   app.add_subcommand("list", "List the environments, their observations, actions and instructions");
 
   auto* rc = c.rc = app.add_subcommand("record", "Record observations (oracle with random actions mixed in) for int8 calibration");
-  rc->add_option("--env", c.rec.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
+  rc->add_option("--env", c.rec.env, kEnvHelp)->required();
   rc->add_option("--episodes", c.rec.episodes, "Episodes to record (default 64)");
   rc->add_option("--max-frames", c.rec.max_frames, "At most this many frames (default 2048)");
   rc->add_option("--seed", c.rec.seed, "Seed (default 0)");
@@ -87,7 +90,7 @@ void add_env_commands(CLI::App& app, Cli& c) {
 void add_model_commands(CLI::App& app, Cli& c) {
   auto* x = c.x = app.add_subcommand("export", "Record calibration frames next to a model (calibration.npy, named in model.json)");
   x->add_option("model", c.ex_model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
-  x->add_option("--env", c.ex_env, "The environment the model acts in: gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
+  x->add_option("--env", c.ex_env, std::string("The environment the model acts in: ") + kEnvHelp)->required();
   x->add_option("--frames", c.ex_frames, "Frames to record (default 256: every 8th frame, oracle with random actions mixed in)");
   x->add_option("--seed", c.ex_seed, "Recording seed (default 7; keep it off the evaluation seeds)");
   x->add_flag("--domain-randomization", c.ex_dr, "Record under domain randomisation (for a policy trained under it)");
@@ -95,7 +98,7 @@ void add_model_commands(CLI::App& app, Cli& c) {
   rl_tools::EvalOptions& ev = c.ev;
   auto* e = c.e = app.add_subcommand("eval", "Closed-loop success rate of a model in an environment");
   e->add_option("model", ev.model, "model.json (glider's format, e.g. RUN/model/model.json)")->required();
-  e->add_option("--env", ev.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
+  e->add_option("--env", ev.env, kEnvHelp)->required();
   e->add_option("--episodes", ev.episodes, "Episodes (default 500)");
   e->add_option("--policy", ev.policy, "float (reference interpreter), int8 (integer reference) or compiled (emitted x86 int8 code)")
       ->check(CLI::IsMember({"float", "int8", "compiled"}));
@@ -121,7 +124,7 @@ void add_model_commands(CLI::App& app, Cli& c) {
 void add_train_command(CLI::App& app, Cli& c) {
   rl::PpoConfig& ppo = c.ppo;
   auto* t = c.t = app.add_subcommand("train", "Train a policy with PPO; resumes when DIR holds a checkpoint of the same run");
-  t->add_option("--env", ppo.env, "gotodoor, boxroom, drone, drone-obstacles or drone-relations")->required();
+  t->add_option("--env", ppo.env, kEnvHelp)->required();
   t->add_option("--steps", ppo.total_steps, "Environment steps (default 2000000)");
   t->add_option("--seed", ppo.seed, "Run seed (default 1)");
   t->add_option("--image", c.train_size, "Observation size WIDTHxHEIGHT (default: 7x7 symbolic for gotodoor, 64x48 otherwise)");
